@@ -1,0 +1,217 @@
+// Python bindings of the samplers: completion.sampling._native.
+//
+// Every entry point takes a batch (a list of (n, 3) C-contiguous arrays of one dtype), checks
+// it completely, releases the GIL and samples the clouds on up to `threads` threads. Errors
+// are ValueErrors that name the cloud and the problem. No argument is ever converted
+// implicitly: a float64 cloud passed to a float32 entry point is a TypeError, not a copy.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <exception>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <tuple>
+#include <vector>
+
+#include "cell_ifps.hpp"
+#include "cells.hpp"
+#include "cloud.hpp"
+#include "fps.hpp"
+
+namespace nb = nanobind;
+using namespace occbench;
+
+namespace {
+
+template <class T>
+using CloudArray = nb::ndarray<const T, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+using IndexArray = nb::ndarray<nb::numpy, int64_t, nb::ndim<1>>;
+using Info = std::tuple<double, int64_t, int64_t, int>;
+
+// The AVX2 float kernel keeps lane indices in int32, and slots are int32.
+constexpr int64_t kMaxPoints = (int64_t(1) << 31) - 64;
+
+template <class T>
+std::vector<Cloud<T>> views_of(const std::vector<CloudArray<T>>& arrays, const char* what) {
+    std::vector<Cloud<T>> clouds;
+    clouds.reserve(arrays.size());
+    for (size_t i = 0; i < arrays.size(); ++i) {
+        const int64_t n = static_cast<int64_t>(arrays[i].shape(0));
+        if (n > kMaxPoints)
+            throw std::invalid_argument(std::string(what) + ": cloud " + std::to_string(i) + " has " +
+                                        std::to_string(n) + " points, more than the 2^31 - 64 supported");
+        clouds.push_back({arrays[i].data(), n});
+    }
+    return clouds;
+}
+
+int checked_threads(int threads) {
+    if (threads < 1) throw std::invalid_argument("threads must be at least 1, got " + std::to_string(threads));
+    return threads;
+}
+
+// Runs work(i) for i in [0, count) on up to `threads` threads without the GIL. The first
+// failure, by cloud index, is raised again with the cloud named when there are several.
+template <class Work>
+void run_batch(size_t count, int threads, Work&& work) {
+    std::vector<std::exception_ptr> errors(count);
+    {
+        nb::gil_scoped_release release;
+        const size_t workers = std::min<size_t>(static_cast<size_t>(threads), count);
+        std::atomic<size_t> next{0};
+        std::atomic<bool> failed{false};
+        auto loop = [&]() {
+            for (size_t i; !failed && (i = next.fetch_add(1)) < count;) {
+                try {
+                    work(i);
+                } catch (...) {
+                    errors[i] = std::current_exception();
+                    failed = true;
+                }
+            }
+        };
+        if (workers <= 1) {
+            loop();
+        } else {
+            std::vector<std::thread> pool;
+            pool.reserve(workers - 1);
+            for (size_t w = 1; w < workers; ++w) pool.emplace_back(loop);
+            loop();
+            for (auto& t : pool) t.join();
+        }
+    }
+    for (size_t i = 0; i < count; ++i) {
+        if (!errors[i]) continue;
+        try {
+            std::rethrow_exception(errors[i]);
+        } catch (const std::invalid_argument& e) {
+            if (count == 1) throw;
+            throw std::invalid_argument("cloud " + std::to_string(i) + ": " + e.what());
+        }
+    }
+}
+
+IndexArray to_numpy(std::vector<int64_t>&& v) {
+    auto* owned = new std::vector<int64_t>(std::move(v));
+    nb::capsule owner(owned, [](void* p) noexcept { delete static_cast<std::vector<int64_t>*>(p); });
+    return IndexArray(owned->data(), {owned->size()}, owner);
+}
+
+std::vector<IndexArray> to_numpy_all(std::vector<std::vector<int64_t>>& results) {
+    std::vector<IndexArray> out;
+    out.reserve(results.size());
+    for (auto& r : results) out.push_back(to_numpy(std::move(r)));
+    return out;
+}
+
+template <class T>
+std::vector<IndexArray> ifps_batch(const std::vector<CloudArray<T>>& arrays, int64_t k,
+                                   const std::vector<int64_t>& starts, int threads, bool scalar) {
+    const auto clouds = views_of(arrays, "ifps");
+    checked_threads(threads);
+    if (starts.size() != clouds.size())
+        throw std::invalid_argument("ifps: got " + std::to_string(starts.size()) + " start indices for " +
+                                    std::to_string(clouds.size()) + " clouds");
+    std::vector<std::vector<int64_t>> results(clouds.size());
+    run_batch(clouds.size(), threads, [&](size_t i) {
+        const Cloud<T>& c = clouds[i];
+        require_nonempty(c.n, "ifps");
+        require_count(k, c.n, "ifps");
+        if (starts[i] < 0 || starts[i] >= c.n)
+            throw std::invalid_argument("ifps: start index " + std::to_string(starts[i]) +
+                                        " is outside the cloud of " + std::to_string(c.n) + " points");
+        bounds_of_finite(c, "ifps");
+        results[i].resize(k);
+        ifps_into(c, k, starts[i], results[i].data(), scalar);
+    });
+    return to_numpy_all(results);
+}
+
+inline Representative representative_named(const std::string& name, const char* what) {
+    if (name == "centre") return Representative::kCentre;
+    if (name == "centroid") return Representative::kCentroid;
+    throw std::invalid_argument(std::string(what) + ": representative must be 'centre' or 'centroid', got '" +
+                                name + "'");
+}
+
+template <class T>
+std::vector<IndexArray> cell_sample_batch(const std::vector<CloudArray<T>>& arrays, double cell_size,
+                                          const std::string& representative, int threads) {
+    const Representative how = representative_named(representative, "cell_sample");
+    const auto clouds = views_of(arrays, "cell_sample");
+    checked_threads(threads);
+    if (!std::isfinite(cell_size) || cell_size <= 0)
+        throw std::invalid_argument("cell_sample: cell_size must be a finite positive number, got " +
+                                    std::to_string(cell_size));
+    std::vector<std::vector<int64_t>> results(clouds.size());
+    run_batch(clouds.size(), threads, [&](size_t i) {
+        const Cloud<T>& c = clouds[i];
+        require_nonempty(c.n, "cell_sample");
+        Relative<T> r;
+        make_relative(c, "cell_sample", r);
+        results[i] = cell_sample(r, cell_size, how, "cell_sample");
+    });
+    return to_numpy_all(results);
+}
+
+template <class T>
+std::tuple<std::vector<IndexArray>, std::vector<Info>> cell_ifps_batch(
+    const std::vector<CloudArray<T>>& arrays, int64_t k, double fill, const std::string& representative,
+    const std::vector<std::tuple<double, double, double>>& shifts, int threads) {
+    const auto clouds = views_of(arrays, "cell_ifps");
+    const Representative how = representative_named(representative, "cell_ifps");
+    if (!(fill > 0.0 && fill <= 1.0))
+        throw std::invalid_argument("cell_ifps: fill must lie in (0, 1], got " + std::to_string(fill));
+    checked_threads(threads);
+    if (shifts.size() != clouds.size())
+        throw std::invalid_argument("cell_ifps: got " + std::to_string(shifts.size()) + " grid shifts for " +
+                                    std::to_string(clouds.size()) + " clouds");
+    for (const auto& [sx, sy, sz] : shifts)
+        for (double v : {sx, sy, sz})
+            if (!(v >= 0.0 && v < 1.0))
+                throw std::invalid_argument("cell_ifps: grid shifts must lie in [0, 1), got " + std::to_string(v));
+    std::vector<std::vector<int64_t>> results(clouds.size());
+    std::vector<Info> infos(clouds.size());
+    run_batch(clouds.size(), threads, [&](size_t i) {
+        const Cloud<T>& c = clouds[i];
+        require_nonempty(c.n, "cell_ifps");
+        require_count(k, c.n, "cell_ifps");
+        const double shift[3] = {std::get<0>(shifts[i]), std::get<1>(shifts[i]), std::get<2>(shifts[i])};
+        results[i].resize(k);
+        const CellIfpsInfo info = cell_ifps_into(c, k, fill, how, shift, results[i].data());
+        infos[i] = {info.cell_size, info.cells, info.added, info.passes};
+    });
+    return {to_numpy_all(results), infos};
+}
+
+template <class T>
+void bind_dtype(nb::module_& m, const char* suffix) {
+    const std::string s(suffix);
+    m.def(("ifps_" + s).c_str(), &ifps_batch<T>, nb::arg("clouds").noconvert(), nb::arg("k"),
+          nb::arg("starts"), nb::arg("threads"), nb::arg("scalar") = false,
+          "Exact farthest point sampling of each cloud from its start index.");
+    m.def(("cell_sample_" + s).c_str(), &cell_sample_batch<T>, nb::arg("clouds").noconvert(),
+          nb::arg("cell_size"), nb::arg("representative"), nb::arg("threads"),
+          "One point per occupied cell (nearest its centre or centroid), in first-seen cell order.");
+    m.def(("cell_ifps_" + s).c_str(), &cell_ifps_batch<T>, nb::arg("clouds").noconvert(), nb::arg("k"),
+          nb::arg("fill"), nb::arg("representative"), nb::arg("shifts"), nb::arg("threads"),
+          "Cell-IFPS of each cloud: (indices, (cell_size, cells, added, passes)) per cloud.");
+}
+
+}  // namespace
+
+NB_MODULE(_native, m) {
+    m.doc() = "Native point samplers of occbench (see completion.sampling for the Python API).";
+    bind_dtype<float>(m, "f32");
+    bind_dtype<double>(m, "f64");
+    m.def("fps_kernel", []() { return std::string(fps_kernel_name()); },
+          "The FPS kernel this CPU runs: 'avx2' or 'scalar'.");
+}

@@ -1,0 +1,209 @@
+"""The exact-count point samplers: IFPS, cell sampling and Cell-IFPS, on the native core.
+
+Every sampler takes one cloud ``(n, 3)``, a stacked batch ``(b, n, 3)`` or a list of clouds,
+float32 or float64 in any units, and returns int64 indices into the input, in selection order:
+``(k,)`` for one cloud, ``(b, k)`` for a stacked batch, a list for a list. A batch is sampled in
+one call that releases the GIL and spreads the clouds over ``threads`` threads (default: one
+per cloud, up to the cores).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from completion.sampling import clouds as _clouds
+
+try:
+    from completion.sampling import _native
+except ImportError as error:  # a source checkout that was never built
+    raise ImportError(
+        "occbench's native sampler is not built: install the package with `pip install .` "
+        "from the repository root (it compiles completion/sampling/native)"
+    ) from error
+
+
+def _start_indices(batch: _clouds.Batch, start: Any, seed: Any) -> list[int]:
+    if start is not None and seed is not None:
+        raise ValueError("give either start or seed, not both")
+    if start is not None:
+        if isinstance(start, (bool, np.bool_)) or not isinstance(start, (int, np.integer)):
+            raise TypeError(f"start must be an integer index, got {type(start).__name__} {start!r}")
+        for i, c in enumerate(batch.clouds):
+            if not 0 <= start < c.shape[0]:
+                where = "the cloud" if batch.form == "single" else f"cloud {i}"
+                raise ValueError(f"start={start} is outside {where} ({c.shape[0]} points)")
+        return [int(start)] * len(batch.clouds)
+    if seed is not None:
+        rng = np.random.default_rng(seed)
+        return [int(rng.integers(c.shape[0])) for c in batch.clouds]
+    return [0] * len(batch.clouds)
+
+
+def ifps(
+    points: Any,
+    k: int,
+    *,
+    start: int | None = None,
+    seed: int | np.random.Generator | None = None,
+    threads: int | None = None,
+) -> np.ndarray | list[np.ndarray]:
+    """Exact iterative farthest point sampling.
+
+    points: (n, 3), (b, n, 3) or a list of (n_i, 3); float32 or float64, any units.
+    k: number of samples, 1 <= k <= n.
+    start: index of the first sample. Else it is drawn from ``seed`` (an int or a
+        numpy Generator; one draw per cloud), else 0.
+    Returns int64 indices in selection order: each next index is the point farthest (squared
+    Euclidean distance, in the input's precision) from those chosen before it, the lowest
+    index among ties. Identical points still give distinct indices.
+    """
+    batch = _clouds.as_batch(points)
+    k = _clouds.check_count(k)
+    _clouds.check_k_fits(batch, k)
+    starts = _start_indices(batch, start, seed)
+    native = getattr(_native, f"ifps_{batch.dtype_suffix}")
+    results = native(batch.clouds, k, starts, _clouds.thread_count(threads, batch))
+    return _clouds.shape_result(batch, results)
+
+
+_REPRESENTATIVES = ("centre", "centroid")
+
+
+def _check_representative(representative: Any) -> str:
+    if representative not in _REPRESENTATIVES:
+        raise ValueError(f"representative must be 'centre' or 'centroid', got {representative!r}")
+    return representative
+
+
+def cell_sample(
+    points: Any, cell_size: float, *, representative: str = "centre", threads: int | None = None
+) -> np.ndarray | list[np.ndarray]:
+    """The paper's cell sampling: one point per occupied cell of a cubic grid.
+
+    The grid starts at the cloud's bounding-box minimum with cubes of edge ``cell_size`` (in
+    the cloud's units). Each occupied cell contributes one point: with ``representative=
+    "centre"`` (the paper's rule) the point nearest the cell's centre, with ``"centroid"`` the
+    point nearest the mean of the cell's points; the lowest index among ties. The count
+    follows from the cell size. Indices come in the order in which the cells are first met in
+    the input; a batch gives a list, since counts differ.
+    """
+    batch = _clouds.as_batch(points)
+    if isinstance(cell_size, (bool, np.bool_)) or not isinstance(
+        cell_size, (int, float, np.integer, np.floating)
+    ):
+        raise TypeError(f"cell_size must be a number, got {type(cell_size).__name__} {cell_size!r}")
+    cell_size = float(cell_size)
+    if not np.isfinite(cell_size) or cell_size <= 0:
+        raise ValueError(f"cell_size must be a finite positive number, got {cell_size}")
+    native = getattr(_native, f"cell_sample_{batch.dtype_suffix}")
+    results = native(
+        batch.clouds, cell_size, _check_representative(representative), _clouds.thread_count(threads, batch)
+    )
+    return results[0] if batch.form == "single" else results
+
+
+@dataclass(frozen=True)
+class CellIfpsResult:
+    """One Cell-IFPS run in detail.
+
+    indices: (k,) int64, the cell representatives first, then the points added by farthest
+        point steps.
+    cell_size: the chosen cell edge, in the cloud's units.
+    cells: how many points came from cell sampling.
+    added: how many farthest point steps completed the count (k - cells).
+    passes: counting passes spent choosing the cell size.
+    """
+
+    indices: np.ndarray
+    cell_size: float
+    cells: int
+    added: int
+    passes: int
+
+
+def _grid_shifts(batch: _clouds.Batch, seed: Any) -> list[tuple[float, float, float]]:
+    if seed is None:
+        return [(0.0, 0.0, 0.0)] * len(batch.clouds)
+    rng = np.random.default_rng(seed)
+    return [tuple(float(v) for v in rng.random(3)) for _ in batch.clouds]
+
+
+# The share of k that cell sampling provides by default; farthest point steps add the rest.
+# 0.9 keeps Chamfer and coverage within a few percent of exact IFPS on LiDAR-like scans
+# (occbench bench sampling measures it); 1.0 is closest to the paper's procedure.
+DEFAULT_FILL = 0.9
+
+
+def _cell_ifps_native(points: Any, k: int, seed: Any, threads: int | None, fill: float, representative: str):
+    batch = _clouds.as_batch(points)
+    k = _clouds.check_count(k)
+    _clouds.check_k_fits(batch, k)
+    if isinstance(fill, (bool, np.bool_)) or not isinstance(fill, (int, float, np.integer, np.floating)):
+        raise TypeError(f"fill must be a number, got {type(fill).__name__} {fill!r}")
+    if not 0.0 < float(fill) <= 1.0:
+        raise ValueError(f"fill must lie in (0, 1], got {fill}")
+    native = getattr(_native, f"cell_ifps_{batch.dtype_suffix}")
+    indices, infos = native(
+        batch.clouds,
+        k,
+        float(fill),
+        _check_representative(representative),
+        _grid_shifts(batch, seed),
+        _clouds.thread_count(threads, batch),
+    )
+    return batch, indices, infos
+
+
+def cell_ifps(
+    points: Any,
+    k: int,
+    *,
+    seed: int | np.random.Generator | None = None,
+    fill: float = DEFAULT_FILL,
+    representative: str = "centroid",
+    threads: int | None = None,
+) -> np.ndarray | list[np.ndarray]:
+    """The paper's Cell-IFPS: cell sampling corrected to exactly k points by IFPS steps.
+
+    points: (n, 3), (b, n, 3) or a list of (n_i, 3); float32 or float64, any units.
+    k: number of samples, 1 <= k <= n; the result always holds exactly k distinct indices.
+    seed: shifts the grid by a random fraction of a cell on each axis (one draw per cloud);
+        None keeps the grid at the bounding-box minimum, so the result is deterministic.
+    fill: the share of k that cell sampling provides, in (0, 1]; the rest comes from farthest
+        point steps. Lower is closer to IFPS and slower.
+    representative: "centroid" (default: the point nearest the mean of its cell, which keeps
+        to the surface) or "centre" (the paper's rule: the point nearest the cell's centre).
+
+    How it works (native/cell_ifps.hpp has the details): a few counting passes choose the
+    cell size whose occupied-cell count lands in [fill*k - k/16, fill*k] by a power-law secant
+    search; cell sampling at that size gives one point per cell; the missing points are then
+    added by exact farthest point steps from the remainder, each the point farthest from all
+    chosen so far, evaluated lazily cell by cell. The count never overshoots k, so the removal
+    correction of the paper never has to run.
+    """
+    batch, indices, _ = _cell_ifps_native(points, k, seed, threads, fill, representative)
+    return _clouds.shape_result(batch, indices)
+
+
+def cell_ifps_details(
+    points: np.ndarray,
+    k: int,
+    *,
+    seed: int | np.random.Generator | None = None,
+    fill: float = DEFAULT_FILL,
+    representative: str = "centroid",
+) -> CellIfpsResult:
+    """cell_ifps of one (n, 3) cloud, with the cell size and the split between cells and steps."""
+    if isinstance(points, np.ndarray) and points.ndim != 2:
+        raise ValueError(f"cell_ifps_details takes one cloud of shape (n, 3), got {points.shape}")
+    _, indices, infos = _cell_ifps_native(points, k, seed, 1, fill, representative)
+    cell_size, cells, added, passes = infos[0]
+    return CellIfpsResult(indices[0], cell_size, cells, added, passes)
+
+
+def fps_kernel() -> str:
+    """The exact-FPS kernel this CPU runs: "avx2" or "scalar" (same indices either way)."""
+    return _native.fps_kernel()

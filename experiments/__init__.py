@@ -1,0 +1,1 @@
+"""What users run: benchmarks, scoring, sweeps, reports and recordings."""

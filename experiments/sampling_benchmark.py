@@ -1,0 +1,320 @@
+"""`occbench bench sampling`: the paper's two-stage downsampling, timed side by side.
+
+Every method reduces a cloud of n points to 1024 and then those to 512 (PF-Net's input
+scales). Methods run alternately in one process pinned to one core, so that the machine's
+noise hits them alike; each time is the median of ``repeats`` runs after a warm-up. Quality
+is measured on the same outputs: the coverage radius (largest distance from an input point to
+its nearest sample) and the Chamfer distance to the input, both as ratios to exact IFPS.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from completion.sampling import cell_ifps, fps_kernel, ifps, ifps_reference
+from experiments.benchmark_clouds import SHAPES
+
+SIZES = (2048, 4048, 6048, 8048, 10048, 100000)
+STAGES = (1024, 512)
+
+# A method is prepared once per cloud (work that is not sampling: wrapping the array for a
+# library, choosing Open3D's voxel sizes) and then timed as a call with no arguments that
+# returns the samples of each stage: ((1024, 3), (512, 3)).
+Stages = tuple[np.ndarray, np.ndarray]
+Method = Callable[[np.ndarray], Callable[[], Stages]]
+
+
+def _by_indices(sample: Callable[[np.ndarray, int], np.ndarray]) -> Method:
+    def prepare(points: np.ndarray) -> Callable[[], Stages]:
+        def run() -> Stages:
+            first = points[sample(points, STAGES[0])]
+            return first, first[sample(first, STAGES[1])]
+
+        return run
+
+    return prepare
+
+
+def _ifps_reference(points: np.ndarray) -> Callable[[], Stages]:
+    xyz = torch.from_numpy(points)
+
+    def run() -> Stages:  # PF-Net's flags: RAN=True for the first scale, False for the second
+        first = xyz[torch.from_numpy(ifps_reference(xyz, STAGES[0]))]
+        second = first[torch.from_numpy(ifps_reference(first, STAGES[1], ran=False))]
+        return first.numpy(), second.numpy()
+
+    return run
+
+
+def available_methods() -> dict[str, Method]:
+    """Our samplers always; fpsample and Open3D where installed (the `bench` extra)."""
+    methods: dict[str, Method] = {
+        "cell_ifps": _by_indices(lambda p, k: cell_ifps(p, k)),
+        "ifps": _by_indices(lambda p, k: ifps(p, k, start=0)),
+        "ifps_reference": _ifps_reference,
+    }
+    try:
+        import fpsample
+    except ImportError:
+        pass
+    else:
+        methods["fpsample_bucket"] = _by_indices(lambda p, k: fpsample.bucket_fps_kdline_sampling(p, k, h=5))
+        methods["fpsample_plain"] = _by_indices(lambda p, k: fpsample.fps_sampling(p, k))
+    try:
+        import open3d as o3d
+    except (ImportError, OSError):  # OSError: the wheel's shared libraries are missing
+        pass
+    else:
+        methods["open3d_fps"] = _open3d_fps(o3d)
+        methods["open3d_voxel"] = _open3d_voxel(o3d)
+    return methods
+
+
+def _open3d_fps(o3d) -> Method:
+    def prepare(points: np.ndarray) -> Callable[[], Stages]:
+        def run() -> Stages:
+            cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+            first = cloud.farthest_point_down_sample(STAGES[0])
+            second = first.farthest_point_down_sample(STAGES[1])
+            return np.asarray(first.points), np.asarray(second.points)
+
+        return run
+
+    return prepare
+
+
+def _open3d_voxel(o3d) -> Method:
+    """Open3D's voxel grid, with voxel sizes found beforehand to land near each stage's count."""
+
+    def voxel_size_for(cloud, n: int) -> float:
+        lo, hi = 1e-4, 10.0
+        for _ in range(40):  # geometric bisection on the count
+            mid = (lo * hi) ** 0.5
+            lo, hi = (mid, hi) if len(cloud.voxel_down_sample(mid).points) > n else (lo, mid)
+        return hi
+
+    def prepare(points: np.ndarray) -> Callable[[], Stages]:
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+        size1 = voxel_size_for(cloud, STAGES[0])
+        size2 = voxel_size_for(cloud.voxel_down_sample(size1), STAGES[1])
+
+        def run() -> Stages:
+            first = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).voxel_down_sample(size1)
+            second = first.voxel_down_sample(size2)
+            return np.asarray(first.points), np.asarray(second.points)
+
+        return run
+
+    return prepare
+
+
+@dataclass(frozen=True)
+class Quality:
+    """How well samples stand for the input, in metres (squared metres for Chamfer)."""
+
+    coverage: float  # largest distance from an input point to its nearest sample
+    chamfer: float  # mean squared NN distance input->samples plus samples->input
+
+
+def quality(points: np.ndarray, samples: np.ndarray) -> Quality:
+    """Coverage radius and Chamfer distance of ``samples`` (m, 3) for ``points`` (n, 3)."""
+    to_samples, _ = cKDTree(samples).query(points)
+    to_points, _ = cKDTree(points).query(samples)
+    return Quality(float(to_samples.max()), float(np.mean(to_samples**2) + np.mean(to_points**2)))
+
+
+@dataclass(frozen=True)
+class Row:
+    """One method on one cloud: its median time and its quality relative to exact IFPS."""
+
+    shape: str
+    n: int
+    method: str
+    median_ms: float
+    runs: int
+    counts: tuple[int, int]  # samples at each stage (exact methods: 1024 and 512)
+    coverage_ratio: tuple[float, float]  # per stage, to exact IFPS
+    chamfer_ratio: tuple[float, float]
+    speedup_of_cell_ifps: float = 0.0  # this method's time / cell_ifps's time
+
+
+@dataclass(frozen=True)
+class Target:
+    description: str
+    measured: str
+    met: bool
+
+
+@dataclass(frozen=True)
+class Report:
+    rows: list[Row]
+    targets: list[Target]
+    environment: dict[str, str] = field(default_factory=dict)
+
+
+def _pin_to_one_core() -> str:
+    if hasattr(os, "sched_setaffinity"):
+        core = min(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {core})
+        return f"pinned to core {core}"
+    return "not pinned (no sched_setaffinity)"
+
+
+def _versions() -> dict[str, str]:
+    out = {}
+    for package in ("occbench", "numpy", "torch", "fpsample", "open3d"):
+        try:
+            out[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            out[package] = "not installed"
+    return out
+
+
+def run_sampling_benchmark(
+    *,
+    sizes: Sequence[int] = SIZES,
+    shapes: Sequence[str] = ("car_scan", "box_surface"),
+    methods: Sequence[str] | None = None,
+    repeats: int = 21,
+    warmup: int = 2,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> Report:
+    """Times every method on every (shape, n) and scores its output; see the module docstring."""
+    if repeats < 1:
+        raise ValueError(f"repeats must be at least 1, got {repeats}")
+    unknown_shapes = set(shapes) - set(SHAPES)
+    if unknown_shapes:
+        raise ValueError(f"unknown shape(s) {sorted(unknown_shapes)}; choose from {sorted(SHAPES)}")
+    for n in sizes:
+        if n < STAGES[0]:
+            raise ValueError(f"every size must be at least {STAGES[0]} points, got {n}")
+    table = available_methods()
+    chosen = list(table) if methods is None else list(methods)
+    missing = [m for m in chosen if m not in table]
+    if missing:
+        raise ValueError(f"method(s) {missing} are not available here; available: {sorted(table)}")
+    if "cell_ifps" not in chosen or "ifps" not in chosen:
+        raise ValueError("the benchmark needs 'cell_ifps' (the ratios' base) and 'ifps' (the quality base)")
+
+    pinned = _pin_to_one_core()
+    torch.set_num_threads(1)
+    rows: list[Row] = []
+    for shape in shapes:
+        for n in sizes:
+            points = SHAPES[shape](n, seed=seed)
+            if progress:
+                progress(f"{shape} n={n}")
+            runners = {m: table[m](points) for m in chosen}
+            times: dict[str, list[float]] = {m: [] for m in chosen}
+            outputs: dict[str, Stages] = {}
+            for run in range(warmup + repeats):
+                for m in chosen:
+                    start = time.perf_counter()
+                    out = runners[m]()
+                    elapsed = time.perf_counter() - start
+                    if run >= warmup:
+                        times[m].append(elapsed * 1e3)
+                    outputs[m] = out
+            exact = [quality(points, s) for s in outputs["ifps"]]
+            base_ms = statistics.median(times["cell_ifps"])
+            for m in chosen:
+                q = [quality(points, s) for s in outputs[m]]
+                median = statistics.median(times[m])
+                rows.append(
+                    Row(
+                        shape=shape,
+                        n=n,
+                        method=m,
+                        median_ms=median,
+                        runs=repeats,
+                        counts=(len(outputs[m][0]), len(outputs[m][1])),
+                        coverage_ratio=tuple(a.coverage / b.coverage for a, b in zip(q, exact, strict=True)),
+                        chamfer_ratio=tuple(a.chamfer / b.chamfer for a, b in zip(q, exact, strict=True)),
+                        speedup_of_cell_ifps=median / base_ms,
+                    )
+                )
+    environment = {"cores": pinned, "fps_kernel": fps_kernel(), **_versions()}
+    return Report(rows, check_targets(rows), environment)
+
+
+def check_targets(rows: Sequence[Row]) -> list[Target]:
+    """The issue's targets, judged on the rows of one run."""
+    by = {(r.shape, r.n, r.method): r for r in rows}
+    targets: list[Target] = []
+    shapes = sorted({r.shape for r in rows})
+    sizes = sorted({r.n for r in rows})
+
+    def speed(shape: str, n: int, other: str, factor: float, subject: str = "cell_ifps") -> None:
+        a, b = by.get((shape, n, subject)), by.get((shape, n, other))
+        if a is None or b is None:
+            return
+        ratio = b.median_ms / a.median_ms
+        targets.append(
+            Target(
+                f"{shape} n={n}: {subject} >= {factor:g}x faster than {other}",
+                f"{ratio:.1f}x ({a.median_ms:.3f} ms vs {b.median_ms:.3f} ms)",
+                ratio >= factor,
+            )
+        )
+
+    for shape in shapes:
+        speed(shape, 10048, "fpsample_bucket", 10)
+        speed(shape, 10048, "ifps_reference", 500)
+        speed(shape, 100000, "fpsample_bucket", 5)
+        for n in sizes:
+            speed(shape, n, "fpsample_plain", 2, subject="ifps")
+            row = by.get((shape, n, "cell_ifps"))
+            if row is not None:  # judged on n -> 1024; see the README on the second stage
+                cov, cd = row.coverage_ratio[0], row.chamfer_ratio[0]
+                targets.append(
+                    Target(
+                        f"{shape} n={n}: cell_ifps coverage <= 1.15x and Chamfer <= 1.05x of IFPS",
+                        f"coverage {cov:.3f}x, Chamfer {cd:.3f}x (n -> 1024)",
+                        cov <= 1.15 and cd <= 1.05,
+                    )
+                )
+    return targets
+
+
+def format_report(report: Report) -> str:
+    """The report as plain-text tables, one per (shape, n), then the targets."""
+    lines = [
+        "Two-stage downsampling n -> 1024 -> 512, one core, median of "
+        f"{report.rows[0].runs if report.rows else 0} runs; "
+        "quality ratios are to exact IFPS (stage 1024 / stage 512).",
+        "environment: " + ", ".join(f"{k} {v}" for k, v in report.environment.items()),
+    ]
+    header = f"{'method':<16}{'ms':>10}{'x cell_ifps':>13}{'counts':>12}{'coverage':>16}{'chamfer':>16}"
+    for key in dict.fromkeys((r.shape, r.n) for r in report.rows):
+        lines += ["", f"{key[0]}, n = {key[1]}", header]
+        for r in (r for r in report.rows if (r.shape, r.n) == key):
+            lines.append(
+                f"{r.method:<16}{r.median_ms:>10.3f}{r.speedup_of_cell_ifps:>12.1f}x"
+                f"{f'{r.counts[0]}/{r.counts[1]}':>12}"
+                f"{f'{r.coverage_ratio[0]:.3f}/{r.coverage_ratio[1]:.3f}':>16}"
+                f"{f'{r.chamfer_ratio[0]:.3f}/{r.chamfer_ratio[1]:.3f}':>16}"
+            )
+    lines += ["", "targets:"]
+    for t in report.targets:
+        lines.append(f"  [{'met' if t.met else 'MISSED'}] {t.description}: {t.measured}")
+    return "\n".join(lines)
+
+
+def write_json(report: Report, path: Path) -> None:
+    """Writes the report as JSON (rows, targets, environment); the file appears whole or not at all."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(asdict(report), indent=2))
+    tmp.replace(path)

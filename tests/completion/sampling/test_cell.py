@@ -1,0 +1,123 @@
+import numpy as np
+import pytest
+
+from completion.sampling import cell_ifps, cell_ifps_details, cell_sample
+from experiments.benchmark_clouds import box_surface, car_scan
+
+
+def scan(n=3000, dtype=np.float32):
+    return car_scan(n, seed=5).astype(dtype)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("size", [0.03, 0.1, 0.4, 10.0])
+def test_cell_sample_matches_the_numpy_reference(reference, dtype, size):
+    points = scan(dtype=dtype)
+    np.testing.assert_array_equal(cell_sample(points, size), reference.cell_sample(points, size))
+
+
+def test_cell_sample_centroid_matches_the_reference_in_float64(reference):
+    points = scan(dtype=np.float64)
+    for size in (0.05, 0.2):
+        got = cell_sample(points, size, representative="centroid")
+        np.testing.assert_array_equal(got, reference.cell_sample(points, size, "centroid"))
+
+
+def test_cell_sample_takes_one_point_per_cell_nearest_its_centre():
+    points = np.array(
+        [[0.1, 0.1, 0.1], [0.45, 0.5, 0.55], [0.9, 0.9, 0.9], [1.2, 0.1, 0.1], [1.9, 0.2, 0.1]],
+        dtype=np.float64,
+    )
+    # The grid starts at the bounding-box minimum (0.1, 0.1, 0.1): cell (0, 0, 0) holds points
+    # 0-2 (centre (0.6, 0.6, 0.6), nearest: 1), cell (1, 0, 0) points 3-4 (centre (1.6, 0.6,
+    # 0.6), nearest: 4).
+    np.testing.assert_array_equal(cell_sample(points, 1.0), [1, 4])
+
+
+def test_cell_sample_uses_a_hash_grid_for_sparse_extents(reference, rng):
+    # one far outlier makes the grid too large for the dense index
+    points = np.concatenate([rng.random((500, 3)), [[5000.0, 5000.0, 5000.0]]])
+    np.testing.assert_array_equal(cell_sample(points, 0.05), reference.cell_sample(points, 0.05))
+
+
+def test_cell_sample_counts_fall_as_cells_grow():
+    points = scan()
+    counts = [len(cell_sample(points, s)) for s in (0.02, 0.05, 0.1, 0.3, 1.0, 100.0)]
+    assert counts == sorted(counts, reverse=True)
+    assert counts[-1] == 1
+
+
+@pytest.mark.parametrize("shape", [car_scan, box_surface])
+@pytest.mark.parametrize("n,k", [(2048, 1024), (6048, 1024), (1024, 512), (500, 7), (300, 300)])
+def test_cell_ifps_gives_exactly_k_distinct_indices(shape, n, k):
+    points = shape(n, seed=2)
+    got = cell_ifps(points, k)
+    assert got.dtype == np.int64 and got.shape == (k,)
+    assert len(np.unique(got)) == k
+    assert got.min() >= 0 and got.max() < n
+
+
+@pytest.mark.parametrize("representative", ["centroid", "centre"])
+@pytest.mark.parametrize("fill", [1.0, 0.9, 0.5])
+def test_cell_ifps_is_cells_then_exact_farthest_point_steps(reference, representative, fill):
+    points = scan(4000, np.float64)
+    r = cell_ifps_details(points, 700, fill=fill, representative=representative)
+    assert r.cells + r.added == 700 and r.cells <= int(fill * 700)
+    assert r.cells >= int(fill * 700) - 700 // 16 or r.passes == 8
+    cells = cell_sample(points, r.cell_size, representative=representative)
+    np.testing.assert_array_equal(r.indices[: r.cells], cells)
+    np.testing.assert_array_equal(r.indices, reference.fps_continue(points, cells, 700))
+
+
+def test_cell_ifps_is_deterministic_and_seed_shifts_the_grid():
+    points = scan()
+    np.testing.assert_array_equal(cell_ifps(points, 512), cell_ifps(points, 512))
+    a, b = cell_ifps(points, 512, seed=1), cell_ifps(points, 512, seed=1)
+    np.testing.assert_array_equal(a, b)
+    c = cell_ifps(points, 512, seed=2)
+    assert not np.array_equal(a, c)
+    assert len(np.unique(c)) == 512
+
+
+def test_cell_ifps_handles_duplicates():
+    same = np.zeros((100, 3), dtype=np.float32)
+    assert sorted(cell_ifps(same, 100).tolist()) == list(range(100))
+    assert len(np.unique(cell_ifps(same, 10))) == 10
+    mostly = np.concatenate([np.zeros((900, 3)), np.random.default_rng(0).random((100, 3))]).astype(
+        np.float32
+    )
+    assert len(np.unique(cell_ifps(mostly, 150))) == 150
+
+
+def test_cell_ifps_on_a_line_and_a_plane(rng):
+    line = np.outer(rng.random(2000), [3.0, 1.0, 0.0])
+    plane = np.column_stack([rng.random(2000) * 4, rng.random(2000), np.zeros(2000)])
+    for points in (line, plane):
+        assert len(np.unique(cell_ifps(points, 256))) == 256
+
+
+def test_cell_ifps_batches_match_single_calls():
+    batch = [car_scan(n, seed=s) for s, n in enumerate((1500, 3000, 2200))]
+    together = cell_ifps(batch, 512, threads=2)
+    for cloud, got in zip(batch, together, strict=True):
+        np.testing.assert_array_equal(got, cell_ifps(cloud, 512))
+    stacked = np.stack([car_scan(2000, seed=s) for s in range(3)])
+    assert cell_ifps(stacked, 256).shape == (3, 256)
+
+
+def test_cell_ifps_is_as_uniform_as_ifps_on_a_scan():
+    """Coverage and Chamfer within the issue's bounds of exact IFPS on one scan (n -> 1024)."""
+    from scipy.spatial import cKDTree
+
+    from completion.sampling import ifps
+
+    points = car_scan(8048, seed=3)
+
+    def scores(idx):
+        d, _ = cKDTree(points[idx]).query(points)
+        return d.max(), np.mean(d**2)
+
+    cov, cd = scores(cell_ifps(points, 1024))
+    cov_ref, cd_ref = scores(ifps(points, 1024))
+    assert cov <= 1.15 * cov_ref
+    assert cd <= 1.05 * cd_ref
