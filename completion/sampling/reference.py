@@ -42,7 +42,8 @@ def ifps_reference(points: Any, k: int, *, ran: bool = True) -> np.ndarray:
         raise ValueError("points has NaN or inf coordinates")
     device = xyz.device
     centroids = torch.zeros(b, k, dtype=torch.long, device=device)
-    distance = torch.ones(b, n, device=device) * 1e10
+    # PF-Net's tensors were float32; a float64 cloud keeps its precision here.
+    distance = torch.ones(b, n, device=device, dtype=xyz.dtype) * 1e10
     farthest = torch.full((b,), 0 if ran else 1, dtype=torch.long, device=device)
     batch_indices = torch.arange(b, dtype=torch.long, device=device)
     for i in range(k):

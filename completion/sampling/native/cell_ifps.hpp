@@ -67,18 +67,21 @@ Grid<T> choose_grid(const Relative<T>& r, int64_t k, int64_t target, const doubl
     const int64_t cap = dense_cap_for(r.n);
     CellIndex& index = thread_cell_index();
     const double no_shift[3] = {0, 0, 0};
-    // Fallback: a size that surely gives a single cell, used if no pass finds a better one.
-    double best_size = ext > 0 ? 2.0 * ext : 1.0;
+    // Fallback: a size that surely gives a single cell (coordinates are clamped onto the
+    // grid), used if no pass finds a better one.
+    double best_size = ext > 0 ? std::nextafter(ext, INFINITY) : 1.0;
+    const double best_size_limit = best_size;
     const double* best_shift = no_shift;
     double best_count = 1;
 
     if (ext > 0) {
         const double min_size = ext / static_cast<double>(kMaxCellsPerAxis - 4);
-        const double ex = b.extent(0), ey = b.extent(1), ez = b.extent(2);
+        // The half surface of the bounding box, in units of ext^2 so it cannot overflow.
+        const double ex = b.extent(0) / ext, ey = b.extent(1) / ext, ez = b.extent(2) / ext;
         const double area = ex * ey + ey * ez + ex * ez;
-        double size = area > 0 ? std::sqrt(area / double(target)) : ext / double(target);
+        double size = ext * (area > 0 ? std::sqrt(area / double(target)) : 1.0 / double(target));
         size = std::max(size, min_size);
-        const double accept_from = double(target - std::max<int64_t>(1, k / 16));
+        const double accept_from = double(std::max<int64_t>(1, target - std::max<int64_t>(1, k / 16)));
         const double aim = 0.5 * (accept_from + double(target));
         double too_small = 0.0, too_large = INFINITY;  // sizes known to give > and <= target cells
         double prev_size = 0, prev_count = 0, dim = 2.0;
@@ -107,8 +110,8 @@ Grid<T> choose_grid(const Relative<T>& r, int64_t k, int64_t target, const doubl
             double next = size * std::pow(count / aim, 1.0 / dim);
             if (too_small > 0 && std::isfinite(too_large) && !(next > too_small && next < too_large))
                 next = std::sqrt(too_small * too_large);
-            next = std::max(next, min_size);
-            if (next == size) break;
+            next = std::clamp(next, min_size, best_size_limit);
+            if (!std::isfinite(next) || next == size) break;
             prev_size = size;
             prev_count = count;
             size = next;

@@ -126,6 +126,15 @@ void make_relative(const Cloud<T>& c, const char* what, Relative<T>& r) {
     }
     if (!finite) bounds_of_finite(c, what);  // throws, naming the first bad point
     for (int a = 0; a < 3; ++a) {
+        // Coordinates relative to the minimum are computed in the input's precision; a spread
+        // that overflows it would turn them into inf.
+        const T spread = static_cast<T>(r.bounds.hi[a]) - static_cast<T>(r.bounds.lo[a]);
+        if (!(spread - spread == T(0)))
+            throw std::invalid_argument(std::string(what) + ": the cloud spans " + std::to_string(r.bounds.lo[a]) +
+                                        " to " + std::to_string(r.bounds.hi[a]) + " along axis " + std::to_string(a) +
+                                        ", a range that overflows its precision; rescale it");
+    }
+    for (int a = 0; a < 3; ++a) {
         T* v = axes[a];
         const T lo = static_cast<T>(r.bounds.lo[a]);
         for (int64_t i = 0; i < n; ++i) v[i] -= lo;
@@ -144,7 +153,8 @@ struct Grid {
     // so that the loops calling it vectorise.
     int32_t coord(T v, int a) const {
         const int32_t i = static_cast<int32_t>((v + shift[a]) * inv);
-        return i < dims[a] - 1 ? i : dims[a] - 1;
+        const int32_t top = i < dims[a] - 1 ? i : dims[a] - 1;
+        return top > 0 ? top : 0;  // never off the grid, whatever the rounding
     }
     int32_t linear(int32_t ix, int32_t iy, int32_t iz) const {
         return (ix + int32_t(kBorder)) + stride_y * (iy + int32_t(kBorder)) + stride_z * (iz + int32_t(kBorder));
@@ -160,8 +170,9 @@ Grid<T> make_grid(const Bounds& b, double size, const double shift[3], int64_t d
     g.inv = static_cast<T>(1.0 / size);
     double cells = 1;
     for (int a = 0; a < 3; ++a) {
-        g.shift[a] = static_cast<T>(shift[a] * size);
-        const double span = std::floor((b.extent(a) + shift[a] * size) / size) + 1.0;
+        const double offset = shift[a] > 0 ? shift[a] * size : 0.0;  // 0 * inf would be NaN
+        g.shift[a] = static_cast<T>(offset);
+        const double span = std::floor((b.extent(a) + offset) / size) + 1.0;
         if (!(span <= static_cast<double>(kMaxCellsPerAxis)))
             throw std::invalid_argument(std::string(what) + ": cell size " + std::to_string(size) +
                                         " is too small for the cloud's extent of " +
@@ -286,6 +297,9 @@ OCCBENCH_INLINE void dense_cells_body(const Relative<T>& r, const Grid<T>& g, in
         ix = ix < mx ? ix : mx;
         iy = iy < my ? iy : my;
         iz = iz < mz ? iz : mz;
+        ix = ix > 0 ? ix : 0;
+        iy = iy > 0 ? iy : 0;
+        iz = iz > 0 ? iz : 0;
         lin[i] = base + ix + sy_ * iy + sz_ * iz;
     }
 }

@@ -1,0 +1,126 @@
+"""Hypothesis drives the samplers and their native entry points over shapes, dtypes,
+duplicates and extreme coordinates: every call returns a valid answer or a ValueError."""
+
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from completion.sampling import _native, cell_ifps, cell_sample, ifps
+
+SETTINGS = settings(
+    # OCCBENCH_FUZZ_EXAMPLES=5000 pytest tests/completion/sampling/test_fuzz.py for a long run
+    max_examples=int(os.environ.get("OCCBENCH_FUZZ_EXAMPLES", "150")),
+    deadline=None,
+    # `reference` only hands out pure functions, so sharing it between examples is safe
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+
+coordinates = st.one_of(
+    st.floats(-1e3, 1e3, allow_nan=False, width=32),
+    st.sampled_from([0.0, 1e-30, -1e-30, 1e30, -1e30, 3.4e38, -3.4e38, 1e-45]),
+)
+
+
+@st.composite
+def clouds(draw):
+    dtype = draw(st.sampled_from([np.float32, np.float64]))
+    n = draw(st.integers(1, 300))
+    if draw(st.booleans()):  # few distinct points, many repeats
+        distinct = draw(arrays(dtype, (draw(st.integers(1, 5)), 3), elements=coordinates))
+        points = distinct[draw(arrays(np.int64, n, elements=st.integers(0, len(distinct) - 1)))]
+    else:
+        points = draw(arrays(dtype, (n, 3), elements=coordinates))
+    if draw(st.booleans()):
+        points = np.asfortranarray(points)
+    return points
+
+
+def assert_valid(indices, n, k):
+    assert indices.dtype == np.int64 and indices.shape == (k,)
+    assert len(np.unique(indices)) == k
+    assert indices.min() >= 0 and indices.max() < n
+
+
+@SETTINGS
+@given(points=clouds(), data=st.data())
+def test_ifps_and_cell_ifps_always_give_k_distinct_indices(points, data):
+    n = len(points)
+    k = data.draw(st.integers(1, n))
+    assert_valid(ifps(points, k, start=data.draw(st.integers(0, n - 1))), n, k)
+    fill = data.draw(st.sampled_from([1.0, 0.9, 0.5, 0.01]))
+    rep = data.draw(st.sampled_from(["centre", "centroid"]))
+    try:
+        got = cell_ifps(points, k, fill=fill, representative=rep, seed=data.draw(st.integers(0, 3)))
+    except ValueError as error:  # only a spread beyond the dtype's range is refused
+        assert "overflows its precision" in str(error)
+        with np.errstate(over="ignore"):
+            spread = points.max(axis=0) - points.min(axis=0)
+        assert not np.isfinite(spread).all()
+        return
+    assert_valid(got, n, k)
+
+
+@SETTINGS
+@given(points=clouds(), size=st.floats(1e-6, 1e6))
+def test_cell_sample_gives_distinct_valid_indices_or_a_clear_error(points, size):
+    try:
+        got = cell_sample(points, size)
+    except ValueError as error:
+        assert "too small for the cloud's extent" in str(error) or "overflows its precision" in str(error)
+        return
+    assert len(np.unique(got)) == len(got) >= 1
+    assert got.max() < len(points)
+
+
+@SETTINGS
+@given(points=clouds(), data=st.data())
+def test_ifps_matches_the_reference_on_fuzzed_clouds(points, data, reference):
+    with np.errstate(over="ignore"):
+        squares_overflow = not np.isfinite(points.astype(np.float64) ** 2).all()
+    if squares_overflow:
+        return  # overflow to inf makes many exact ties; covered by the test above
+    k = data.draw(st.integers(1, min(len(points), 40)))
+    np.testing.assert_array_equal(ifps(points, k), reference.ifps(points, k))
+
+
+@SETTINGS
+@given(
+    n=st.integers(0, 50),
+    k=st.integers(-2, 60),
+    start=st.integers(-2, 60),
+    threads=st.integers(-1, 4),
+    size=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.just(0.0)),
+    shift=st.one_of(st.floats(-1, 2), st.just(float("nan"))),
+    fill=st.one_of(st.floats(-1, 2), st.just(float("nan"))),
+    poison=st.sampled_from([None, np.nan, np.inf]),
+)
+def test_native_entry_points_never_crash(n, k, start, threads, size, shift, fill, poison):
+    points = np.random.default_rng(n).random((n, 3))
+    if poison is not None and n:
+        points[n // 2, 1] = poison
+    for suffix, cloud in (("f32", points.astype(np.float32)), ("f64", points)):
+        calls = [
+            (f"ifps_{suffix}", ([cloud], k, [start], threads)),
+            (f"cell_sample_{suffix}", ([cloud], size, "centre", threads)),
+            (f"cell_ifps_{suffix}", ([cloud, cloud], k, fill, "centroid", [(shift,) * 3] * 2, threads)),
+        ]
+        for name, args in calls:
+            try:
+                result = getattr(_native, name)(*args)
+            except ValueError:
+                continue
+            assert all(r.dtype == np.int64 for r in (result[0] if isinstance(result, tuple) else result))
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_extreme_magnitudes(dtype):
+    big = np.finfo(dtype).max / 2
+    points = np.array([[-big, 0, 0], [big, 0, 0], [0, big, 0], [0, 0, -big], [1, 1, 1]], dtype=dtype)
+    assert_valid(ifps(points, 5), 5, 5)
+    assert_valid(cell_ifps(points, 3), 5, 3)
+    tiny = np.random.default_rng(0).random((100, 3)).astype(dtype) * np.finfo(dtype).tiny
+    assert_valid(cell_ifps(tiny, 40), 100, 40)

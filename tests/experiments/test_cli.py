@@ -1,0 +1,38 @@
+import json
+import shutil
+import subprocess
+
+import pytest
+
+from experiments.cli import main
+
+
+def test_bench_sampling_prints_the_table_and_writes_json(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    code = main(
+        ["bench", "sampling", "--sizes", "2048", "--shapes", "car_scan", "--methods", "cell_ifps", "ifps",
+         "--repeats", "1", "--json", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "car_scan, n = 2048" in printed and "cell_ifps" in printed and f"wrote {out}" in printed
+    assert json.loads(out.read_text())["rows"][0]["n"] == 2048
+
+
+def test_errors_are_a_message_and_a_non_zero_exit(tmp_path, capsys):
+    assert main(["bench", "sampling", "--methods", "cell_ifps", "ifps", "magic", "--repeats", "1"]) == 2
+    assert "not available here" in capsys.readouterr().err
+    missing = tmp_path / "no" / "such" / "dir" / "x.json"
+    assert main(["bench", "sampling", "--json", str(missing)]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["bench", "sampling", "--repeats", "-3"])
+    assert exit_.value.code == 2
+    assert "positive integer" in capsys.readouterr().err
+
+
+def test_console_script_is_installed():
+    script = shutil.which("occbench")
+    assert script, "the occbench console script is not on PATH"
+    done = subprocess.run([script, "bench", "sampling", "--help"], capture_output=True, text=True)
+    assert done.returncode == 0 and "--repeats" in done.stdout

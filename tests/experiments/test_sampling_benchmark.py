@@ -1,0 +1,70 @@
+import json
+
+import numpy as np
+import pytest
+
+from experiments import sampling_benchmark as bench
+
+
+def test_quality_matches_brute_force(rng):
+    points = rng.random((400, 3))
+    samples = points[:50]
+    d = np.linalg.norm(points[:, None] - samples[None], axis=2)
+    q = bench.quality(points, samples)
+    assert q.coverage == pytest.approx(d.min(axis=1).max())
+    # samples are points of the cloud, so the samples->points half is zero
+    assert q.chamfer == pytest.approx(np.mean(d.min(axis=1) ** 2))
+    shifted = bench.quality(points, samples + 0.01)
+    assert shifted.chamfer > q.chamfer * 0 + np.mean(d.min(axis=1) ** 2) - 1e-12
+
+
+def test_a_small_run_gives_rows_ratios_and_targets(tmp_path):
+    report = bench.run_sampling_benchmark(
+        sizes=[2048], shapes=["box_surface"], methods=["cell_ifps", "ifps", "ifps_reference"], repeats=2
+    )
+    rows = {r.method: r for r in report.rows}
+    assert set(rows) == {"cell_ifps", "ifps", "ifps_reference"}
+    assert rows["ifps"].coverage_ratio == (1.0, 1.0) and rows["ifps"].chamfer_ratio == (1.0, 1.0)
+    assert rows["ifps_reference"].coverage_ratio[0] == 1.0  # the same first stage as ifps
+    assert rows["cell_ifps"].speedup_of_cell_ifps == 1.0
+    assert rows["ifps_reference"].speedup_of_cell_ifps > 10  # a torch loop against native code
+    assert all(r.counts == (1024, 512) for r in report.rows)
+    quality = [t for t in report.targets if "coverage" in t.description]
+    assert len(quality) == 1 and "n=2048" in quality[0].description
+    text = bench.format_report(report)
+    assert "box_surface, n = 2048" in text and "targets:" in text
+    path = tmp_path / "bench.json"
+    bench.write_json(report, path)
+    loaded = json.loads(path.read_text())
+    assert len(loaded["rows"]) == 3 and loaded["environment"]["fps_kernel"] in ("avx2", "scalar")
+
+
+def test_targets_are_judged_from_the_rows():
+    def row(method, ms, n=10048, cov=(1.0, 1.0), cd=(1.0, 1.0)):
+        return bench.Row("car_scan", n, method, ms, 21, (1024, 512), cov, cd)
+
+    rows = [
+        row("cell_ifps", 0.2, cov=(1.1, 1.4), cd=(1.04, 1.2)),
+        row("ifps", 1.0),
+        row("fpsample_bucket", 2.5),
+        row("fpsample_plain", 1.5),
+        row("ifps_reference", 150.0),
+    ]
+    by = {t.description.split(": ", 1)[1]: t for t in bench.check_targets(rows)}
+    assert by["cell_ifps >= 10x faster than fpsample_bucket"].met  # 12.5x
+    assert by["cell_ifps >= 500x faster than ifps_reference"].met  # 750x
+    assert not by["ifps >= 2x faster than fpsample_plain"].met  # 1.5x
+    assert by["cell_ifps coverage <= 1.15x and Chamfer <= 1.05x of IFPS"].met  # stage 1 only
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="at least 1024 points"):
+        bench.run_sampling_benchmark(sizes=[1000])
+    with pytest.raises(ValueError, match="unknown shape"):
+        bench.run_sampling_benchmark(shapes=["sphere"])
+    with pytest.raises(ValueError, match="not available here"):
+        bench.run_sampling_benchmark(methods=["cell_ifps", "ifps", "magic"])
+    with pytest.raises(ValueError, match="needs 'cell_ifps'"):
+        bench.run_sampling_benchmark(methods=["ifps"])
+    with pytest.raises(ValueError, match="repeats"):
+        bench.run_sampling_benchmark(repeats=0)
