@@ -93,7 +93,13 @@ def test_native_code_is_clean_under_address_sanitizer(tmp_path):
     if not (ROOT / "CMakeLists.txt").exists():
         pytest.skip("needs the source tree (CMakeLists.txt) to rebuild the native module")
     cmake = shutil.which("cmake")
-    assert cmake, "cmake is needed to build the AddressSanitizer module (pip install cmake)"
+    assert cmake, "cmake is needed to build the AddressSanitizer module: pip install '.[dev]'"
+    nanobind = subprocess.run(
+        [sys.executable, "-m", "nanobind", "--cmake_dir"], capture_output=True, text=True
+    )
+    assert nanobind.returncode == 0, (
+        "nanobind is needed to build the AddressSanitizer module: pip install '.[dev]'"
+    )
     build = tmp_path / "build"
     configure = [
         cmake, "-S", str(ROOT), "-B", str(build), "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
