@@ -7,8 +7,8 @@
 // clamped to [1, 2.5] and trusted only between counts more than 10% apart, since counts jitter
 // with the grid's phase), or bisects geometrically the bracket of sizes known to give too many
 // and too few cells when the power law leaves it. The search stops at the first count inside
-// [fill * k - k/16, fill * k], or after 8 passes keeping the largest count not above it.
-// Counting stops early past 2k cells and extrapolates.
+// [fill * k - k/16, fill * k] (k/8 from the third pass on), or after 6 passes keeping the
+// largest count not above fill * k. Counting stops early past 2k cells and extrapolates.
 //
 // Correction. The k - count missing points are added by exact farthest point steps: each
 // added point is the one farthest from everything chosen so far (the representatives and the
@@ -39,7 +39,7 @@ struct CellIfpsInfo {
     int passes = 0;        // counting passes of the cell size search
 };
 
-constexpr int kMaxSearchPasses = 8;
+constexpr int kMaxSearchPasses = 6;
 
 // Cell sample of `r` at a fixed cell size: input indices of the representatives, by slot.
 template <class T>
@@ -57,7 +57,7 @@ std::vector<int64_t> cell_sample(const Relative<T>& r, double size, Representati
     return out;
 }
 
-// Searches the cell size whose count lands in [target - k/16, target]. Returns the grid and
+// Searches the cell size whose count lands just under target. Returns the grid and
 // leaves its cell assignment in `pass` (dense grids) for group_by_cell.
 template <class T>
 Grid<T> choose_grid(const Relative<T>& r, int64_t k, int64_t target, const double shift[3], CellPass& pass,
@@ -81,8 +81,12 @@ Grid<T> choose_grid(const Relative<T>& r, int64_t k, int64_t target, const doubl
         const double area = ex * ey + ey * ez + ex * ez;
         double size = ext * (area > 0 ? std::sqrt(area / double(target)) : 1.0 / double(target));
         size = std::max(size, min_size);
-        const double accept_from = double(std::max<int64_t>(1, target - std::max<int64_t>(1, k / 16)));
-        const double aim = 0.5 * (accept_from + double(target));
+        // Counts of sparse scans jump with the cell size (rings alias with the grid), so the
+        // band of accepted counts widens from k/16 to k/8 below the target after two passes.
+        auto accept_from = [&](int pass) {
+            return double(std::max<int64_t>(1, target - std::max<int64_t>(1, k / (pass < 2 ? 16 : 8))));
+        };
+        const double aim = 0.5 * (accept_from(0) + double(target));
         double too_small = 0.0, too_large = INFINITY;  // sizes known to give > and <= target cells
         double prev_size = 0, prev_count = 0, dim = 2.0;
         for (int p = 0; p < kMaxSearchPasses; ++p) {
@@ -96,7 +100,7 @@ Grid<T> choose_grid(const Relative<T>& r, int64_t k, int64_t target, const doubl
                     best_shift = shift;
                 }
                 too_large = std::min(too_large, size);
-                if (count >= accept_from) {
+                if (count >= accept_from(p)) {
                     info.cell_size = size;
                     return g;
                 }

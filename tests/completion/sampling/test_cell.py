@@ -63,7 +63,7 @@ def test_cell_ifps_is_cells_then_exact_farthest_point_steps(reference, represent
     points = scan(4000, np.float64)
     r = cell_ifps_details(points, 700, fill=fill, representative=representative)
     assert r.cells + r.added == 700 and r.cells <= int(fill * 700)
-    assert r.cells >= int(fill * 700) - 700 // 16 or r.passes == 8
+    assert r.cells >= int(fill * 700) - 700 // 8 or r.passes == 6  # the search band, or gave up
     cells = cell_sample(points, r.cell_size, representative=representative)
     np.testing.assert_array_equal(r.indices[: r.cells], cells)
     np.testing.assert_array_equal(r.indices, reference.fps_continue(points, cells, 700))
