@@ -11,13 +11,14 @@ def numpy_ifps(points: np.ndarray, k: int, start: int = 0) -> np.ndarray:
     p = np.asarray(points)
     dist = np.full(len(p), np.inf, dtype=p.dtype)
     chosen = [start]
-    for _ in range(1, k):
-        last = p[chosen[-1]]
-        dist[chosen[-1]] = -1
-        d = (p[:, 0] - last[0]) ** 2 + (p[:, 1] - last[1]) ** 2
-        d = d + (p[:, 2] - last[2]) ** 2
-        np.minimum(dist, d, out=dist)
-        chosen.append(int(np.argmax(dist)))
+    with np.errstate(over="ignore"):  # huge coordinates square to inf, as in the native code
+        for _ in range(1, k):
+            last = p[chosen[-1]]
+            dist[chosen[-1]] = -1
+            d = (p[:, 0] - last[0]) ** 2 + (p[:, 1] - last[1]) ** 2
+            d = d + (p[:, 2] - last[2]) ** 2
+            np.minimum(dist, d, out=dist)
+            chosen.append(int(np.argmax(dist)))
     return np.array(chosen, dtype=np.int64)
 
 
