@@ -127,6 +127,24 @@ Grid<T> choose_grid(const Relative<T>& r, int64_t k, int64_t target, const doubl
     return g;
 }
 
+// Restores a max-heap (std::make_heap order) whose first element's key has fallen.
+template <class Entry>
+void sift_down_top(std::vector<Entry>& heap) {
+    const size_t n = heap.size();
+    if (n < 2) return;
+    Entry moving = heap[0];
+    size_t at = 0;
+    for (;;) {
+        size_t child = 2 * at + 1;
+        if (child >= n) break;
+        if (child + 1 < n && heap[child] < heap[child + 1]) ++child;
+        if (!(moving < heap[child])) break;
+        heap[at] = heap[child];
+        at = child;
+    }
+    heap[at] = moving;
+}
+
 // Adds `m` points to the cell sample by exact farthest point steps, writing their input
 // indices to out[0..m). `rep` holds each slot's representative as a layout position.
 template <class T>
@@ -255,12 +273,11 @@ void add_farthest(const CellLayout<T>& L, const Grid<T>& g, const CellIndex& ind
             top.stamp = now;
         }
         top.key = dist[farthest_in(top.slot)];
-        // the key only fell: sift the top down (a cell with nothing left to add drops out)
-        std::pop_heap(heap.begin(), heap.end());
-        if (heap.back().key < T(0))
+        if (top.key < T(0)) {  // nothing left to add in this cell
+            top = heap.back();
             heap.pop_back();
-        else
-            std::push_heap(heap.begin(), heap.end());
+        }
+        sift_down_top(heap);  // the key only fell
     }
 }
 
