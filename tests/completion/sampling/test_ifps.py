@@ -123,3 +123,37 @@ def test_mixed_dtypes_in_a_list_are_promoted(rng):
     got = ifps([a, b], 10)
     np.testing.assert_array_equal(got[0], ifps(a.astype(np.float64), 10))
     np.testing.assert_array_equal(got[1], ifps(b, 10))
+
+
+def test_native_calls_release_the_gil(rng):
+    """While a long native call runs in one thread, another Python thread keeps running.
+
+    Holding the GIL, the call would let the other thread run for at most about one switch
+    interval (before the call starts); released, that thread runs for the whole call, which
+    lasts many intervals.
+    """
+    import sys
+    import time
+
+    def ticks_for(seconds):
+        ticks, end = 0, time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            ticks += 1
+        return ticks
+
+    interval_ticks = ticks_for(sys.getswitchinterval())
+    points = rng.random((200_000, 3)).astype(np.float32)
+    start = time.perf_counter()
+    ifps(points, 100)
+    call_seconds = (time.perf_counter() - start) * 20  # the call below takes 20x longer
+    assert call_seconds > 20 * sys.getswitchinterval(), "the machine is too fast for this test's call"
+
+    done = threading.Event()
+    worker = threading.Thread(target=lambda: (ifps(points, 2000), done.set()))
+    ticks_during = 0
+    worker.start()
+    while not done.is_set():
+        ticks_during += 1
+        time.perf_counter()  # the same work per tick as in ticks_for
+    worker.join()
+    assert ticks_during > 5 * interval_ticks
