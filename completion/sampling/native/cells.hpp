@@ -40,64 +40,67 @@ struct Relative {
     int64_t n = 0;
 };
 
+#ifdef __SSE2__
+// The SSE2 operations of range_of, for 4 floats or 2 doubles a vector.
+template <class T>
+struct Sse2;
+
+template <>
+struct Sse2<float> {
+    using V = __m128;
+    static constexpr int kLanes = 4;
+    static V set1(float v) { return _mm_set1_ps(v); }
+    static V load(const float* p) { return _mm_loadu_ps(p); }
+    static V min(V a, V b) { return _mm_min_ps(a, b); }
+    static V max(V a, V b) { return _mm_max_ps(a, b); }
+    static V non_finite(V bad, V x) { return _mm_or_ps(bad, _mm_cmpunord_ps(_mm_sub_ps(x, x), _mm_sub_ps(x, x))); }
+    static bool none(V mask) { return _mm_movemask_ps(mask) == 0; }
+    static V zero() { return _mm_setzero_ps(); }
+};
+
+template <>
+struct Sse2<double> {
+    using V = __m128d;
+    static constexpr int kLanes = 2;
+    static V set1(double v) { return _mm_set1_pd(v); }
+    static V load(const double* p) { return _mm_loadu_pd(p); }
+    static V min(V a, V b) { return _mm_min_pd(a, b); }
+    static V max(V a, V b) { return _mm_max_pd(a, b); }
+    static V non_finite(V bad, V x) { return _mm_or_pd(bad, _mm_cmpunord_pd(_mm_sub_pd(x, x), _mm_sub_pd(x, x))); }
+    static bool none(V mask) { return _mm_movemask_pd(mask) == 0; }
+    static V zero() { return _mm_setzero_pd(); }
+};
+#endif
+
 // Minimum and maximum of v[0..n), n >= 1; false if any value is NaN or inf (then lo and hi
 // are meaningless). SSE2 is part of x86-64, so the vector path needs no CPU check.
-inline bool range_of(const float* v, int64_t n, float& lo, float& hi) {
+template <class T>
+bool range_of(const T* v, int64_t n, T& lo, T& hi) {
     int64_t i = 0;
-    float l = v[0], h = v[0];
+    T l = v[0], h = v[0];
     bool ok = true;
 #ifdef __SSE2__
-    __m128 vl = _mm_set1_ps(v[0]), vh = vl, bad = _mm_setzero_ps();
-    for (; i + 4 <= n; i += 4) {
-        const __m128 x = _mm_loadu_ps(v + i);
-        vl = _mm_min_ps(vl, x);
-        vh = _mm_max_ps(vh, x);
-        bad = _mm_or_ps(bad, _mm_cmpunord_ps(_mm_sub_ps(x, x), _mm_sub_ps(x, x)));
+    using S = Sse2<T>;
+    typename S::V vl = S::set1(v[0]), vh = vl, bad = S::zero();
+    for (; i + S::kLanes <= n; i += S::kLanes) {
+        const typename S::V x = S::load(v + i);
+        vl = S::min(vl, x);
+        vh = S::max(vh, x);
+        bad = S::non_finite(bad, x);
     }
-    alignas(16) float a[4], b[4];
-    _mm_store_ps(a, vl);
-    _mm_store_ps(b, vh);
-    for (int j = 0; j < 4; ++j) {
+    T a[S::kLanes], b[S::kLanes];
+    std::memcpy(a, &vl, sizeof a);
+    std::memcpy(b, &vh, sizeof b);
+    for (int j = 0; j < S::kLanes; ++j) {
         l = a[j] < l ? a[j] : l;
         h = b[j] > h ? b[j] : h;
     }
-    ok = _mm_movemask_ps(bad) == 0;
+    ok = S::none(bad);
 #endif
     for (; i < n; ++i) {
         l = v[i] < l ? v[i] : l;
         h = v[i] > h ? v[i] : h;
-        ok &= (v[i] - v[i]) == 0.0f;
-    }
-    lo = l;
-    hi = h;
-    return ok;
-}
-
-inline bool range_of(const double* v, int64_t n, double& lo, double& hi) {
-    int64_t i = 0;
-    double l = v[0], h = v[0];
-    bool ok = true;
-#ifdef __SSE2__
-    __m128d vl = _mm_set1_pd(v[0]), vh = vl, bad = _mm_setzero_pd();
-    for (; i + 2 <= n; i += 2) {
-        const __m128d x = _mm_loadu_pd(v + i);
-        vl = _mm_min_pd(vl, x);
-        vh = _mm_max_pd(vh, x);
-        bad = _mm_or_pd(bad, _mm_cmpunord_pd(_mm_sub_pd(x, x), _mm_sub_pd(x, x)));
-    }
-    alignas(16) double a[2], b[2];
-    _mm_store_pd(a, vl);
-    _mm_store_pd(b, vh);
-    for (int j = 0; j < 2; ++j) {
-        l = a[j] < l ? a[j] : l;
-        h = b[j] > h ? b[j] : h;
-    }
-    ok = _mm_movemask_pd(bad) == 0;
-#endif
-    for (; i < n; ++i) {
-        l = v[i] < l ? v[i] : l;
-        h = v[i] > h ? v[i] : h;
-        ok &= (v[i] - v[i]) == 0.0;
+        ok &= (v[i] - v[i]) == T(0);
     }
     lo = l;
     hi = h;

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -67,74 +68,86 @@ int64_t fps_step_scalar(FpsState<T>& s, int64_t last) {
 }
 
 #ifdef OCCBENCH_X86
-__attribute__((target("avx2"))) inline int64_t fps_step_avx2(FpsState<float>& s, int64_t last) {
-    s.dist[last] = -1.0f;
-    const __m256 px = _mm256_set1_ps(s.x[last]), py = _mm256_set1_ps(s.y[last]),
-                 pz = _mm256_set1_ps(s.z[last]);
-    __m256 best = _mm256_set1_ps(-std::numeric_limits<float>::infinity());
-    __m256i best_idx = _mm256_setzero_si256();
-    __m256i idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    const __m256i step = _mm256_set1_epi32(8);
-    const int64_t padded = static_cast<int64_t>(s.dist.size());
-    float* dist = s.dist.data();
-    for (int64_t i = 0; i < padded; i += 8) {
-        const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(&s.x[i]), px);
-        const __m256 dy = _mm256_sub_ps(_mm256_loadu_ps(&s.y[i]), py);
-        const __m256 dz = _mm256_sub_ps(_mm256_loadu_ps(&s.z[i]), pz);
-        const __m256 d = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
-                                       _mm256_mul_ps(dz, dz));
-        const __m256 m = _mm256_min_ps(d, _mm256_loadu_ps(dist + i));
-        _mm256_storeu_ps(dist + i, m);
-        const __m256 gt = _mm256_cmp_ps(m, best, _CMP_GT_OQ);
-        best = _mm256_blendv_ps(best, m, gt);
-        best_idx = _mm256_blendv_epi8(best_idx, idx, _mm256_castps_si256(gt));
-        idx = _mm256_add_epi32(idx, step);
-    }
-    alignas(32) float lane_best[8];
-    alignas(32) int32_t lane_idx[8];
-    _mm256_store_ps(lane_best, best);
-    _mm256_store_si256(reinterpret_cast<__m256i*>(lane_idx), best_idx);
-    int64_t arg = lane_idx[0];
-    float top = lane_best[0];
-    for (int l = 1; l < 8; ++l) {
-        if (lane_best[l] > top || (lane_best[l] == top && lane_idx[l] < arg)) {
-            top = lane_best[l];
-            arg = lane_idx[l];
-        }
-    }
-    return arg;
-}
+#define OCCBENCH_AVX2 __attribute__((target("avx2"), always_inline))
 
-__attribute__((target("avx2"))) inline int64_t fps_step_avx2(FpsState<double>& s, int64_t last) {
-    s.dist[last] = -1.0;
-    const __m256d px = _mm256_set1_pd(s.x[last]), py = _mm256_set1_pd(s.y[last]),
-                  pz = _mm256_set1_pd(s.z[last]);
-    __m256d best = _mm256_set1_pd(-std::numeric_limits<double>::infinity());
-    __m256i best_idx = _mm256_setzero_si256();
-    __m256i idx = _mm256_setr_epi64x(0, 1, 2, 3);
-    const __m256i step = _mm256_set1_epi64x(4);
-    const int64_t padded = static_cast<int64_t>(s.dist.size());
-    double* dist = s.dist.data();
-    for (int64_t i = 0; i < padded; i += 4) {
-        const __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(&s.x[i]), px);
-        const __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(&s.y[i]), py);
-        const __m256d dz = _mm256_sub_pd(_mm256_loadu_pd(&s.z[i]), pz);
-        const __m256d d = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
-                                        _mm256_mul_pd(dz, dz));
-        const __m256d m = _mm256_min_pd(d, _mm256_loadu_pd(dist + i));
-        _mm256_storeu_pd(dist + i, m);
-        const __m256d gt = _mm256_cmp_pd(m, best, _CMP_GT_OQ);
-        best = _mm256_blendv_pd(best, m, gt);
-        best_idx = _mm256_blendv_epi8(best_idx, idx, _mm256_castpd_si256(gt));
-        idx = _mm256_add_epi64(idx, step);
+// The AVX2 operations of one FPS step, for 8 floats or 4 doubles a vector; lane indices are
+// int32 for floats and int64 for doubles.
+template <class T>
+struct Avx2;
+
+template <>
+struct Avx2<float> {
+    using V = __m256;
+    using Index = int32_t;
+    static constexpr int kLanes = 8;
+    OCCBENCH_AVX2 static V set1(float v) { return _mm256_set1_ps(v); }
+    OCCBENCH_AVX2 static V load(const float* p) { return _mm256_loadu_ps(p); }
+    OCCBENCH_AVX2 static void store(float* p, V v) { _mm256_storeu_ps(p, v); }
+    OCCBENCH_AVX2 static V sub(V a, V b) { return _mm256_sub_ps(a, b); }
+    OCCBENCH_AVX2 static V add(V a, V b) { return _mm256_add_ps(a, b); }
+    OCCBENCH_AVX2 static V mul(V a, V b) { return _mm256_mul_ps(a, b); }
+    OCCBENCH_AVX2 static V min(V a, V b) { return _mm256_min_ps(a, b); }
+    OCCBENCH_AVX2 static V greater(V a, V b) { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
+    OCCBENCH_AVX2 static V blend(V a, V b, V mask) { return _mm256_blendv_ps(a, b, mask); }
+    OCCBENCH_AVX2 static __m256i lane_indices() { return _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7); }
+    OCCBENCH_AVX2 static __m256i next(__m256i i) { return _mm256_add_epi32(i, _mm256_set1_epi32(kLanes)); }
+    OCCBENCH_AVX2 static __m256i blend_index(__m256i a, __m256i b, V mask) {
+        return _mm256_blendv_epi8(a, b, _mm256_castps_si256(mask));
     }
-    alignas(32) double lane_best[4];
-    alignas(32) int64_t lane_idx[4];
-    _mm256_store_pd(lane_best, best);
-    _mm256_store_si256(reinterpret_cast<__m256i*>(lane_idx), best_idx);
+};
+
+template <>
+struct Avx2<double> {
+    using V = __m256d;
+    using Index = int64_t;
+    static constexpr int kLanes = 4;
+    OCCBENCH_AVX2 static V set1(double v) { return _mm256_set1_pd(v); }
+    OCCBENCH_AVX2 static V load(const double* p) { return _mm256_loadu_pd(p); }
+    OCCBENCH_AVX2 static void store(double* p, V v) { _mm256_storeu_pd(p, v); }
+    OCCBENCH_AVX2 static V sub(V a, V b) { return _mm256_sub_pd(a, b); }
+    OCCBENCH_AVX2 static V add(V a, V b) { return _mm256_add_pd(a, b); }
+    OCCBENCH_AVX2 static V mul(V a, V b) { return _mm256_mul_pd(a, b); }
+    OCCBENCH_AVX2 static V min(V a, V b) { return _mm256_min_pd(a, b); }
+    OCCBENCH_AVX2 static V greater(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_GT_OQ); }
+    OCCBENCH_AVX2 static V blend(V a, V b, V mask) { return _mm256_blendv_pd(a, b, mask); }
+    OCCBENCH_AVX2 static __m256i lane_indices() { return _mm256_setr_epi64x(0, 1, 2, 3); }
+    OCCBENCH_AVX2 static __m256i next(__m256i i) { return _mm256_add_epi64(i, _mm256_set1_epi64x(kLanes)); }
+    OCCBENCH_AVX2 static __m256i blend_index(__m256i a, __m256i b, V mask) {
+        return _mm256_blendv_epi8(a, b, _mm256_castpd_si256(mask));
+    }
+};
+
+// fps_step_scalar with a vector of lanes: each lane keeps its own farthest point (strictly
+// greater, so its first), and the lanes are merged by value, then lowest index.
+template <class T>
+__attribute__((target("avx2"))) int64_t fps_step_avx2(FpsState<T>& s, int64_t last) {
+    using A = Avx2<T>;
+    s.dist[last] = T(-1);
+    const typename A::V px = A::set1(s.x[last]), py = A::set1(s.y[last]), pz = A::set1(s.z[last]);
+    typename A::V best = A::set1(-std::numeric_limits<T>::infinity());
+    __m256i best_idx = _mm256_setzero_si256();
+    __m256i idx = A::lane_indices();
+    const int64_t padded = static_cast<int64_t>(s.dist.size());
+    T* dist = s.dist.data();
+    for (int64_t i = 0; i < padded; i += A::kLanes) {
+        const typename A::V dx = A::sub(A::load(&s.x[i]), px);
+        const typename A::V dy = A::sub(A::load(&s.y[i]), py);
+        const typename A::V dz = A::sub(A::load(&s.z[i]), pz);
+        const typename A::V d = A::add(A::add(A::mul(dx, dx), A::mul(dy, dy)), A::mul(dz, dz));
+        const typename A::V m = A::min(d, A::load(dist + i));
+        A::store(dist + i, m);
+        const typename A::V gt = A::greater(m, best);
+        best = A::blend(best, m, gt);
+        best_idx = A::blend_index(best_idx, idx, gt);
+        idx = A::next(idx);
+    }
+    alignas(32) T lane_best[A::kLanes];
+    alignas(32) typename A::Index lane_idx[A::kLanes];
+    std::memcpy(lane_best, &best, sizeof lane_best);
+    std::memcpy(lane_idx, &best_idx, sizeof lane_idx);
     int64_t arg = lane_idx[0];
-    double top = lane_best[0];
-    for (int l = 1; l < 4; ++l) {
+    T top = lane_best[0];
+    for (int l = 1; l < A::kLanes; ++l) {
         if (lane_best[l] > top || (lane_best[l] == top && lane_idx[l] < arg)) {
             top = lane_best[l];
             arg = lane_idx[l];
