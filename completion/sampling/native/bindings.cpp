@@ -14,7 +14,6 @@
 #include <cmath>
 #include <cstdint>
 #include <exception>
-#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -54,7 +53,8 @@ std::vector<Cloud<T>> views_of(const std::vector<CloudArray<T>>& arrays, const c
 }
 
 int checked_threads(int threads) {
-    if (threads < 1) throw std::invalid_argument("threads must be at least 1, got " + std::to_string(threads));
+    if (threads < 1)
+        throw std::invalid_argument("threads must be at least 1, got " + std::to_string(threads));
     return threads;
 }
 
@@ -83,17 +83,21 @@ void run_batch(size_t count, int threads, Work&& work) {
         } else {
             std::vector<std::thread> pool;
             pool.reserve(workers - 1);
-            for (size_t w = 1; w < workers; ++w) pool.emplace_back(loop);
+            for (size_t w = 1; w < workers; ++w)
+                pool.emplace_back(loop);
             loop();
-            for (auto& t : pool) t.join();
+            for (auto& t : pool)
+                t.join();
         }
     }
     for (size_t i = 0; i < count; ++i) {
-        if (!errors[i]) continue;
+        if (!errors[i])
+            continue;
         try {
             std::rethrow_exception(errors[i]);
         } catch (const std::invalid_argument& e) {
-            if (count == 1) throw;
+            if (count == 1)
+                throw;
             throw std::invalid_argument("cloud " + std::to_string(i) + ": " + e.what());
         }
     }
@@ -108,7 +112,8 @@ IndexArray to_numpy(std::vector<int64_t>&& v) {
 std::vector<IndexArray> to_numpy_all(std::vector<std::vector<int64_t>>& results) {
     std::vector<IndexArray> out;
     out.reserve(results.size());
-    for (auto& r : results) out.push_back(to_numpy(std::move(r)));
+    for (auto& r : results)
+        out.push_back(to_numpy(std::move(r)));
     return out;
 }
 
@@ -136,8 +141,10 @@ std::vector<IndexArray> ifps_batch(const std::vector<CloudArray<T>>& arrays, int
 }
 
 inline Representative representative_named(const std::string& name, const char* what) {
-    if (name == "centre") return Representative::kCentre;
-    if (name == "centroid") return Representative::kCentroid;
+    if (name == "centre")
+        return Representative::kCentre;
+    if (name == "centroid")
+        return Representative::kCentroid;
     throw std::invalid_argument(std::string(what) + ": representative must be 'centre' or 'centroid', got '" +
                                 name + "'");
 }
@@ -177,7 +184,8 @@ std::tuple<std::vector<IndexArray>, std::vector<Info>> cell_ifps_batch(
     for (const auto& [sx, sy, sz] : shifts)
         for (double v : {sx, sy, sz})
             if (!(v >= 0.0 && v < 1.0))
-                throw std::invalid_argument("cell_ifps: grid shifts must lie in [0, 1), got " + std::to_string(v));
+                throw std::invalid_argument("cell_ifps: grid shifts must lie in [0, 1), got " +
+                                            std::to_string(v));
     std::vector<std::vector<int64_t>> results(clouds.size());
     std::vector<Info> infos(clouds.size());
     run_batch(clouds.size(), threads, [&](size_t i) {
@@ -212,6 +220,7 @@ NB_MODULE(_native, m) {
     m.doc() = "Native point samplers of occbench (see completion.sampling for the Python API).";
     bind_dtype<float>(m, "f32");
     bind_dtype<double>(m, "f64");
-    m.def("fps_kernel", []() { return std::string(fps_kernel_name()); },
-          "The FPS kernel this CPU runs: 'avx2' or 'scalar'.");
+    m.def(
+        "fps_kernel", []() { return std::string(fps_kernel_name()); },
+        "The FPS kernel this CPU runs: 'avx2' or 'scalar'.");
 }

@@ -53,7 +53,8 @@ std::vector<int64_t> cell_sample(const Relative<T>& r, double size, Representati
     std::vector<int32_t> rep;
     representatives(layout, g, how, rep);
     std::vector<int64_t> out(rep.size());
-    for (size_t s = 0; s < rep.size(); ++s) out[s] = layout.order[rep[s]];
+    for (size_t s = 0; s < rep.size(); ++s)
+        out[s] = layout.order[rep[s]];
     return out;
 }
 
@@ -109,13 +110,15 @@ Grid<T> choose_grid(const Relative<T>& r, int64_t k, int64_t target, const doubl
             }
             if (p > 0 && std::abs(std::log(prev_count / count)) > 0.1 && prev_size != size) {
                 const double d = std::log(prev_count / count) / std::log(size / prev_size);
-                if (std::isfinite(d)) dim = std::clamp(d, 1.0, 2.5);
+                if (std::isfinite(d))
+                    dim = std::clamp(d, 1.0, 2.5);
             }
             double next = size * std::pow(count / aim, 1.0 / dim);
             if (too_small > 0 && std::isfinite(too_large) && !(next > too_small && next < too_large))
                 next = std::sqrt(too_small * too_large);
             next = std::clamp(next, min_size, best_size_limit);
-            if (!std::isfinite(next) || next == size) break;
+            if (!std::isfinite(next) || next == size)
+                break;
             prev_size = size;
             prev_count = count;
             size = next;
@@ -131,14 +134,18 @@ Grid<T> choose_grid(const Relative<T>& r, int64_t k, int64_t target, const doubl
 template <class Entry>
 void sift_down_top(std::vector<Entry>& heap) {
     const size_t n = heap.size();
-    if (n < 2) return;
+    if (n < 2)
+        return;
     Entry moving = heap[0];
     size_t at = 0;
     for (;;) {
         size_t child = 2 * at + 1;
-        if (child >= n) break;
-        if (child + 1 < n && heap[child] < heap[child + 1]) ++child;
-        if (!(moving < heap[child])) break;
+        if (child >= n)
+            break;
+        if (child + 1 < n && heap[child] < heap[child + 1])
+            ++child;
+        if (!(moving < heap[child]))
+            break;
         heap[at] = heap[child];
         at = child;
     }
@@ -148,8 +155,8 @@ void sift_down_top(std::vector<Entry>& heap) {
 // Adds `m` points to the cell sample by exact farthest point steps, writing their input
 // indices to out[0..m). `rep` holds each slot's representative as a layout position.
 template <class T>
-void add_farthest(const CellLayout<T>& L, const Grid<T>& g, const CellIndex& index, const std::vector<int32_t>& rep,
-                  int64_t m, int64_t* out) {
+void add_farthest(const CellLayout<T>& L, const Grid<T>& g, const CellIndex& index,
+                  const std::vector<int32_t>& rep, int64_t m, int64_t* out) {
     const int64_t n = static_cast<int64_t>(L.order.size());
     const int64_t cells = L.cells();
     // Per layout position: an upper bound of the squared distance to the chosen set, exact
@@ -173,7 +180,8 @@ void add_farthest(const CellLayout<T>& L, const Grid<T>& g, const CellIndex& ind
     added_slot.reserve(m);
     // Added points by cell, as linked lists, and every cell's grid coordinates.
     thread_local std::vector<int32_t> tls[5];
-    std::vector<int32_t>&added_head = tls[0], &added_next = tls[1], &cell_x = tls[2], &cell_y = tls[3], &cell_z = tls[4];
+    std::vector<int32_t>&added_head = tls[0], &added_next = tls[1], &cell_x = tls[2], &cell_y = tls[3],
+    &cell_z = tls[4];
     added_head.assign(cells, -1);
     added_next.resize(m);
     cell_x.resize(cells);
@@ -215,25 +223,33 @@ void add_farthest(const CellLayout<T>& L, const Grid<T>& g, const CellIndex& ind
         const int32_t a = L.start[s], b = L.start[s + 1];
         auto lower_by_cell = [&](int64_t ox, int64_t oy, int64_t oz) {
             const int32_t t = index.find(g, cell_x[s] + ox, cell_y[s] + oy, cell_z[s] + oz);
-            if (t < 0) return;
-            if (ox | oy | oz) lower_by_point(s, rep[t]);
-            for (int32_t e = added_head[t]; e >= 0; e = added_next[e]) lower_by_point(s, added[e]);
+            if (t < 0)
+                return;
+            if (ox | oy | oz)
+                lower_by_point(s, rep[t]);
+            for (int32_t e = added_head[t]; e >= 0; e = added_next[e])
+                lower_by_point(s, added[e]);
         };
         for (int64_t oz = -1; oz <= 1; ++oz)
             for (int64_t oy = -1; oy <= 1; ++oy)
-                for (int64_t ox = -1; ox <= 1; ++ox) lower_by_cell(ox, oy, oz);
+                for (int64_t ox = -1; ox <= 1; ++ox)
+                    lower_by_cell(ox, oy, oz);
         bool far = false;
-        for (int32_t j = a; j < b; ++j) far |= dist[j] > edge2;
-        if (!far) return;
+        for (int32_t j = a; j < b; ++j)
+            far |= dist[j] > edge2;
+        if (!far)
+            return;
         for (int64_t oz = -2; oz <= 2; ++oz)
             for (int64_t oy = -2; oy <= 2; ++oy)
                 for (int64_t ox = -2; ox <= 2; ++ox)
-                    if (std::max({std::abs(ox), std::abs(oy), std::abs(oz)}) == 2) lower_by_cell(ox, oy, oz);
+                    if (std::max({std::abs(ox), std::abs(oy), std::abs(oz)}) == 2)
+                        lower_by_cell(ox, oy, oz);
     };
     auto farthest_in = [&](int64_t s) {
         int32_t arg = L.start[s];
         for (int32_t j = L.start[s] + 1; j < L.start[s + 1]; ++j)
-            if (dist[j] > dist[arg]) arg = j;
+            if (dist[j] > dist[arg])
+                arg = j;
         return arg;
     };
 
@@ -249,7 +265,8 @@ void add_farthest(const CellLayout<T>& L, const Grid<T>& g, const CellIndex& ind
     heap.reserve(cells);
     for (int64_t s = 0; s < cells; ++s) {
         const T key = dist[farthest_in(s)];
-        if (key >= T(0)) heap.push_back({key, int32_t(s), -1});
+        if (key >= T(0))
+            heap.push_back({key, int32_t(s), -1});
     }
     std::make_heap(heap.begin(), heap.end());
     while (static_cast<int64_t>(added.size()) < m) {
@@ -284,8 +301,8 @@ void add_farthest(const CellLayout<T>& L, const Grid<T>& g, const CellIndex& ind
 // Cell-IFPS of one cloud into out[0..k): the representatives by slot, then the added points.
 // `fill` is the share of k that cells should provide.
 template <class T>
-CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Representative how, const double shift[3],
-                            int64_t* out) {
+CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Representative how,
+                            const double shift[3], int64_t* out) {
     thread_local Relative<T> r_tls;
     thread_local CellPass pass_tls;
     thread_local CellLayout<T> layout_tls;
@@ -301,10 +318,13 @@ CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Represent
     std::vector<int32_t> rep;
     representatives(layout, g, how, rep);
     info.cells = static_cast<int64_t>(rep.size());
-    if (info.cells > k) throw std::logic_error("cell_ifps: the chosen grid has more than k cells");
-    for (int64_t s = 0; s < info.cells; ++s) out[s] = layout.order[rep[s]];
+    if (info.cells > k)
+        throw std::logic_error("cell_ifps: the chosen grid has more than k cells");
+    for (int64_t s = 0; s < info.cells; ++s)
+        out[s] = layout.order[rep[s]];
     info.added = k - info.cells;
-    if (info.added > 0) add_farthest(layout, g, index, rep, info.added, out + info.cells);
+    if (info.added > 0)
+        add_farthest(layout, g, index, rep, info.added, out + info.cells);
     return info;
 }
 

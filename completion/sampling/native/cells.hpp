@@ -3,9 +3,9 @@
 //
 // A grid is a cell size and an origin at the cloud's bounding-box minimum shifted down by a
 // fraction of a cell per axis. Point p lies in cell floor((p - lo + shift * size) / size),
-// evaluated in the input's precision the same way everywhere (Grid::coord, dense_cells). Occupied cells
-// are numbered ("slots") in the order of their first point in the input, which is also the
-// order of the sample. Grids of moderate size index cells in a dense array with a border of
+// evaluated in the input's precision the same way everywhere (Grid::coord, dense_cells).
+// Occupied cells are numbered ("slots") in the order of their first point in the input, which
+// is also the order of the sample. Grids of moderate size index cells in a dense array with a border of
 // two empty cells (so neighbour lookups need no bounds checks); larger ones use an
 // open-addressing hash of packed cell coordinates.
 #pragma once
@@ -53,7 +53,9 @@ struct Sse2<float> {
     static V load(const float* p) { return _mm_loadu_ps(p); }
     static V min(V a, V b) { return _mm_min_ps(a, b); }
     static V max(V a, V b) { return _mm_max_ps(a, b); }
-    static V non_finite(V bad, V x) { return _mm_or_ps(bad, _mm_cmpunord_ps(_mm_sub_ps(x, x), _mm_sub_ps(x, x))); }
+    static V non_finite(V bad, V x) {
+        return _mm_or_ps(bad, _mm_cmpunord_ps(_mm_sub_ps(x, x), _mm_sub_ps(x, x)));
+    }
     static bool none(V mask) { return _mm_movemask_ps(mask) == 0; }
     static V zero() { return _mm_setzero_ps(); }
 };
@@ -66,7 +68,9 @@ struct Sse2<double> {
     static V load(const double* p) { return _mm_loadu_pd(p); }
     static V min(V a, V b) { return _mm_min_pd(a, b); }
     static V max(V a, V b) { return _mm_max_pd(a, b); }
-    static V non_finite(V bad, V x) { return _mm_or_pd(bad, _mm_cmpunord_pd(_mm_sub_pd(x, x), _mm_sub_pd(x, x))); }
+    static V non_finite(V bad, V x) {
+        return _mm_or_pd(bad, _mm_cmpunord_pd(_mm_sub_pd(x, x), _mm_sub_pd(x, x)));
+    }
     static bool none(V mask) { return _mm_movemask_pd(mask) == 0; }
     static V zero() { return _mm_setzero_pd(); }
 };
@@ -127,28 +131,31 @@ void make_relative(const Cloud<T>& c, const char* what, Relative<T>& r) {
         r.bounds.lo[a] = static_cast<double>(lo);
         r.bounds.hi[a] = static_cast<double>(hi);
     }
-    if (!finite) bounds_of_finite(c, what);  // throws, naming the first bad point
+    if (!finite)
+        bounds_of_finite(c, what);  // throws, naming the first bad point
     for (int a = 0; a < 3; ++a) {
         // Coordinates relative to the minimum are computed in the input's precision; a spread
         // that overflows it would turn them into inf.
         const T spread = static_cast<T>(r.bounds.hi[a]) - static_cast<T>(r.bounds.lo[a]);
         if (!(spread - spread == T(0)))
-            throw std::invalid_argument(std::string(what) + ": the cloud spans " + std::to_string(r.bounds.lo[a]) +
-                                        " to " + std::to_string(r.bounds.hi[a]) + " along axis " + std::to_string(a) +
+            throw std::invalid_argument(std::string(what) + ": the cloud spans " +
+                                        std::to_string(r.bounds.lo[a]) + " to " +
+                                        std::to_string(r.bounds.hi[a]) + " along axis " + std::to_string(a) +
                                         ", a range that overflows its precision; rescale it");
     }
     for (int a = 0; a < 3; ++a) {
         T* v = axes[a];
         const T lo = static_cast<T>(r.bounds.lo[a]);
-        for (int64_t i = 0; i < n; ++i) v[i] -= lo;
+        for (int64_t i = 0; i < n; ++i)
+            v[i] -= lo;
     }
 }
 
 template <class T>
 struct Grid {
     T size, inv;
-    T shift[3];      // origin offset per axis, in the cloud's units (shift fraction * size)
-    int32_t dims[3]; // cells per axis covering the cloud
+    T shift[3];       // origin offset per axis, in the cloud's units (shift fraction * size)
+    int32_t dims[3];  // cells per axis covering the cloud
     bool dense;
     int32_t stride_y, stride_z;  // dense: linear index steps, border included (dense grids fit int32)
 
@@ -160,7 +167,8 @@ struct Grid {
         return top > 0 ? top : 0;  // never off the grid, whatever the rounding
     }
     int32_t linear(int32_t ix, int32_t iy, int32_t iz) const {
-        return (ix + int32_t(kBorder)) + stride_y * (iy + int32_t(kBorder)) + stride_z * (iz + int32_t(kBorder));
+        return (ix + int32_t(kBorder)) + stride_y * (iy + int32_t(kBorder)) +
+               stride_z * (iz + int32_t(kBorder));
     }
 };
 
@@ -220,7 +228,8 @@ struct CellIndex {
             }
         } else {
             uint64_t cap = 64;
-            while (cap < static_cast<uint64_t>(2 * max_cells)) cap <<= 1;
+            while (cap < static_cast<uint64_t>(2 * max_cells))
+                cap <<= 1;
             keys.assign(cap, kEmpty);
             hash_slot.resize(cap);
             mask = cap - 1;
@@ -228,7 +237,8 @@ struct CellIndex {
     }
 
     static uint64_t pack(int64_t ix, int64_t iy, int64_t iz) {
-        return static_cast<uint64_t>(ix) | (static_cast<uint64_t>(iy) << 21) | (static_cast<uint64_t>(iz) << 42);
+        return static_cast<uint64_t>(ix) | (static_cast<uint64_t>(iy) << 21) |
+               (static_cast<uint64_t>(iz) << 42);
     }
     static uint64_t hash(uint64_t key) { return (key * 0x9E3779B97F4A7C15ull) >> 17; }
 
@@ -236,7 +246,8 @@ struct CellIndex {
     int32_t hash_find_or_insert(uint64_t key, int32_t fresh) {
         for (uint64_t h = hash(key);; ++h) {
             const uint64_t e = h & mask;
-            if (keys[e] == key) return hash_slot[e];
+            if (keys[e] == key)
+                return hash_slot[e];
             if (keys[e] == kEmpty) {
                 keys[e] = key;
                 hash_slot[e] = fresh;
@@ -253,12 +264,15 @@ struct CellIndex {
             const int32_t lin = g.linear(int32_t(ix), int32_t(iy), int32_t(iz));
             return stamp[lin] == epoch ? dense_slot[lin] : -1;
         }
-        if (ix < 0 || iy < 0 || iz < 0 || ix >= g.dims[0] || iy >= g.dims[1] || iz >= g.dims[2]) return -1;
+        if (ix < 0 || iy < 0 || iz < 0 || ix >= g.dims[0] || iy >= g.dims[1] || iz >= g.dims[2])
+            return -1;
         const uint64_t key = pack(ix, iy, iz);
         for (uint64_t h = hash(key);; ++h) {
             const uint64_t e = h & mask;
-            if (keys[e] == key) return hash_slot[e];
-            if (keys[e] == kEmpty) return -1;
+            if (keys[e] == key)
+                return hash_slot[e];
+            if (keys[e] == kEmpty)
+                return -1;
         }
     }
 };
@@ -317,7 +331,8 @@ OCCBENCH_CLONES inline void dense_cells(const Relative<double>& r, const Grid<do
 // occupied and returns an estimate of the full count, extrapolated from the share counted so
 // far; otherwise the exact count. Leaves the points' dense cell indices in pass.lin.
 template <class T>
-double count_cells(const Relative<T>& r, const Grid<T>& g, int64_t stop_above, CellIndex& index, CellPass& pass) {
+double count_cells(const Relative<T>& r, const Grid<T>& g, int64_t stop_above, CellIndex& index,
+                   CellPass& pass) {
     const int64_t n = r.n;
     index.reset(g, std::min<int64_t>(n, stop_above + 1));
     int64_t count = 0;
@@ -332,7 +347,8 @@ double count_cells(const Relative<T>& r, const Grid<T>& g, int64_t stop_above, C
         for (int64_t i = 0; i < n; ++i) {
             if (stamp[lin[i]] != epoch) {
                 stamp[lin[i]] = epoch;
-                if (++count > stop_above) return double(count) * double(n) / double(i + 1);
+                if (++count > stop_above)
+                    return double(count) * double(n) / double(i + 1);
             }
         }
         return double(count);
@@ -348,10 +364,10 @@ double count_cells(const Relative<T>& r, const Grid<T>& g, int64_t stop_above, C
 // Occupied cells numbered in first-seen order ("slots"), with the points grouped by cell.
 template <class T>
 struct CellLayout {
-    std::vector<int32_t> slot_of;  // per point: its cell's slot
-    std::vector<int32_t> start;    // per slot: first position in `order`; start[cells] = n
-    std::vector<int32_t> order;    // point indices grouped by slot, ascending within a slot
-    std::vector<T> x, y, z;        // relative coordinates in `order`'s order
+    std::vector<int32_t> slot_of;        // per point: its cell's slot
+    std::vector<int32_t> start;          // per slot: first position in `order`; start[cells] = n
+    std::vector<int32_t> order;          // point indices grouped by slot, ascending within a slot
+    std::vector<T> x, y, z;              // relative coordinates in `order`'s order
     std::vector<int32_t> stream_pos[4];  // scratch of group_by_cell
     int64_t cells() const { return static_cast<int64_t>(start.size()) - 1; }
 };
@@ -363,7 +379,8 @@ struct CellLayout {
 // cloud, each with its own counters: consecutive points of a scan share cells, and a single
 // stream would chain every update to the previous one through memory.
 template <class T>
-void group_by_cell(const Relative<T>& r, const Grid<T>& g, CellIndex& index, const CellPass& pass, CellLayout<T>& out) {
+void group_by_cell(const Relative<T>& r, const Grid<T>& g, CellIndex& index, const CellPass& pass,
+                   CellLayout<T>& out) {
     const int64_t n = r.n;
     index.reset(g, n);
     out.slot_of.resize(n);
@@ -396,12 +413,15 @@ void group_by_cell(const Relative<T>& r, const Grid<T>& g, CellIndex& index, con
     constexpr int kStreams = 4;
     const int64_t bounds[kStreams + 1] = {0, n / 4, n / 2, 3 * n / 4, n};
     std::vector<int32_t>* pos = out.stream_pos;
-    for (int k = 0; k < kStreams; ++k) pos[k].assign(count, 0);
+    for (int k = 0; k < kStreams; ++k)
+        pos[k].assign(count, 0);
     const int64_t quarter = n / 4;
     for (int64_t i = 0; i < quarter; ++i)
-        for (int k = 0; k < kStreams; ++k) ++pos[k][slot_of[bounds[k] + i]];
+        for (int k = 0; k < kStreams; ++k)
+            ++pos[k][slot_of[bounds[k] + i]];
     for (int k = 0; k < kStreams; ++k)
-        for (int64_t i = bounds[k] + quarter; i < bounds[k + 1]; ++i) ++pos[k][slot_of[i]];
+        for (int64_t i = bounds[k] + quarter; i < bounds[k + 1]; ++i)
+            ++pos[k][slot_of[i]];
     out.start.resize(count + 1);
     int32_t at = 0;
     for (int32_t s = 0; s < count; ++s) {  // counts -> each stream's first position in the slot
@@ -421,7 +441,8 @@ void group_by_cell(const Relative<T>& r, const Grid<T>& g, CellIndex& index, con
             order[pos[k][slot_of[j]]++] = static_cast<int32_t>(j);
         }
     for (int k = 0; k < kStreams; ++k)
-        for (int64_t j = bounds[k] + quarter; j < bounds[k + 1]; ++j) order[pos[k][slot_of[j]]++] = static_cast<int32_t>(j);
+        for (int64_t j = bounds[k] + quarter; j < bounds[k + 1]; ++j)
+            order[pos[k][slot_of[j]]++] = static_cast<int32_t>(j);
     out.x.resize(n);
     out.y.resize(n);
     out.z.resize(n);
@@ -440,7 +461,8 @@ enum class Representative {
 
 // Per slot, the position in layout order of its representative (lowest index among ties).
 template <class T>
-void representatives(const CellLayout<T>& L, const Grid<T>& g, Representative how, std::vector<int32_t>& rep) {
+void representatives(const CellLayout<T>& L, const Grid<T>& g, Representative how,
+                     std::vector<int32_t>& rep) {
     const int64_t cells = L.cells();
     rep.resize(cells);
     for (int64_t s = 0; s < cells; ++s) {

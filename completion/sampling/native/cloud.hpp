@@ -27,14 +27,17 @@ struct Bounds {
     double extent(int axis) const { return hi[axis] - lo[axis]; }
     double max_extent() const {
         double e = extent(0);
-        if (extent(1) > e) e = extent(1);
-        if (extent(2) > e) e = extent(2);
+        if (extent(1) > e)
+            e = extent(1);
+        if (extent(2) > e)
+            e = extent(2);
         return e;
     }
 };
 
 inline void require_nonempty(int64_t n, const char* what) {
-    if (n <= 0) throw std::invalid_argument(std::string(what) + ": the cloud is empty (0 points)");
+    if (n <= 0)
+        throw std::invalid_argument(std::string(what) + ": the cloud is empty (0 points)");
 }
 
 inline void require_count(int64_t k, int64_t n, const char* what) {

@@ -165,7 +165,8 @@ inline bool cpu_has_avx2() {
 // Which kernel runs: "avx2" where the CPU has it, else "scalar". Both give the same indices.
 inline const char* fps_kernel_name() {
 #ifdef OCCBENCH_X86
-    if (cpu_has_avx2()) return "avx2";
+    if (cpu_has_avx2())
+        return "avx2";
 #endif
     return "scalar";
 }
