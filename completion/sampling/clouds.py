@@ -85,6 +85,13 @@ def check_count(k: Any, name: str = "k") -> int:
     return int(k)
 
 
+def check_number(value: Any, name: str) -> float:
+    """value as a float; a bool, string or other non-number is a TypeError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
+    return float(value)
+
+
 def check_k_fits(batch: Batch, k: int) -> None:
     for i, c in enumerate(batch.clouds):
         if k > c.shape[0]:

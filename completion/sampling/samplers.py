@@ -91,11 +91,7 @@ def cell_sample(
     the input; a batch gives a list, since counts differ.
     """
     batch = _clouds.as_batch(points)
-    if isinstance(cell_size, (bool, np.bool_)) or not isinstance(
-        cell_size, (int, float, np.integer, np.floating)
-    ):
-        raise TypeError(f"cell_size must be a number, got {type(cell_size).__name__} {cell_size!r}")
-    cell_size = float(cell_size)
+    cell_size = _clouds.check_number(cell_size, "cell_size")
     if not np.isfinite(cell_size) or cell_size <= 0:
         raise ValueError(f"cell_size must be a finite positive number, got {cell_size}")
     native = getattr(_native, f"cell_sample_{batch.dtype_suffix}")
@@ -141,15 +137,14 @@ def _cell_ifps_native(points: Any, k: int, seed: Any, threads: int | None, fill:
     batch = _clouds.as_batch(points)
     k = _clouds.check_count(k)
     _clouds.check_k_fits(batch, k)
-    if isinstance(fill, (bool, np.bool_)) or not isinstance(fill, (int, float, np.integer, np.floating)):
-        raise TypeError(f"fill must be a number, got {type(fill).__name__} {fill!r}")
-    if not 0.0 < float(fill) <= 1.0:
+    fill = _clouds.check_number(fill, "fill")
+    if not 0.0 < fill <= 1.0:
         raise ValueError(f"fill must lie in (0, 1], got {fill}")
     native = getattr(_native, f"cell_ifps_{batch.dtype_suffix}")
     indices, infos = native(
         batch.clouds,
         k,
-        float(fill),
+        fill,
         _check_representative(representative),
         _grid_shifts(batch, seed),
         _clouds.thread_count(threads, batch),
