@@ -219,6 +219,12 @@ void add_farthest(const CellLayout<T>& L, const Grid<T>& g, const CellIndex& ind
     // matter only for points still farther than an edge; none further can beat the own
     // representative, at most a cell diagonal away. The dense grid's border covers both rings.
     const T edge2 = g.size * g.size;
+    int32_t ring1_step[26];  // dense-grid index steps to the 26 neighbours
+    for (int i = 0, oz = -1; oz <= 1; ++oz)
+        for (int oy = -1; oy <= 1; ++oy)
+            for (int ox = -1; ox <= 1; ++ox)
+                if (ox | oy | oz)
+                    ring1_step[i++] = ox + g.stride_y * oy + g.stride_z * oz;
     auto lower_by_neighbours = [&](int64_t s) {
         const int32_t a = L.start[s], b = L.start[s + 1];
         auto lower_by_cell = [&](int64_t ox, int64_t oy, int64_t oz) {
@@ -230,10 +236,24 @@ void add_farthest(const CellLayout<T>& L, const Grid<T>& g, const CellIndex& ind
             for (int32_t e = added_head[t]; e >= 0; e = added_next[e])
                 lower_by_point(s, added[e]);
         };
-        for (int64_t oz = -1; oz <= 1; ++oz)
-            for (int64_t oy = -1; oy <= 1; ++oy)
-                for (int64_t ox = -1; ox <= 1; ++ox)
-                    lower_by_cell(ox, oy, oz);
+        if (index.dense) {  // ring 1 by precomputed steps through the dense grid
+            const int32_t base = g.linear(cell_x[s], cell_y[s], cell_z[s]);
+            for (int i = 0; i < 26; ++i) {
+                const int32_t t = index.dense_find(base + ring1_step[i]);
+                if (t < 0)
+                    continue;
+                lower_by_point(s, rep[t]);
+                for (int32_t e = added_head[t]; e >= 0; e = added_next[e])
+                    lower_by_point(s, added[e]);
+            }
+            for (int32_t e = added_head[s]; e >= 0; e = added_next[e])
+                lower_by_point(s, added[e]);
+        } else {
+            for (int64_t oz = -1; oz <= 1; ++oz)
+                for (int64_t oy = -1; oy <= 1; ++oy)
+                    for (int64_t ox = -1; ox <= 1; ++ox)
+                        lower_by_cell(ox, oy, oz);
+        }
         bool far = false;
         for (int32_t j = a; j < b; ++j)
             far |= dist[j] > edge2;

@@ -256,6 +256,9 @@ struct CellIndex {
         }
     }
 
+    // Dense mode: the slot at a linear index (border included), or -1 when it is empty.
+    int32_t dense_find(int32_t lin) const { return stamp[lin] == epoch ? dense_slot[lin] : -1; }
+
     // The slot of cell (ix, iy, iz) of grid g, or -1 when it is empty. In dense mode the
     // cell may lie up to kBorder cells off the grid.
     template <class T>

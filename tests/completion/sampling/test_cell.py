@@ -121,3 +121,13 @@ def test_cell_ifps_is_as_uniform_as_ifps_on_a_scan():
     cov_ref, cd_ref = scores(ifps(points, 1024))
     assert cov <= 1.15 * cov_ref
     assert cd <= 1.05 * cd_ref
+
+
+def test_cell_ifps_is_exact_on_a_hash_grid(reference, rng):
+    # a far outlier makes any useful grid too large for the dense index
+    points = np.concatenate([rng.random((3000, 3)), [[5000.0, 5000.0, 5000.0]]])
+    r = cell_ifps_details(points, 400)
+    assert r.cell_size < 1.0  # cells sized for the cluster, not the outlier
+    cells = cell_sample(points, r.cell_size, representative="centroid")
+    np.testing.assert_array_equal(r.indices[: r.cells], cells)
+    np.testing.assert_array_equal(r.indices, reference.fps_continue(points, cells, 400))
