@@ -30,9 +30,13 @@ def _positive(name: str, value: float) -> float:
 
 @dataclass(frozen=True)
 class RoadParams:
-    """A straight two-way road; defaults are SUMO's lane width and a 50 km/h limit."""
+    """A straight two-way road; defaults are SUMO's lane width and a 50 km/h limit.
 
-    length: float = 400.0  # m
+    800 m, as highway-env's two-way road: SUMO overtakes through the oncoming lane only where
+    the road ahead leaves room to finish (a 300 m road was too short in our runs).
+    """
+
+    length: float = 800.0  # m
     lanes_per_direction: int = 1
     lane_width: float = 3.2  # m
     speed_limit: float = 50 / 3.6  # m/s
