@@ -1,0 +1,87 @@
+"""highway-env backend: `two-way-v0` traffic, with the ego driven by IDM, in the scenario model.
+
+highway-env's y axis points down, so y_world = -y and yaw = -heading (design.md). Its two
+4 m lanes lie at y = 4 (towards +x) and y = 0 (towards -x); we shift them by 2 m so that the
+road's centre line is y = 0, as on the SUMO road: lane `east_0` at y = -2, `west_0` at y = +2.
+The env's agent would crash into the car ahead under the IDLE action, so the ego is replaced by
+an IDM vehicle and the road is stepped directly at the env's simulation frequency (15 Hz),
+without the env's 15-step episode limit.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib.metadata import PackageNotFoundError, version
+
+from scene.model import Actor, Frame, Lane, Road, RoadParams, Scenario
+
+# highway-env has no vehicle heights; this one stands until meshes from scene/vehicles set them.
+DEFAULT_HEIGHT = 1.5  # m
+_Y_SHIFT = 2.0  # m: moves the env's lanes (y_world = 0 and -4) to +2 and -2
+
+
+def _actor(vehicle, vid: str, kind: str) -> Actor:
+    x, y_env = (float(c) for c in vehicle.position)
+    yaw = (-float(vehicle.heading) + math.pi) % (2 * math.pi) - math.pi
+    return Actor(
+        id=vid, kind=kind, x=x, y=-y_env + _Y_SHIFT, yaw=yaw,
+        length=float(vehicle.LENGTH), width=float(vehicle.WIDTH), height=DEFAULT_HEIGHT,
+        speed=float(vehicle.speed), mesh_id="",
+    )  # fmt: skip
+
+
+def run_highway(*, seed: int, duration: float, provenance: dict[str, str] | None = None) -> Scenario:
+    """Resets `two-way-v0` with `seed` and records every simulation step for `duration` s.
+
+    Vehicles keep their env identities as ids: "ego", then "car_1", "car_2", ... in the env's
+    order at reset.
+    """
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0):
+        raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise TypeError(f"seed must be an integer, got {seed!r}")
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers the envs)
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    env = gym.make("two-way-v0", render_mode=None)
+    try:
+        env.reset(seed=seed)
+        world = env.unwrapped
+        ego = IDMVehicle.create_from(world.vehicle)
+        world.road.vehicles[world.road.vehicles.index(world.vehicle)] = ego
+        world.vehicle = ego
+        names = {id(v): ("ego" if v is ego else f"car_{i}") for i, v in enumerate(world.road.vehicles)}
+        frequency = world.config["simulation_frequency"]
+        lane = world.road.network.get_lane(("a", "b", 1))
+        length, width = float(lane.length), float(lane.width_at(0))
+        frames = []
+        for i in range(math.floor(duration * frequency + 1e-9) + 1):
+            actors = [_actor(v, names[id(v)], "ego" if v is ego else "car") for v in world.road.vehicles]
+            frames.append(Frame(time=i / frequency, ego=actors[[a.id for a in actors].index("ego")],
+                                others=tuple(a for a in actors if a.id != "ego")))  # fmt: skip
+            world.road.act()
+            world.road.step(1 / frequency)
+    finally:
+        env.close()
+    params = RoadParams(
+        length=length, lanes_per_direction=1, lane_width=width, speed_limit=float(lane.speed_limit)
+    )
+    road = Road(
+        params,
+        (
+            Lane("east_0", ((0.0, -_Y_SHIFT), (length, -_Y_SHIFT)), width),
+            Lane("west_0", ((length, _Y_SHIFT), (0.0, _Y_SHIFT)), width),
+        ),
+    )
+    try:
+        env_version = version("highway-env")
+    except PackageNotFoundError:
+        env_version = "unknown"
+    info = {
+        "env": "two-way-v0",
+        "highway_env_version": env_version,
+        "step": repr(1 / frequency),
+        **(provenance or {}),
+    }
+    return Scenario(road, tuple(frames), seed=seed, backend="highway", provenance=info)
