@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -42,6 +43,49 @@ def _bench_sampling(args: argparse.Namespace) -> int:
     return 0
 
 
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text}")
+    return value
+
+
+def _scene(args: argparse.Namespace) -> int:
+    from scene.generate import make_scenario
+    from scene.plot import plot_top_view
+    from scene.scenario_file import save_scenario
+
+    for target in (args.out, args.plot):
+        if target is not None and not target.parent.is_dir():
+            print(f"occbench: error: cannot write {target}: its folder does not exist", file=sys.stderr)
+            return 2
+    try:
+        scenario = make_scenario(args.backend, args.situation, seed=args.seed, duration=args.duration)
+    except ValueError as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    first = scenario.frames[0]
+    print(f"{scenario.backend} {args.situation} seed {scenario.seed}: {len(scenario.frames)} frames, "
+          f"{scenario.frames[-1].time:.2f} s")  # fmt: skip
+    for a in first.actors:
+        print(
+            f"  {a.id:<14} {a.kind:<4} x {a.x:8.2f} m  y {a.y:6.2f} m  yaw {a.yaw:+.3f} rad  "
+            f"{a.length:.2f} x {a.width:.2f} x {a.height:.2f} m  {a.speed:5.2f} m/s  {a.mesh_id}"
+        )
+    try:
+        if args.out is not None:
+            print(f"wrote {save_scenario(scenario, args.out)}")
+        if args.plot is not None:
+            print(f"wrote {plot_top_view(scenario, args.plot)}")
+    except OSError as error:
+        print(f"occbench: error: cannot write the output: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from experiments.benchmark_clouds import SHAPES
     from experiments.sampling_benchmark import SIZES
@@ -65,10 +109,29 @@ def build_parser() -> argparse.ArgumentParser:
     sampling.add_argument("--repeats", type=_positive_int, default=21, help="timed runs per method (median)")
     sampling.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
     sampling.set_defaults(handler=_bench_sampling)
+
+    from scene.generate import BACKENDS
+    from scene.situations import SITUATIONS
+
+    scene = commands.add_parser(
+        "scene",
+        help="make a two-way road scenario (SUMO or highway-env) and save it as JSON",
+        description="Simulates one of the paper's situations, or random traffic, and prints every "
+        "actor of the first frame.",
+    )
+    scene.add_argument("--backend", choices=BACKENDS, default="sumo")
+    scene.add_argument("--situation", choices=[*SITUATIONS, "random"], default="following")
+    scene.add_argument("--seed", type=int, default=0)
+    scene.add_argument("--duration", type=_non_negative_float, default=10.0, help="seconds to simulate")
+    scene.add_argument("--out", type=Path, default=None, help="write the scenario JSON here")
+    scene.add_argument("--plot", type=Path, default=None, help="draw the top view to this PNG")
+    scene.set_defaults(handler=_scene)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    if hasattr(signal, "SIGPIPE"):  # `occbench ... | head` ends quietly, as other command-line tools do
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     args = build_parser().parse_args(argv)
     return args.handler(args)
 

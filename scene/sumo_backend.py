@@ -153,7 +153,8 @@ def run_sumo(
         try:
             for direction in ("east", "west"):
                 libsumo.route.add(f"route_{direction}", [direction])
-            for v in vehicles:
+            # leaders first: SUMO checks a new vehicle's gap to the ones already inserted
+            for v in sorted(vehicles, key=lambda v: (v.lane, -v.position)):
                 libsumo.vehicletype.copy("DEFAULT_VEHTYPE", f"type_{v.id}")
                 libsumo.vehicletype.setLength(f"type_{v.id}", v.length)
                 libsumo.vehicletype.setWidth(f"type_{v.id}", v.width)

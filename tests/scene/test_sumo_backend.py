@@ -79,7 +79,7 @@ def test_bad_arguments_are_named():
         run_sumo(ROAD, [VehicleSpec("car", "east_0", 20.0, 5.0)], duration=1.0)
     with pytest.raises(ValueError, match="must be unique"):
         run_sumo(ROAD, [VehicleSpec("ego", "east_0", 20.0, 5.0)] * 2, duration=1.0)
-    with pytest.raises(ValueError, match=r"could not insert \['second'\]"):
+    with pytest.raises(ValueError, match=r"could not insert \['ego'\]"):  # the follower, placed last
         run_sumo(
             ROAD,
             [VehicleSpec("ego", "east_0", 20.0, 5.0), VehicleSpec("second", "east_0", 21.0, 5.0)],

@@ -1,0 +1,47 @@
+"""One entry point for making a scenario: a backend, a situation and a seed."""
+
+from __future__ import annotations
+
+from scene.model import RoadParams, Scenario
+from scene.situations import SITUATIONS, random_traffic
+
+BACKENDS = ("sumo", "highway")
+
+
+def make_scenario(
+    backend: str = "sumo",
+    situation: str = "following",
+    *,
+    seed: int = 0,
+    duration: float = 10.0,
+    road: RoadParams | None = None,
+    density: float = 20.0,
+    mean_speed: float = 10.0,
+) -> Scenario:
+    """A scenario of `duration` seconds.
+
+    backend: "sumo" places the situation's vehicles (or random traffic) on the SUMO road;
+    "highway" runs highway-env's two-way-v0, whose traffic is its own, so it takes only
+    situation "random" (its road is fixed: 800 m, 4 m lanes).
+    situation: one of SITUATIONS or "random" (density: vehicles per km per lane, mean_speed m/s).
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; choose from {list(BACKENDS)}")
+    if situation != "random" and situation not in SITUATIONS:
+        raise ValueError(f"unknown situation {situation!r}; choose from {[*SITUATIONS, 'random']}")
+    info = {"situation": situation}
+    if backend == "highway":
+        if situation != "random":
+            raise ValueError("the highway backend has highway-env's own traffic: use situation 'random'")
+        from scene.highway_backend import run_highway
+
+        return run_highway(seed=seed, duration=duration, provenance=info)
+    from scene.sumo_backend import run_sumo
+
+    road = road or RoadParams()
+    if situation == "random":
+        vehicles = random_traffic(road, seed, density=density, mean_speed=mean_speed)
+        info.update(density=repr(density), mean_speed=repr(mean_speed))
+    else:
+        vehicles = SITUATIONS[situation](road)
+    return run_sumo(road, vehicles, duration=duration, seed=seed, provenance=info)

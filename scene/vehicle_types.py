@@ -1,0 +1,56 @@
+"""Body types of the vehicles in a scenario and the dimension ranges of real cars of each.
+
+Ranges in metres (length, width without mirrors, height) cover the common European and North
+American models of each type. A vehicle's dimensions are drawn from its type's ranges with a
+seed, and its mesh id records the type and seed ("procedural:<type>:<seed>"), so the same id
+always stands for the same vehicle; scene.vehicles will turn such an id into its mesh.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class BodyType:
+    name: str
+    length: tuple[float, float]  # m
+    width: tuple[float, float]  # m
+    height: tuple[float, float]  # m
+
+
+BODY_TYPES: dict[str, BodyType] = {
+    t.name: t
+    for t in (
+        BodyType("sedan", (4.3, 5.0), (1.75, 1.90), (1.40, 1.50)),
+        BodyType("hatchback", (3.7, 4.4), (1.65, 1.80), (1.40, 1.55)),
+        BodyType("suv", (4.3, 5.1), (1.80, 2.00), (1.60, 1.85)),
+        BodyType("van", (4.8, 5.6), (1.90, 2.05), (1.90, 2.30)),
+        BodyType("pickup", (5.0, 5.9), (1.85, 2.05), (1.75, 1.95)),
+    )
+}
+
+
+@dataclass(frozen=True)
+class VehicleDims:
+    body: str
+    seed: int
+    length: float  # m
+    width: float  # m
+    height: float  # m
+
+    @property
+    def mesh_id(self) -> str:
+        return f"procedural:{self.body}:{self.seed}"
+
+
+def vehicle_dims(body: str, seed: int) -> VehicleDims:
+    """The dimensions of vehicle (body, seed): the same pair always gives the same vehicle."""
+    if body not in BODY_TYPES:
+        raise ValueError(f"unknown body type {body!r}; choose from {sorted(BODY_TYPES)}")
+    t = BODY_TYPES[body]
+    rng = np.random.default_rng([seed, sorted(BODY_TYPES).index(body)])
+    length, width, height = (float(rng.uniform(*r)) for r in (t.length, t.width, t.height))
+    return VehicleDims(body, int(seed), round(length, 3), round(width, 3), round(height, 3))

@@ -1,0 +1,38 @@
+import shutil
+import subprocess
+
+import pytest
+
+from experiments.cli import main
+from scene.scenario_file import load_scenario
+
+
+def test_scene_writes_json_and_a_top_view(tmp_path, capsys):
+    out, png = tmp_path / "scene.json", tmp_path / "scene.png"
+    assert main(["scene", "--situation", "following", "--seed", "3", "--duration", "2", "--out", str(out),
+                 "--plot", str(png)]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    assert "ego" in printed and "car_ahead" in printed and "procedural:suv:13" in printed
+    s = load_scenario(out)
+    assert s.seed == 3 and len(s.frames) == 21
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_scene_errors_are_messages_not_tracebacks(tmp_path, capsys):
+    assert main(["scene", "--backend", "highway", "--situation", "following"]) == 2
+    assert "use situation 'random'" in capsys.readouterr().err
+    assert main(["scene", "--out", str(tmp_path / "missing" / "s.json")]) == 2
+    assert "folder does not exist" in capsys.readouterr().err
+    for bad in (["--backend", "carla"], ["--situation", "parking"], ["--duration", "-1"]):
+        with pytest.raises(SystemExit) as exit_:
+            main(["scene", *bad])
+        assert exit_.value.code == 2
+        assert "error" in capsys.readouterr().err
+
+
+def test_console_script_runs_a_scene(tmp_path):
+    done = subprocess.run(
+        [shutil.which("occbench"), "scene", "--duration", "0.5"], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr and "ego" in done.stdout
