@@ -1,0 +1,164 @@
+"""Vehicle meshes from files (OBJ, PLY, STL, GLB/GLTF, OFF) into the vehicle frame.
+
+The vehicle frame (design.md): x forward, y left, z up, metres, origin at the footprint centre
+on the ground. A file's own axes and unit are declared or detected:
+
+- forward: declared ("+x", "-z", ...) or detected as the longest axis, its sign towards the
+  lower end of the body (the hood, not the roof, sits at the front of a car);
+- up: declared, or for GLTF/GLB "+y" (that format's convention), else the one of the two
+  remaining axes that is not a mirror axis (a car is symmetric left to right, not top to
+  bottom), its sign towards the roof (the top tenth of the height holds more surface than the
+  bottom tenth, where only the wheels reach);
+- unit: metres per file unit, declared, or "auto": 1 when the mesh is already car-sized,
+  else scaled to `length` metres when given.
+
+The result must be vehicle-sized (length 2-8 m, width 1.2-3 m, height 0.8-4 m) and is a
+ValueError naming the file otherwise, as is a missing, empty, unreadable or faceless file
+or one with non-finite vertices.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+SIZE_LIMITS = {"length": (2.0, 8.0), "width": (1.2, 3.0), "height": (0.8, 4.0)}  # m
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleMesh:
+    """A watertight-or-not triangle mesh in the vehicle frame.
+
+    vertices: (v, 3) float64, metres, vehicle frame; faces: (f, 3) int64 vertex indices;
+    mesh_id: what a scenario stores to find it again.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    mesh_id: str
+
+    @property
+    def dims(self) -> tuple[float, float, float]:
+        """(length, width, height) in metres: the extents along x, y and z."""
+        ext = self.vertices.max(axis=0) - self.vertices.min(axis=0)
+        return float(ext[0]), float(ext[1]), float(ext[2])
+
+
+def _axis(spec: str, name: str, path: Path) -> tuple[int, float]:
+    if len(spec) != 2 or spec[0] not in "+-" or spec[1] not in _AXES:
+        raise ValueError(f"{path}: {name} axis must be one of +x, -x, +y, -y, +z, -z, got {spec!r}")
+    return _AXES[spec[1]], 1.0 if spec[0] == "+" else -1.0
+
+
+def file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _read(path: Path):
+    import trimesh
+
+    if not path.is_file():
+        raise ValueError(f"{path}: no such mesh file")
+    if path.stat().st_size == 0:
+        raise ValueError(f"{path}: the mesh file is empty")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except Exception as error:  # trimesh raises many kinds for unreadable files
+        raise ValueError(f"{path}: cannot read the mesh ({type(error).__name__}: {error})") from None
+    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
+    vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
+    if len(faces) == 0:
+        raise ValueError(f"{path}: the mesh has no faces")
+    if not np.isfinite(vertices).all():
+        raise ValueError(f"{path}: the mesh has NaN or infinite vertex coordinates")
+    return vertices, faces
+
+
+def _surface_weights(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Face centres (f, 3) and areas (f,)."""
+    tri = vertices[faces]
+    return tri.mean(axis=1), 0.5 * np.linalg.norm(
+        np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1
+    )
+
+
+def load_vehicle_mesh(
+    path: str | Path,
+    *,
+    up: str | None = None,
+    forward: str | None = None,
+    unit: float | str = "auto",
+    length: float | None = None,
+) -> VehicleMesh:
+    """Loads `path` into the vehicle frame (see the module docstring for detection)."""
+    path = Path(path)
+    vertices, faces = _read(path)
+    centres, areas = _surface_weights(vertices, faces)
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    ext = hi - lo
+    if forward is not None:
+        f_axis, f_sign = _axis(forward, "forward", path)
+    else:
+        f_axis = int(np.argmax(ext))
+        f_sign = None
+    if up is not None:
+        u_axis, u_sign = _axis(up, "up", path)
+    elif path.suffix.lower() in (".glb", ".gltf"):
+        u_axis, u_sign = 1, 1.0
+    else:  # cars are mirror-symmetric left to right, not top to bottom
+        others = [a for a in range(3) if a != f_axis]
+        offset = [
+            abs(np.average(centres[:, a], weights=areas) - (lo[a] + hi[a]) / 2) / ext[a] for a in others
+        ]
+        u_axis = others[int(np.argmax(offset))]
+        u_sign = None
+    if u_axis == f_axis:
+        raise ValueError(f"{path}: the up and forward axes must differ")
+    mid = (lo + hi) / 2
+    if u_sign is None:  # the roof is a wide surface, the wheels touch the ground in patches
+        slab = 0.1 * ext[u_axis]
+        top = areas[centres[:, u_axis] > hi[u_axis] - slab].sum()
+        bottom = areas[centres[:, u_axis] < lo[u_axis] + slab].sum()
+        u_sign = 1.0 if top >= bottom else -1.0
+    if f_sign is None:  # the front end is the lower one (hood before the cabin)
+        heights = (centres[:, u_axis] - mid[u_axis]) * u_sign
+        front = centres[:, f_axis] > mid[f_axis]
+        high_front = np.average(heights[front], weights=areas[front]) if front.any() else 0.0
+        high_back = np.average(heights[~front], weights=areas[~front]) if (~front).any() else 0.0
+        f_sign = 1.0 if high_front <= high_back else -1.0
+    # left = up x forward, so the frame stays right-handed
+    basis_f, basis_u = np.zeros(3), np.zeros(3)
+    basis_f[f_axis], basis_u[u_axis] = f_sign, u_sign
+    basis_l = np.cross(basis_u, basis_f)
+    rotated = (vertices - mid) @ np.stack([basis_f, basis_l, basis_u], axis=1)
+    rot_ext = rotated.max(axis=0) - rotated.min(axis=0)
+    if unit == "auto":
+        car_sized = SIZE_LIMITS["length"][0] <= rot_ext[0] <= SIZE_LIMITS["length"][1]
+        if length is not None:
+            scale = float(length) / rot_ext[0]
+        elif car_sized:
+            scale = 1.0
+        else:
+            raise ValueError(
+                f"{path}: the mesh is {rot_ext[0]:.3g} units long: declare its unit (metres per unit) "
+                "or the vehicle's length"
+            )
+    else:
+        scale = float(unit)
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"{path}: unit must be a positive number of metres per unit, got {unit!r}")
+    rotated *= scale
+    rotated[:, 2] -= rotated[:, 2].min()  # wheels on the ground
+    rotated[:, :2] -= (rotated[:, :2].max(axis=0) + rotated[:, :2].min(axis=0)) / 2
+    mesh = VehicleMesh(rotated, faces, f"file:{path}#sha256={file_digest(path)}")
+    for (name, (low, high)), size in zip(SIZE_LIMITS.items(), mesh.dims, strict=True):
+        if not low <= size <= high:
+            raise ValueError(
+                f"{path}: not vehicle-sized: {name} {size:.2f} m is outside [{low}, {high}] m "
+                f"(dimensions {', '.join(f'{d:.2f}' for d in mesh.dims)} m; check unit and axes)"
+            )
+    return mesh

@@ -1,0 +1,99 @@
+import numpy as np
+import pytest
+import trimesh
+
+from scene.vehicles import SUMO_CARS, load_builtin, load_vehicle_mesh
+from scene.vehicles.builtin import sumo_data_folder
+
+
+@pytest.mark.parametrize("name", sorted(SUMO_CARS))
+def test_builtin_cars_are_vehicle_sized_in_the_vehicle_frame(name):
+    mesh = load_builtin(name)
+    length, width, height = mesh.dims
+    assert length == pytest.approx(SUMO_CARS[name][1])
+    assert 1.5 < width < 2.4 and 1.5 < height < 3.0
+    v = mesh.vertices
+    assert v[:, 2].min() == pytest.approx(0.0)  # on the ground
+    assert v[:, 0].max() == pytest.approx(-v[:, 0].min()) and v[:, 1].max() == pytest.approx(-v[:, 1].min())
+    assert mesh.mesh_id.startswith("file:") and "#sha256=" in mesh.mesh_id
+    # the hood is at the front: the front quarter is lower than the middle
+    front = v[v[:, 0] > 0.3 * length]
+    assert front[:, 2].max() < 0.9 * height
+
+
+@pytest.mark.parametrize("name", sorted(SUMO_CARS))
+def test_detection_agrees_with_the_declared_axes(name):
+    declared = load_builtin(name)
+    detected = load_vehicle_mesh(sumo_data_folder() / SUMO_CARS[name][0], length=SUMO_CARS[name][1])
+    np.testing.assert_allclose(detected.vertices, declared.vertices, atol=1e-9)
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".stl", ".off", ".glb", ".obj"])
+def test_other_formats_axes_and_units(tmp_path, suffix):
+    reference = load_builtin("car-normal")
+    # a file in centimetres, x forward, z up: a typical CAD export
+    cm = trimesh.Trimesh(reference.vertices * 100.0, reference.faces, process=False)
+    path = tmp_path / f"car{suffix}"
+    if suffix == ".glb":  # glTF is y-up by definition: rotate z-up into y-up
+        cm.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+        cm.export(path)
+        mesh = load_vehicle_mesh(path, forward="+x", unit=0.01)
+    else:
+        cm.export(path)
+        mesh = load_vehicle_mesh(path, up="+z", forward="+x", unit=0.01)
+
+    def unique(v):  # STL stores every triangle's own corners
+        return np.unique(np.round(v, 5), axis=0)
+
+    np.testing.assert_allclose(unique(mesh.vertices), unique(reference.vertices), atol=2e-5)
+
+
+def test_a_mesh_in_metres_loads_without_a_unit(tmp_path):
+    reference = load_builtin("car-minibus")
+    path = tmp_path / "m.ply"
+    trimesh.Trimesh(reference.vertices, reference.faces, process=False).export(path)
+    mesh = load_vehicle_mesh(path)
+    assert mesh.dims == pytest.approx(reference.dims)
+
+
+def test_mesh_ids_follow_the_file_content(tmp_path):
+    path = tmp_path / "a.obj"
+    path.write_bytes((sumo_data_folder() / SUMO_CARS["car-normal"][0]).read_bytes())
+    first = load_vehicle_mesh(path, up="+y", forward="+z", length=4.4).mesh_id
+    assert first == load_vehicle_mesh(path, up="+y", forward="+z", length=4.4).mesh_id
+    path.write_bytes(path.read_bytes() + b"\n# changed\n")
+    assert load_vehicle_mesh(path, up="+y", forward="+z", length=4.4).mesh_id != first
+
+
+def test_bad_files_name_the_file_and_the_problem(tmp_path):
+    with pytest.raises(ValueError, match=r"nope\.obj: no such mesh file"):
+        load_vehicle_mesh(tmp_path / "nope.obj")
+    empty = tmp_path / "empty.stl"
+    empty.write_bytes(b"")
+    with pytest.raises(ValueError, match=r"empty\.stl: the mesh file is empty"):
+        load_vehicle_mesh(empty)
+    garbage = tmp_path / "garbage.glb"
+    garbage.write_bytes(b"\x00\x01 definitely not a mesh")
+    with pytest.raises(ValueError, match=r"garbage\.glb: (cannot read the mesh|the mesh has no faces)"):
+        load_vehicle_mesh(garbage)
+    points = tmp_path / "points.ply"
+    trimesh.PointCloud(np.random.default_rng(0).random((50, 3))).export(points)
+    with pytest.raises(ValueError, match=r"points\.ply: the mesh has no faces"):
+        load_vehicle_mesh(points)
+    nan = tmp_path / "nan.obj"
+    nan.write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n")
+    with pytest.raises(ValueError, match=r"nan\.obj: the mesh has NaN"):
+        load_vehicle_mesh(nan)
+    car = load_builtin("car-normal")
+    huge = tmp_path / "huge.ply"
+    trimesh.Trimesh(car.vertices * 1000.0, car.faces, process=False).export(huge)
+    with pytest.raises(ValueError, match=r"huge\.ply: the mesh is 4\.4e\+03 units long: declare its unit"):
+        load_vehicle_mesh(huge)
+    with pytest.raises(ValueError, match=r"huge\.ply: not vehicle-sized: length 4400\.00 m"):
+        load_vehicle_mesh(huge, unit=1.0)
+    with pytest.raises(ValueError, match="up axis must be one of"):
+        load_vehicle_mesh(huge, up="up", unit=0.001)
+    with pytest.raises(ValueError, match="must differ"):
+        load_vehicle_mesh(huge, up="+x", forward="-x", unit=0.001)
+    with pytest.raises(ValueError, match="unknown built-in mesh"):
+        load_builtin("tank")
