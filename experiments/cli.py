@@ -86,6 +86,19 @@ def _scene(args: argparse.Namespace) -> int:
     return 0
 
 
+def _vehicles(args: argparse.Namespace) -> int:
+    from scene.vehicles import export_vehicles
+
+    try:
+        files = export_vehicles(args.out, args.count, args.seed)
+    except ValueError as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    for path in files:
+        print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from experiments.benchmark_clouds import SHAPES
     from experiments.sampling_benchmark import SIZES
@@ -126,6 +139,14 @@ def build_parser() -> argparse.ArgumentParser:
     scene.add_argument("--out", type=Path, default=None, help="write the scenario JSON here")
     scene.add_argument("--plot", type=Path, default=None, help="draw the top view to this PNG")
     scene.set_defaults(handler=_scene)
+
+    vehicles = commands.add_parser(
+        "vehicles", help="export generated vehicle meshes (PLY) and a contact sheet (PNG)"
+    )
+    vehicles.add_argument("--out", type=Path, required=True, help="an existing folder")
+    vehicles.add_argument("--count", type=_positive_int, default=10)
+    vehicles.add_argument("--seed", type=int, default=0)
+    vehicles.set_defaults(handler=_vehicles)
     return parser
 
 

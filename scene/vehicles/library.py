@@ -1,0 +1,91 @@
+"""Mesh ids to meshes, and exporting a set of generated vehicles.
+
+A mesh id is one of
+- "procedural:<body>:<seed>": scene.vehicles.procedural (body: sedan, hatchback, suv, van,
+  pickup), always the same mesh for the same id;
+- "builtin:<name>": one of the sumo-data cars (scene.vehicles.builtin);
+- "file:<path>#sha256=<hex>": a user's mesh, loaded with detected axes; the file must still
+  have that content.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from scene.vehicle_types import BODY_TYPES
+from scene.vehicles.builtin import load_builtin
+from scene.vehicles.loading import VehicleMesh, file_digest, load_vehicle_mesh
+from scene.vehicles.procedural import procedural_vehicle
+
+
+def resolve_mesh(mesh_id: str) -> VehicleMesh:
+    """The mesh a scenario's mesh id stands for; ValueError for an id that resolves to nothing."""
+    kind, _, rest = mesh_id.partition(":")
+    if kind == "procedural":
+        body, _, seed = rest.partition(":")
+        if body not in BODY_TYPES or not seed.lstrip("-").isdigit():
+            raise ValueError(f"mesh id {mesh_id!r}: expected procedural:<body>:<integer seed>")
+        return procedural_vehicle(body, int(seed))
+    if kind == "builtin":
+        return load_builtin(rest)
+    if kind == "file":
+        path, _, digest = rest.partition("#sha256=")
+        if not digest:
+            raise ValueError(f"mesh id {mesh_id!r}: a file id needs its content hash (#sha256=...)")
+        if not Path(path).is_file():
+            raise ValueError(f"mesh id {mesh_id!r}: {path} does not exist")
+        if file_digest(Path(path)) != digest:
+            raise ValueError(f"mesh id {mesh_id!r}: {path} has changed since the scenario was made")
+        return load_vehicle_mesh(path)
+    raise ValueError(f"mesh id {mesh_id!r}: unknown kind {kind!r} (procedural, builtin or file)")
+
+
+def export_vehicles(out: str | Path, count: int, seed: int) -> list[Path]:
+    """Writes `count` generated vehicles (body types in turn, seeds from `seed`) as PLY files
+    and a contact sheet `vehicles.png` into folder `out`; returns the files written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import trimesh
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    if count < 1:
+        raise ValueError(f"count must be at least 1, got {count}")
+    out = Path(out)
+    if not out.is_dir():
+        raise ValueError(f"{out}: no such folder")
+    bodies = sorted(BODY_TYPES)
+    rng = np.random.default_rng(seed)
+    written, meshes = [], []
+    for i in range(count):
+        body = bodies[i % len(bodies)]
+        mesh = procedural_vehicle(body, int(rng.integers(1 << 31)))
+        path = out / f"{i:03d}_{mesh.mesh_id.replace(':', '_')}.ply"
+        trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).export(path)
+        written.append(path)
+        meshes.append(mesh)
+    columns = min(count, 5)
+    rows = -(-count // columns)
+    fig = plt.figure(figsize=(3 * columns, 2.6 * rows), dpi=100)
+    light = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
+    for i, mesh in enumerate(meshes):
+        ax = fig.add_subplot(rows, columns, i + 1, projection="3d")
+        tri = mesh.vertices[mesh.faces]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True) + 1e-12
+        shade = 0.35 + 0.65 * np.clip(normal @ light, 0, 1)
+        ax.add_collection3d(Poly3DCollection(tri, facecolors=plt.cm.Blues(shade), edgecolor="none"))
+        ax.set_xlim(-3, 3)
+        ax.set_ylim(-3, 3)
+        ax.set_zlim(0, 3)
+        ax.view_init(18, -60)
+        ax.set_axis_off()
+        length, width, height = mesh.dims
+        ax.set_title(f"{mesh.mesh_id}\n{length:.2f} x {width:.2f} x {height:.2f} m", fontsize=7)
+    sheet = out / "vehicles.png"
+    fig.savefig(sheet, bbox_inches="tight")
+    plt.close(fig)
+    return [*written, sheet]
