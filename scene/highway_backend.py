@@ -5,7 +5,8 @@ highway-env's y axis points down, so y_world = -y and yaw = -heading (design.md)
 road's centre line is y = 0, as on the SUMO road: lane `east_0` at y = -2, `west_0` at y = +2.
 The env's agent would crash into the car ahead under the IDLE action, so the ego is replaced by
 an IDM vehicle and the road is stepped directly at the env's simulation frequency (15 Hz),
-without the env's 15-step episode limit.
+without the env's 15-step episode limit. Every vehicle gets a procedural mesh of a random body
+type, stretched to the env's 5 x 2 m footprint, and that mesh's height.
 """
 
 from __future__ import annotations
@@ -13,20 +14,30 @@ from __future__ import annotations
 import math
 from importlib.metadata import PackageNotFoundError, version
 
-from scene.model import Actor, Frame, Lane, Road, RoadParams, Scenario
+import numpy as np
 
-# highway-env has no vehicle heights; this one stands until meshes from scene/vehicles set them.
-DEFAULT_HEIGHT = 1.5  # m
+from scene.model import Actor, Frame, Lane, Road, RoadParams, Scenario
+from scene.vehicle_types import BODY_TYPES, vehicle_dims
+
 _Y_SHIFT = 2.0  # m: moves the env's lanes (y_world = 0 and -4) to +2 and -2
 
 
-def _actor(vehicle, vid: str, kind: str) -> Actor:
+def _mesh_for(vehicle, rng: np.random.Generator) -> tuple[str, float]:
+    """A procedural mesh of a random body type, stretched to the env's fixed footprint, and its
+    height (the env has none): the mesh id and the height in metres."""
+    body = sorted(BODY_TYPES)[int(rng.integers(len(BODY_TYPES)))]
+    dims = vehicle_dims(body, int(rng.integers(1 << 31)))
+    length, width = float(vehicle.LENGTH), float(vehicle.WIDTH)
+    return f"{dims.mesh_id}@{length!r}x{width!r}x{dims.height!r}", dims.height
+
+
+def _actor(vehicle, vid: str, kind: str, mesh: tuple[str, float]) -> Actor:
     x, y_env = (float(c) for c in vehicle.position)
     yaw = (-float(vehicle.heading) + math.pi) % (2 * math.pi) - math.pi
     return Actor(
         id=vid, kind=kind, x=x, y=-y_env + _Y_SHIFT, yaw=yaw,
-        length=float(vehicle.LENGTH), width=float(vehicle.WIDTH), height=DEFAULT_HEIGHT,
-        speed=float(vehicle.speed), mesh_id="",
+        length=float(vehicle.LENGTH), width=float(vehicle.WIDTH), height=mesh[1],
+        speed=float(vehicle.speed), mesh_id=mesh[0],
     )  # fmt: skip
 
 
@@ -52,12 +63,17 @@ def run_highway(*, seed: int, duration: float, provenance: dict[str, str] | None
         world.road.vehicles[world.road.vehicles.index(world.vehicle)] = ego
         world.vehicle = ego
         names = {id(v): ("ego" if v is ego else f"car_{i}") for i, v in enumerate(world.road.vehicles)}
+        rng = np.random.default_rng([seed, 1])  # the meshes, apart from the env's own randomness
+        meshes = {id(v): _mesh_for(v, rng) for v in world.road.vehicles}
         frequency = world.config["simulation_frequency"]
         lane = world.road.network.get_lane(("a", "b", 1))
         length, width = float(lane.length), float(lane.width_at(0))
         frames = []
         for i in range(math.floor(duration * frequency + 1e-9) + 1):
-            actors = [_actor(v, names[id(v)], "ego" if v is ego else "car") for v in world.road.vehicles]
+            actors = [
+                _actor(v, names[id(v)], "ego" if v is ego else "car", meshes[id(v)])
+                for v in world.road.vehicles
+            ]
             frames.append(Frame(time=i / frequency, ego=actors[[a.id for a in actors].index("ego")],
                                 others=tuple(a for a in actors if a.id != "ego")))  # fmt: skip
             world.road.act()

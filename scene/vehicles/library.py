@@ -5,7 +5,9 @@ A mesh id is one of
   pickup), always the same mesh for the same id;
 - "builtin:<name>": one of the sumo-data cars (scene.vehicles.builtin);
 - "file:<path>#sha256=<hex>": a user's mesh, loaded with detected axes; the file must still
-  have that content.
+  have that content;
+- any of these followed by "@<length>x<width>x<height>" (metres): that mesh stretched to those
+  dimensions, for simulators whose vehicles have fixed sizes (highway-env's are 5 x 2 m).
 """
 
 from __future__ import annotations
@@ -22,6 +24,19 @@ from scene.vehicles.procedural import procedural_vehicle
 
 def resolve_mesh(mesh_id: str) -> VehicleMesh:
     """The mesh a scenario's mesh id stands for; ValueError for an id that resolves to nothing."""
+    base, at, size = mesh_id.rpartition("@") if "@" in mesh_id else (mesh_id, "", "")
+    if at:
+        try:
+            target = np.array([float(v) for v in size.split("x")])
+        except ValueError:
+            target = np.array([])
+        if target.shape != (3,) or not (np.isfinite(target).all() and (target > 0).all()):
+            raise ValueError(
+                f"mesh id {mesh_id!r}: expected @<length>x<width>x<height> in metres after the id"
+            )
+        mesh = resolve_mesh(base)
+        vertices = mesh.vertices * (target / np.array(mesh.dims))
+        return VehicleMesh(vertices, mesh.faces, mesh_id)
     kind, _, rest = mesh_id.partition(":")
     if kind == "procedural":
         body, _, seed = rest.partition(":")

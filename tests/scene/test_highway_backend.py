@@ -17,6 +17,11 @@ def test_two_way_traffic_in_our_axes():
         first.ego.kind == "ego" and first.ego.y == pytest.approx(-2.0) and first.ego.yaw == pytest.approx(0.0)
     )
     assert (first.ego.length, first.ego.width) == (5.0, 2.0)
+    from scene.vehicles import resolve_mesh
+
+    for a in first.actors[:3]:  # meshes stretched to the env's footprint, with their own height
+        assert resolve_mesh(a.mesh_id).dims == pytest.approx((a.length, a.width, a.height))
+        assert 1.4 <= a.height <= 2.3
     east = [a for a in first.others if a.y < 0]
     west = [a for a in first.others if a.y > 0]
     assert east and west  # both directions present

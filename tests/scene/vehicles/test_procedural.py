@@ -54,7 +54,15 @@ def test_mesh_ids_resolve(tmp_path):
     path.write_bytes(path.read_bytes() + b" ")
     with pytest.raises(ValueError, match="has changed since"):
         resolve_mesh(mine.mesh_id)
-    for bad in ("procedural:tank:1", "procedural:sedan:x", "lego:1", "file:/nowhere.obj"):
+    stretched = resolve_mesh("procedural:sedan:4@5.0x2.0x1.45")
+    assert stretched.dims == pytest.approx((5.0, 2.0, 1.45)) and stretched.mesh_id.endswith("@5.0x2.0x1.45")
+    for bad in (
+        "procedural:tank:1",
+        "procedural:sedan:x",
+        "lego:1",
+        "file:/nowhere.obj",
+        "procedural:van:1@5x2",
+    ):
         with pytest.raises(ValueError, match="mesh id"):
             resolve_mesh(bad)
     assert sorted(SUMO_CARS)
