@@ -21,8 +21,8 @@ def make_scenario(
     """A scenario of `duration` seconds.
 
     backend: "sumo" places the situation's vehicles (or random traffic) on the SUMO road;
-    "highway" runs highway-env's two-way-v0, whose traffic is its own, so it takes only
-    situation "random" (its road is fixed: 800 m, 4 m lanes).
+    "highway" runs highway-env's two-way-v0 (its road is fixed: 800 m, 4 m lanes), with its own
+    traffic for "random" or the situation's cars placed on it.
     situation: one of SITUATIONS or "random" (density: vehicles per km per lane, mean_speed m/s).
     """
     if backend not in BACKENDS:
@@ -31,11 +31,11 @@ def make_scenario(
         raise ValueError(f"unknown situation {situation!r}; choose from {[*SITUATIONS, 'random']}")
     info = {"situation": situation}
     if backend == "highway":
-        if situation != "random":
-            raise ValueError("the highway backend has highway-env's own traffic: use situation 'random'")
         from scene.highway_backend import run_highway
 
-        return run_highway(seed=seed, duration=duration, provenance=info)
+        # random: the env's own traffic; a situation: its cars placed on the env's 800 m road
+        vehicles = None if situation == "random" else SITUATIONS[situation](RoadParams(length=800.0))
+        return run_highway(seed=seed, duration=duration, vehicles=vehicles, provenance=info)
     from scene.sumo_backend import run_sumo
 
     road = road or RoadParams()

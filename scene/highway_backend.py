@@ -5,18 +5,21 @@ highway-env's y axis points down, so y_world = -y and yaw = -heading (design.md)
 road's centre line is y = 0, as on the SUMO road: lane `east_0` at y = -2, `west_0` at y = +2.
 The env's agent would crash into the car ahead under the IDLE action, so the ego is replaced by
 an IDM vehicle and the road is stepped directly at the env's simulation frequency (15 Hz),
-without the env's 15-step episode limit. Every vehicle gets a procedural mesh of a random body
-type, stretched to the env's 5 x 2 m footprint, and that mesh's height.
+without the env's 15-step episode limit. The env's own vehicles get procedural meshes of
+random body types stretched to its 5 x 2 m footprint, with those meshes' heights; vehicles
+placed from a situation keep their own sizes and meshes.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
 from scene.model import Actor, Frame, Lane, Road, RoadParams, Scenario
+from scene.sumo_backend import VehicleSpec
 from scene.vehicle_types import BODY_TYPES, vehicle_dims
 
 _Y_SHIFT = 2.0  # m: moves the env's lanes (y_world = 0 and -4) to +2 and -2
@@ -41,11 +44,45 @@ def _actor(vehicle, vid: str, kind: str, mesh: tuple[str, float]) -> Actor:
     )  # fmt: skip
 
 
-def run_highway(*, seed: int, duration: float, provenance: dict[str, str] | None = None) -> Scenario:
+_LANES = {"east_0": ("a", "b", 1), "west_0": ("b", "a", 0)}  # ours -> highway-env's
+
+
+def _place(world, vehicles: Sequence[VehicleSpec], ego_id: str, idm_class) -> tuple[object, dict, dict]:
+    """Replaces the env's traffic by `vehicles` (IDM-driven, with their own sizes and meshes)."""
+    placed, names, meshes = [], {}, {}
+    for spec in vehicles:
+        if spec.lane not in _LANES:
+            raise ValueError(
+                f"vehicle {spec.id!r}: lane {spec.lane!r} is not on highway-env's road {sorted(_LANES)}"
+            )
+        lane = world.road.network.get_lane(_LANES[spec.lane])
+        v = idm_class(
+            world.road, lane.position(spec.position, 0.0), lane.heading_at(spec.position), spec.speed,
+            target_lane_index=_LANES[spec.lane], target_speed=spec.max_speed or spec.speed,
+        )  # fmt: skip
+        v.LENGTH, v.WIDTH = spec.length, spec.width  # the env's collision checks read these
+        placed.append(v)
+        names[id(v)] = spec.id
+        meshes[id(v)] = (spec.mesh_id, spec.height)
+    world.road.vehicles = placed
+    ego = placed[[s.id for s in vehicles].index(ego_id)]
+    world.vehicle = ego
+    return ego, names, meshes
+
+
+def run_highway(
+    *,
+    seed: int,
+    duration: float,
+    vehicles: Sequence[VehicleSpec] | None = None,
+    ego: str = "ego",
+    provenance: dict[str, str] | None = None,
+) -> Scenario:
     """Resets `two-way-v0` with `seed` and records every simulation step for `duration` s.
 
-    Vehicles keep their env identities as ids: "ego", then "car_1", "car_2", ... in the env's
-    order at reset.
+    vehicles: None keeps the env's own traffic (ids "ego", "car_1", ... in the env's order at
+    reset); else these vehicles replace it, placed as on the SUMO road (lanes east_0 and
+    west_0, positions along the lane), IDM-driven towards their max_speed.
     """
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0):
         raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration!r}")
@@ -59,23 +96,30 @@ def run_highway(*, seed: int, duration: float, provenance: dict[str, str] | None
     try:
         env.reset(seed=seed)
         world = env.unwrapped
-        ego = IDMVehicle.create_from(world.vehicle)
-        world.road.vehicles[world.road.vehicles.index(world.vehicle)] = ego
-        world.vehicle = ego
-        names = {id(v): ("ego" if v is ego else f"car_{i}") for i, v in enumerate(world.road.vehicles)}
-        rng = np.random.default_rng([seed, 1])  # the meshes, apart from the env's own randomness
-        meshes = {id(v): _mesh_for(v, rng) for v in world.road.vehicles}
+        if vehicles is None:
+            ego_vehicle = IDMVehicle.create_from(world.vehicle)
+            world.road.vehicles[world.road.vehicles.index(world.vehicle)] = ego_vehicle
+            world.vehicle = ego_vehicle
+            names = {
+                id(v): (ego if v is ego_vehicle else f"car_{i}") for i, v in enumerate(world.road.vehicles)
+            }
+            rng = np.random.default_rng([seed, 1])  # the meshes, apart from the env's own randomness
+            meshes = {id(v): _mesh_for(v, rng) for v in world.road.vehicles}
+        else:
+            if ego not in [v.id for v in vehicles]:
+                raise ValueError(f"the ego {ego!r} is not among the vehicles {[v.id for v in vehicles]}")
+            ego_vehicle, names, meshes = _place(world, vehicles, ego, IDMVehicle)
         frequency = world.config["simulation_frequency"]
         lane = world.road.network.get_lane(("a", "b", 1))
         length, width = float(lane.length), float(lane.width_at(0))
         frames = []
         for i in range(math.floor(duration * frequency + 1e-9) + 1):
             actors = [
-                _actor(v, names[id(v)], "ego" if v is ego else "car", meshes[id(v)])
+                _actor(v, names[id(v)], "ego" if v is ego_vehicle else "car", meshes[id(v)])
                 for v in world.road.vehicles
             ]
-            frames.append(Frame(time=i / frequency, ego=actors[[a.id for a in actors].index("ego")],
-                                others=tuple(a for a in actors if a.id != "ego")))  # fmt: skip
+            frames.append(Frame(time=i / frequency, ego=actors[[a.id for a in actors].index(ego)],
+                                others=tuple(a for a in actors if a.id != ego)))  # fmt: skip
             world.road.act()
             world.road.step(1 / frequency)
     finally:

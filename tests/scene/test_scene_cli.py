@@ -19,8 +19,6 @@ def test_scene_writes_json_and_a_top_view(tmp_path, capsys):
 
 
 def test_scene_errors_are_messages_not_tracebacks(tmp_path, capsys):
-    assert main(["scene", "--backend", "highway", "--situation", "following"]) == 2
-    assert "use situation 'random'" in capsys.readouterr().err
     assert main(["scene", "--out", str(tmp_path / "missing" / "s.json")]) == 2
     assert "folder does not exist" in capsys.readouterr().err
     for bad in (["--backend", "carla"], ["--situation", "parking"], ["--duration", "-1"]):

@@ -56,11 +56,23 @@ def test_random_traffic_is_seeded_spaced_and_on_the_road():
     assert len(s.frames[0].others) == len(random_traffic(road, 4, density=10.0)) - 1
 
 
-def test_highway_takes_random_traffic_only():
+@pytest.mark.parametrize("name", sorted(SITUATIONS))
+def test_situations_on_highway_env(name):
+    s = make_scenario("highway", name, seed=1, duration=2.0)
+    first = s.frames[0]
+    sumo = make_scenario("sumo", name, seed=1, duration=0.0).frames[0]
+    assert sorted(a.id for a in first.actors) == sorted(a.id for a in sumo.actors)
+    by_id = {a.id: a for a in sumo.actors}
+    for a in first.actors:  # the same places (up to the roads' lane offsets), sizes and meshes
+        b = by_id[a.id]
+        assert a.x == pytest.approx(b.x) and (a.y > 0) == (b.y > 0) and a.mesh_id == b.mesh_id
+        assert (a.length, a.width, a.height) == (b.length, b.width, b.height)
+    assert s.frames[-1].ego.x > first.ego.x
+
+
+def test_backend_and_situation_names_are_checked():
     s = make_scenario("highway", "random", seed=2, duration=0.5)
     assert s.backend == "highway" and s.provenance["situation"] == "random"
-    with pytest.raises(ValueError, match="use situation 'random'"):
-        make_scenario("highway", "following")
     with pytest.raises(ValueError, match="unknown backend 'carla'"):
         make_scenario("carla", "random")
     with pytest.raises(ValueError, match="unknown situation 'parking'"):
