@@ -1,0 +1,79 @@
+"""One revolution of a LiDAR on the ego, cast into the world of a scenario frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lidar.raycast import cast_rays
+from lidar.sensors import SensorSpec
+from lidar.world import GROUND, World, yaw_matrix
+from scene.model import Frame
+
+MISS = "miss"
+DROPPED = "dropped"
+
+
+@dataclass(frozen=True, eq=False)
+class Scan:
+    """Every ray of one revolution.
+
+    label: (r,) str: the actor id hit, "ground", "miss" (nothing within range) or "dropped"
+        (a return lost to the sensor's dropout); ring: (r,) int ring index (elevation order);
+    range: (r,) metres from the sensor, NaN where nothing returned;
+    points_world, points_sensor: (r, 3) metres, NaN where nothing returned; the sensor frame
+        is x forward along the ego, z up, at the sensor's centre.
+    origin: (3,) the sensor's position, world frame; yaw: the ego's yaw.
+    """
+
+    label: np.ndarray
+    ring: np.ndarray
+    range: np.ndarray
+    points_world: np.ndarray
+    points_sensor: np.ndarray
+    origin: np.ndarray
+    yaw: float
+
+    def of(self, actor_id: str) -> np.ndarray:
+        """Points (k, 3) of one actor, world frame."""
+        return self.points_world[self.label == actor_id]
+
+
+def sensor_origin(frame: Frame, sensor: SensorSpec) -> np.ndarray:
+    ego = frame.ego
+    return np.array([ego.x, ego.y, 0.0]) + yaw_matrix(ego.yaw) @ np.array(
+        [sensor.mount_x, 0.0, sensor.mount_height]
+    )
+
+
+def scan(world: World, frame: Frame, sensor: SensorSpec, *, seed: int = 0) -> Scan:
+    """Casts one revolution of `sensor` from the ego of `frame` (placed in `world` first).
+
+    The ego's own body is left out of the world, as a real pipeline removes its returns.
+    Range noise and dropout are drawn from `seed`.
+    """
+    world.set_frame(frame, exclude=(frame.ego.id,))
+    origin = sensor_origin(frame, sensor)
+    rotation = yaw_matrix(frame.ego.yaw)
+    directions = sensor.directions() @ rotation.T
+    body, fraction = cast_rays(
+        world.client, np.broadcast_to(origin, directions.shape), origin + directions * sensor.max_range
+    )
+    hit = body >= 0
+    ranges = np.where(hit, fraction * sensor.max_range, np.nan)
+    rng = np.random.default_rng(seed)
+    if sensor.range_noise > 0:
+        ranges = ranges + rng.normal(0.0, sensor.range_noise, len(ranges))
+    labels = np.array([world.labels.get(int(b), MISS) if b >= 0 else MISS for b in body], dtype=object)
+    if sensor.dropout > 0:
+        lost = hit & (rng.random(len(ranges)) < sensor.dropout)
+        labels[lost] = DROPPED
+        ranges[lost] = np.nan
+    points_world = origin + directions * ranges[:, None]
+    points_sensor = (points_world - origin) @ rotation
+    rings = np.repeat(np.arange(len(sensor.elevations)), sensor.columns)
+    return Scan(labels.astype(str), rings, ranges, points_world, points_sensor, origin, frame.ego.yaw)
+
+
+__all__ = ["DROPPED", "GROUND", "MISS", "Scan", "scan", "sensor_origin"]
