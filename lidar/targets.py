@@ -1,0 +1,138 @@
+"""Per-vehicle partial clouds at an exact density, and their ground truth.
+
+Exact density: the regular scan hits a car a few hundred times, the paper wants exactly 2048
+to 10048 points. So the target's angular window (the directions of its bounding box seen
+from the sensor, within the sensor's vertical field of view) is scanned again on a finer
+grid of the sensor's own aspect (rings farther apart than columns), refined until at least n
+rays hit the target, and exactly n of those hits are kept by a seeded draw. Every point is
+a real first hit from the sensor's position, with the sensor's range noise.
+
+Ground truth: `complete`, area-uniform samples of the target's mesh; a sample is visible
+when the segment from the sensor to it meets nothing before it (neither another actor nor
+the target itself), and `missing` is the rest. `occlusion` is the hidden share of the
+surface. All clouds are in the target's vehicle frame (x forward, y left, z up, metres).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lidar.raycast import cast_rays
+from lidar.scan import sensor_origin
+from lidar.sensors import SensorSpec
+from lidar.world import World, yaw_matrix
+from scene.model import Actor, Frame
+
+DENSITIES = (2048, 4048, 6048, 8048, 10048)
+MAX_WINDOW_RAYS = 4_000_000
+
+
+@dataclass(frozen=True, eq=False)
+class TargetClouds:
+    """One target's clouds, vehicle frame. partial (n, 3); complete (m, 3); visible (m,) bool;
+    missing = complete[~visible]; occlusion in [0, 1]; window_rays: rays cast for the partial."""
+
+    actor_id: str
+    partial: np.ndarray
+    complete: np.ndarray
+    visible: np.ndarray
+    occlusion: float
+    window_rays: int
+
+    @property
+    def missing(self) -> np.ndarray:
+        return self.complete[~self.visible]
+
+
+def _to_vehicle(points: np.ndarray, actor: Actor) -> np.ndarray:
+    return (points - np.array([actor.x, actor.y, 0.0])) @ yaw_matrix(actor.yaw)
+
+
+def _window(origin: np.ndarray, actor: Actor, sensor: SensorSpec) -> tuple[float, float, float, float]:
+    """Azimuth and elevation bounds (radians, world frame) of the actor's box seen from origin."""
+    c = np.array([[sx * actor.length / 2, sy * actor.width / 2, z] for sx in (-1, 1) for sy in (-1, 1)
+                  for z in (0.0, actor.height)])  # fmt: skip
+    world = c @ yaw_matrix(actor.yaw).T + np.array([actor.x, actor.y, 0.0]) - origin
+    az = np.arctan2(world[:, 1], world[:, 0])
+    centre = math.atan2(actor.y - origin[1], actor.x - origin[0])
+    az = centre + (az - centre + math.pi) % (2 * math.pi) - math.pi  # unwrap around the centre
+    el = np.arctan2(world[:, 2], np.hypot(world[:, 0], world[:, 1]))
+    el_lo = max(float(el.min()), min(sensor.elevations))
+    el_hi = min(float(el.max()), max(sensor.elevations))
+    margin = 0.002
+    return float(az.min()) - margin, float(az.max()) + margin, el_lo - margin, el_hi + margin
+
+
+def target_clouds(
+    world: World,
+    frame: Frame,
+    sensor: SensorSpec,
+    actor_id: str,
+    density: int,
+    *,
+    seed: int = 0,
+    gt_samples: int = 16384,
+) -> TargetClouds:
+    """The partial cloud of exactly `density` points and the ground truth of one target.
+
+    Raises ValueError naming the target, its hit count and the density when even the finest
+    window scan hits it fewer than `density` times.
+    """
+    import trimesh
+
+    from scene.vehicles import resolve_mesh
+
+    targets = {a.id: a for a in frame.others}
+    if actor_id not in targets:
+        raise ValueError(f"no target {actor_id!r} in the frame; its other actors are {sorted(targets)}")
+    if isinstance(density, bool) or not isinstance(density, (int, np.integer)) or density < 1:
+        raise ValueError(f"density must be a positive integer, got {density!r}")
+    actor = targets[actor_id]
+    world.set_frame(frame, exclude=(frame.ego.id,))
+    origin = sensor_origin(frame, sensor)
+    rng = np.random.default_rng(seed)
+    az_lo, az_hi, el_lo, el_hi = _window(origin, actor, sensor)
+    if el_hi <= el_lo:
+        raise ValueError(f"target {actor_id!r} lies outside the sensor's vertical field of view")
+    ring_gap = (max(sensor.elevations) - min(sensor.elevations)) / max(1, len(sensor.elevations) - 1)
+    aspect = max(1.0, ring_gap / sensor.azimuth_step)  # rings this many times farther apart than columns
+    target_bodies = {b for b, label in world.labels.items() if label == actor_id}
+    rays = max(4 * density, 4096)
+    while True:
+        area = (az_hi - az_lo) * (el_hi - el_lo)
+        step_az = math.sqrt(area / (rays * aspect))
+        az = np.arange(az_lo, az_hi, step_az)
+        el = np.arange(el_lo, el_hi, step_az * aspect)
+        a, e = (g.ravel() for g in np.meshgrid(az, el))
+        directions = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=1)
+        starts = np.broadcast_to(origin, directions.shape)
+        body, fraction = cast_rays(world.client, starts, origin + directions * sensor.max_range)
+        on_target = np.isin(body, list(target_bodies))
+        hits = int(on_target.sum())
+        if hits >= density:
+            break
+        if len(a) >= MAX_WINDOW_RAYS:
+            raise ValueError(
+                f"target {actor_id!r}: only {hits} rays hit it (of {len(a)} cast at its window), "
+                f"fewer than the density {density}"
+            )
+        rays = min(MAX_WINDOW_RAYS, int(len(a) * 2.5 * density / max(hits, density / 50)))
+    chosen = np.sort(rng.choice(np.flatnonzero(on_target), density, replace=False))
+    ranges = fraction[chosen] * sensor.max_range
+    if sensor.range_noise > 0:
+        ranges = ranges + rng.normal(0.0, sensor.range_noise, len(ranges))
+    partial = _to_vehicle(origin + directions[chosen] * ranges[:, None], actor)
+
+    mesh = resolve_mesh(actor.mesh_id)
+    samples, _ = trimesh.sample.sample_surface(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False),
+                                               gt_samples, seed=int(rng.integers(1 << 31)))  # fmt: skip
+    world_samples = samples @ yaw_matrix(actor.yaw).T + np.array([actor.x, actor.y, 0.0])
+    to_sample = world_samples - origin
+    distance = np.linalg.norm(to_sample, axis=1)
+    short = origin + to_sample * ((distance - 2e-3) / distance)[:, None]  # stop just before the sample
+    blocker, _ = cast_rays(world.client, np.broadcast_to(origin, short.shape), short)
+    visible = blocker < 0
+    return TargetClouds(actor_id, partial, samples, visible, float(1.0 - visible.mean()), len(a))
