@@ -99,6 +99,28 @@ def _vehicles(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scan(args: argparse.Namespace) -> int:
+    from lidar.scan_file import save_arrays, scan_frame
+    from scene.scenario_file import load_scenario
+
+    if not args.out.parent.is_dir():
+        print(f"occbench: error: cannot write {args.out}: its folder does not exist", file=sys.stderr)
+        return 2
+    try:
+        arrays = scan_frame(load_scenario(args.scene), args.frame, args.sensor, args.density, seed=args.seed)
+    except ValueError as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    for vid in arrays["targets"]:
+        print(f"  {vid:<14} {args.density} points, occlusion {float(arrays[f'{vid}/occlusion']):.2f}")
+    try:
+        print(f"wrote {save_arrays(arrays, args.out)}")
+    except OSError as error:
+        print(f"occbench: error: cannot write the output: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from experiments.benchmark_clouds import SHAPES
     from experiments.sampling_benchmark import SIZES
@@ -147,6 +169,19 @@ def build_parser() -> argparse.ArgumentParser:
     vehicles.add_argument("--count", type=_positive_int, default=10)
     vehicles.add_argument("--seed", type=int, default=0)
     vehicles.set_defaults(handler=_vehicles)
+
+    from lidar.sensors import PRESETS
+
+    scan = commands.add_parser(
+        "scan", help="scan a scenario frame and write every target's partial cloud and ground truth"
+    )
+    scan.add_argument("--scene", type=Path, required=True, help="a scenario JSON (occbench scene --out)")
+    scan.add_argument("--frame", type=int, default=0)
+    scan.add_argument("--sensor", choices=sorted(PRESETS), default="hdl64")
+    scan.add_argument("--density", type=_positive_int, default=2048, help="points per target")
+    scan.add_argument("--seed", type=int, default=0)
+    scan.add_argument("--out", type=Path, required=True, help="the .npz to write")
+    scan.set_defaults(handler=_scan)
     return parser
 
 

@@ -1,0 +1,46 @@
+import json
+
+import numpy as np
+import pytest
+
+from experiments.cli import main
+from scene.generate import make_scenario
+from scene.scenario_file import save_scenario
+
+
+@pytest.fixture(scope="module")
+def scene_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("scene") / "scene.json"
+    return save_scenario(make_scenario("sumo", "following", seed=0, duration=1.0), path)
+
+
+def test_scan_writes_plain_arrays(scene_file, tmp_path, capsys):
+    out = tmp_path / "scan.npz"
+    assert main(["scan", "--scene", str(scene_file), "--frame", "3", "--sensor", "vlp16", "--density", "500",
+                 "--out", str(out)]) == 0  # fmt: skip
+    data = np.load(out, allow_pickle=False)
+    targets = list(data["targets"])
+    assert targets == ["car_ahead", "car_beyond", "oncoming"]
+    for vid in targets:
+        assert data[f"{vid}/partial"].shape == (500, 3)
+        assert data[f"{vid}/complete"].shape == (16384, 3)
+        assert len(data[f"{vid}/missing"]) == (~data[f"{vid}/visible"]).sum()
+        assert 0 < float(data[f"{vid}/occlusion"]) < 1
+    assert data["scan/points_world"].shape == (16 * 1800, 3) and "ground" in set(data["scan/label"])
+    assert "car_ahead" in capsys.readouterr().out
+
+
+def test_scan_errors_leave_no_file(scene_file, tmp_path, capsys):
+    out = tmp_path / "scan.npz"
+    assert main(["scan", "--scene", str(scene_file), "--frame", "99", "--out", str(out)]) == 2
+    assert "frame 99 is out of range" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "occbench-scenario/1"}))
+    assert main(["scan", "--scene", str(bad), "--out", str(out)]) == 2
+    assert "bad.json: missing key" in capsys.readouterr().err
+    assert main(["scan", "--scene", str(tmp_path / "none.json"), "--out", str(out)]) == 2
+    assert "cannot read the scenario file" in capsys.readouterr().err
+    assert main(["scan", "--scene", str(scene_file), "--out", str(tmp_path / "no" / "x.npz")]) == 2
+    with pytest.raises(SystemExit):
+        main(["scan", "--scene", str(scene_file), "--sensor", "hdl128", "--out", str(out)])
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["bad.json"]
