@@ -18,7 +18,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
-from scene.model import Actor, Frame, Lane, Road, RoadParams, Scenario
+from scene.model import Actor, Frame, Lane, Road, RoadParams, Scenario, check_duration
 from scene.sumo_backend import VehicleSpec
 from scene.vehicle_types import BODY_TYPES, vehicle_dims
 
@@ -84,8 +84,7 @@ def run_highway(
     reset); else these vehicles replace it, placed as on the SUMO road (lanes east_0 and
     west_0, positions along the lane), IDM-driven towards their max_speed.
     """
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0):
-        raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration!r}")
+    check_duration(duration)
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise TypeError(f"seed must be an integer, got {seed!r}")
     import gymnasium as gym

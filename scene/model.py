@@ -28,6 +28,13 @@ def _positive(name: str, value: float) -> float:
     return value
 
 
+def check_duration(duration: float) -> float:
+    """A simulation length in seconds: a finite number >= 0, else ValueError."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0):
+        raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration!r}")
+    return float(duration)
+
+
 @dataclass(frozen=True)
 class RoadParams:
     """A straight two-way road; defaults are SUMO's lane width and a 50 km/h limit.

@@ -14,13 +14,16 @@ import numpy as np
 
 from scene.model import RoadParams
 from scene.sumo_backend import VehicleSpec
-from scene.vehicle_types import BODY_TYPES, vehicle_dims
+from scene.vehicle_types import BODY_TYPES, VehicleDims, vehicle_dims
+
+
+def _spec(vid: str, d: VehicleDims, lane: str, position: float, speed: float, **kw) -> VehicleSpec:
+    return VehicleSpec(vid, lane, position, speed, length=d.length, width=d.width, height=d.height,
+                       mesh_id=d.mesh_id, **kw)  # fmt: skip
 
 
 def _car(vid: str, body: str, seed: int, lane: str, position: float, speed: float, **kw) -> VehicleSpec:
-    d = vehicle_dims(body, seed)
-    return VehicleSpec(vid, lane, position, speed, length=d.length, width=d.width, height=d.height,
-                       mesh_id=d.mesh_id, **kw)  # fmt: skip
+    return _spec(vid, vehicle_dims(body, seed), lane, position, speed, **kw)
 
 
 def _ego(position: float, speed: float, max_speed: float | None = None) -> VehicleSpec:
@@ -109,7 +112,7 @@ def random_traffic(
             position = max(position, dims.length / 2)
             if position + dims.length / 2 > road.length:
                 break
-            car = _car(f"car_{len(cars)}", body, dims.seed, lane, position, speed, max_speed=speed)
+            car = _spec(f"car_{len(cars)}", dims, lane, position, speed, max_speed=speed)
             cars.append(car)
             behind = car
     return cars

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from scene.model import Actor, Frame, RoadParams, Scenario
+from scene.model import Actor, Frame, RoadParams, Scenario, check_duration
 from scene.road import straight_two_way_road
 
 
@@ -98,8 +98,7 @@ def build_network(params: RoadParams, folder: Path) -> Path:
 def _check(
     params: RoadParams, vehicles: Sequence[VehicleSpec], ego: str, duration: float, step: float
 ) -> None:
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0):
-        raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration!r}")
+    check_duration(duration)
     if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
         raise ValueError(f"step must be a positive number of seconds, got {step!r}")
     ids = [v.id for v in vehicles]

@@ -264,8 +264,7 @@ struct CellIndex {
     template <class T>
     int32_t find(const Grid<T>& g, int64_t ix, int64_t iy, int64_t iz) const {
         if (dense) {
-            const int32_t lin = g.linear(int32_t(ix), int32_t(iy), int32_t(iz));
-            return stamp[lin] == epoch ? dense_slot[lin] : -1;
+            return dense_find(g.linear(int32_t(ix), int32_t(iy), int32_t(iz)));
         }
         if (ix < 0 || iy < 0 || iz < 0 || ix >= g.dims[0] || iy >= g.dims[1] || iz >= g.dims[2])
             return -1;
