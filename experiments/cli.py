@@ -43,6 +43,21 @@ def _bench_sampling(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_lidar(args: argparse.Namespace) -> int:
+    from experiments import lidar_benchmark as bench
+
+    try:
+        rows = bench.run_lidar_benchmark(
+            sensor_name=args.sensor, casters=args.casters, repeats=args.repeats,
+            progress=lambda what: print(f"timing {what} ...", file=sys.stderr, flush=True),
+        )  # fmt: skip
+    except (ValueError, ImportError) as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    print(bench.format_report(rows, args.sensor))
+    return 0
+
+
 def _non_negative_float(text: str) -> float:
     try:
         value = float(text)
@@ -145,6 +160,21 @@ def build_parser() -> argparse.ArgumentParser:
     sampling.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
     sampling.set_defaults(handler=_bench_sampling)
 
+    from lidar.sensors import PRESETS
+    from lidar.world import CASTERS
+
+    lidar = benches.add_parser(
+        "lidar",
+        help="time scanning a frame's targets against a whole revolution",
+        description="Casts one frame of each situation twice, alternately: every ray of one "
+        "revolution, and only the rays that point at a target; checks the targets' returns agree.",
+    )
+    lidar.add_argument("--sensor", choices=sorted(PRESETS), default="hdl64")
+    lidar.add_argument("--casters", nargs="+", choices=CASTERS, default=None,
+                       help="ray casters to time (default: all installed)")  # fmt: skip
+    lidar.add_argument("--repeats", type=_positive_int, default=7, help="timed runs per scan (median)")
+    lidar.set_defaults(handler=_bench_lidar)
+
     from scene.generate import BACKENDS
     from scene.situations import SITUATIONS
 
@@ -169,8 +199,6 @@ def build_parser() -> argparse.ArgumentParser:
     vehicles.add_argument("--count", type=_positive_int, default=10)
     vehicles.add_argument("--seed", type=int, default=0)
     vehicles.set_defaults(handler=_vehicles)
-
-    from lidar.sensors import PRESETS
 
     scan = commands.add_parser(
         "scan", help="scan a scenario frame and write every target's partial cloud and ground truth"

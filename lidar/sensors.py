@@ -48,14 +48,14 @@ class SensorSpec:
     def azimuth_step(self) -> float:
         return 2 * math.pi / self.columns
 
-    def directions(self) -> np.ndarray:
-        """(rings * columns, 3) unit ray directions in the sensor frame, ring-major."""
-        el = np.asarray(self.elevations)[:, None]
-        az = (np.arange(self.columns) * self.azimuth_step)[None, :]
-        d = np.stack(
-            [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el) * np.ones_like(az)], axis=-1
-        )
-        return d.reshape(-1, 3)
+    def directions(self, rays: np.ndarray | None = None) -> np.ndarray:
+        """(r, 3) unit ray directions in the sensor frame, ring-major; all rings * columns of
+        them, or those of the ray indices `rays`."""
+        if rays is None:
+            rays = np.arange(len(self.elevations) * self.columns)
+        el = np.asarray(self.elevations)[rays // self.columns]
+        az = (rays % self.columns) * self.azimuth_step
+        return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
 
 
 def _uniform(low_deg: float, high_deg: float, count: int) -> tuple[float, ...]:

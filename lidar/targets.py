@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lidar.raycast import cast_rays
 from lidar.scan import sensor_origin
 from lidar.sensors import SensorSpec
+from lidar.windows import angular_window
 from lidar.world import World, yaw_matrix
 from scene.model import Actor, Frame
 
@@ -49,21 +49,6 @@ class TargetClouds:
 
 def _to_vehicle(points: np.ndarray, actor: Actor) -> np.ndarray:
     return (points - np.array([actor.x, actor.y, 0.0])) @ yaw_matrix(actor.yaw)
-
-
-def _window(origin: np.ndarray, actor: Actor, sensor: SensorSpec) -> tuple[float, float, float, float]:
-    """Azimuth and elevation bounds (radians, world frame) of the actor's box seen from origin."""
-    c = np.array([[sx * actor.length / 2, sy * actor.width / 2, z] for sx in (-1, 1) for sy in (-1, 1)
-                  for z in (0.0, actor.height)])  # fmt: skip
-    world = c @ yaw_matrix(actor.yaw).T + np.array([actor.x, actor.y, 0.0]) - origin
-    az = np.arctan2(world[:, 1], world[:, 0])
-    centre = math.atan2(actor.y - origin[1], actor.x - origin[0])
-    az = centre + (az - centre + math.pi) % (2 * math.pi) - math.pi  # unwrap around the centre
-    el = np.arctan2(world[:, 2], np.hypot(world[:, 0], world[:, 1]))
-    el_lo = max(float(el.min()), min(sensor.elevations))
-    el_hi = min(float(el.max()), max(sensor.elevations))
-    margin = 0.002
-    return float(az.min()) - margin, float(az.max()) + margin, el_lo - margin, el_hi + margin
 
 
 def target_clouds(
@@ -94,7 +79,7 @@ def target_clouds(
     world.set_frame(frame, exclude=(frame.ego.id,))
     origin = sensor_origin(frame, sensor)
     rng = np.random.default_rng(seed)
-    az_lo, az_hi, el_lo, el_hi = _window(origin, actor, sensor)
+    az_lo, az_hi, el_lo, el_hi = angular_window(origin, actor, sensor)
     if el_hi <= el_lo:
         raise ValueError(f"target {actor_id!r} lies outside the sensor's vertical field of view")
     ring_gap = (max(sensor.elevations) - min(sensor.elevations)) / max(1, len(sensor.elevations) - 1)
@@ -109,7 +94,7 @@ def target_clouds(
         a, e = (g.ravel() for g in np.meshgrid(az, el))
         directions = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=1)
         starts = np.broadcast_to(origin, directions.shape)
-        body, fraction = cast_rays(world.client, starts, origin + directions * sensor.max_range)
+        body, fraction = world.cast(starts, origin + directions * sensor.max_range)
         on_target = np.isin(body, list(target_bodies))
         hits = int(on_target.sum())
         if hits >= density:
@@ -133,6 +118,6 @@ def target_clouds(
     to_sample = world_samples - origin
     distance = np.linalg.norm(to_sample, axis=1)
     short = origin + to_sample * ((distance - 2e-3) / distance)[:, None]  # stop just before the sample
-    blocker, _ = cast_rays(world.client, np.broadcast_to(origin, short.shape), short)
+    blocker, _ = world.cast(np.broadcast_to(origin, short.shape), short)
     visible = blocker < 0
     return TargetClouds(actor_id, partial, samples, visible, float(1.0 - visible.mean()), len(a))

@@ -41,6 +41,18 @@ class VehicleMesh:
     faces: np.ndarray
     mesh_id: str
 
+    def __post_init__(self) -> None:
+        v, f = self.vertices, self.faces
+        if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
+            raise ValueError(f"mesh {self.mesh_id!r}: needs (v, 3) vertices and (f > 0, 3) faces, "
+                             f"got {v.shape} and {f.shape}")  # fmt: skip
+        if f.min() < 0 or f.max() >= len(v):
+            raise ValueError(f"mesh {self.mesh_id!r}: a face refers to a vertex that does not exist")
+        if not np.isfinite(v).all():
+            raise ValueError(f"mesh {self.mesh_id!r}: NaN or infinite vertex coordinates")
+        if not _surface_weights(v, f)[1].sum() > 0:
+            raise ValueError(f"mesh {self.mesh_id!r}: zero surface area, nothing a ray could hit")
+
     @property
     def dims(self) -> tuple[float, float, float]:
         """(length, width, height) in metres: the extents along x, y and z."""
@@ -98,6 +110,8 @@ def load_vehicle_mesh(
     path = Path(path)
     vertices, faces = _read(path)
     centres, areas = _surface_weights(vertices, faces)
+    if not areas.sum() > 0:
+        raise ValueError(f"{path}: every face of the mesh has zero area")
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     ext = hi - lo
     if forward is not None:

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from scene.vehicles import SUMO_CARS, load_builtin, load_vehicle_mesh
+from scene.vehicles import SUMO_CARS, VehicleMesh, load_builtin, load_vehicle_mesh
 from scene.vehicles.builtin import sumo_data_folder
 
 
@@ -84,6 +84,10 @@ def test_bad_files_name_the_file_and_the_problem(tmp_path):
     nan.write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n")
     with pytest.raises(ValueError, match=r"nan\.obj: the mesh has NaN"):
         load_vehicle_mesh(nan)
+    flat = tmp_path / "flat.obj"  # every triangle degenerate: nothing a ray could hit
+    flat.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nf 1 2 3\nf 2 3 4\n")
+    with pytest.raises(ValueError, match=r"flat\.obj: every face of the mesh has zero area"):
+        load_vehicle_mesh(flat)
     car = load_builtin("car-normal")
     huge = tmp_path / "huge.ply"
     trimesh.Trimesh(car.vertices * 1000.0, car.faces, process=False).export(huge)
@@ -97,3 +101,13 @@ def test_bad_files_name_the_file_and_the_problem(tmp_path):
         load_vehicle_mesh(huge, up="+x", forward="-x", unit=0.001)
     with pytest.raises(ValueError, match="unknown built-in mesh"):
         load_builtin("tank")
+
+
+def test_a_zero_area_or_broken_mesh_is_refused_wherever_it_comes_from():
+    vertices = np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]])
+    with pytest.raises(ValueError, match="mesh 'x': zero surface area"):
+        VehicleMesh(vertices, np.array([[0, 1, 2]]), "x")
+    with pytest.raises(ValueError, match="mesh 'x': a face refers to a vertex that does not exist"):
+        VehicleMesh(vertices, np.array([[0, 1, 3]]), "x")
+    with pytest.raises(ValueError, match=r"mesh 'x': needs \(v, 3\) vertices and \(f > 0, 3\) faces"):
+        VehicleMesh(vertices, np.zeros((0, 3), dtype=np.int64), "x")
