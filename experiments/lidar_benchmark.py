@@ -78,7 +78,7 @@ def run_lidar_benchmark(
                     window = scan(world, frame, spec, seed=i, targets=targets)
                     t2 = time.perf_counter()
                     if not _same_target_returns(full, window, targets):
-                        raise RuntimeError(f"{situation}/{caster}: the window scan changed a target's returns")
+                        raise RuntimeError(f"{situation}/{caster}: the window scan changed the returns")
                     if i:
                         full_ms.append(1e3 * (t1 - t0))
                         window_ms.append(1e3 * (t2 - t1))
@@ -94,7 +94,8 @@ def format_report(rows: Sequence[Row], sensor_name: str = "hdl64") -> str:
     lines = [
         f"Targets of one frame vs one whole revolution, {sensor_name}, median ms (same target returns)",
         "",
-        "| situation | caster | targets | rays full | rays window | target hits | full ms | window ms | speedup |",
+        "| situation | caster | targets | rays full | rays window | target hits | full ms | window ms "
+        "| speedup |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:

@@ -34,9 +34,7 @@ class EmbreeWorld:
         try:
             import embreex  # noqa: F401
         except ImportError:
-            raise ImportError(
-                "the embree ray caster needs embreex: pip install 'occbench[embree]'"
-            ) from None
+            raise ImportError("the embree ray caster needs embreex: pip install 'occbench[embree]'") from None
         self.labels: dict[int, str] = {0: GROUND}
         self._bodies: dict[str, _Body] = {}
         self._meshes: dict[str, str] = {}
