@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -136,6 +137,29 @@ def _scan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _dataset(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from lidar.dataset import DatasetConfig, make_dataset
+
+    try:
+        config = DatasetConfig(samples=args.samples, seed=args.seed, shard_size=args.shard_size,
+                               points=args.points, vehicles=args.vehicles, caster=args.caster)  # fmt: skip
+        start = time.perf_counter()
+        with tqdm(total=args.samples, unit="sample", desc="dataset", file=sys.stderr) as bar:
+            made = make_dataset(config, args.out, workers=args.workers, progress=bar.update)
+        seconds = time.perf_counter() - start
+    except (ValueError, ImportError) as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:
+        print(f"occbench: error: cannot write the dataset: {error}", file=sys.stderr)
+        return 2
+    print(f"{args.out}: {args.samples} samples in {config.shards} shards; made {made} of them now "
+          f"in {seconds:.1f} s ({made / max(seconds, 1e-9):.1f} samples/s)")  # fmt: skip
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from experiments.benchmark_clouds import SHAPES
     from experiments.sampling_benchmark import SIZES
@@ -210,6 +234,25 @@ def build_parser() -> argparse.ArgumentParser:
     scan.add_argument("--seed", type=int, default=0)
     scan.add_argument("--out", type=Path, required=True, help="the .npz to write")
     scan.set_defaults(handler=_scan)
+
+    from lidar.dataset import VEHICLE_SETS
+
+    dataset = commands.add_parser(
+        "dataset",
+        help="make training data: random vehicles scanned from random viewpoints",
+        description="Writes shards of partial clouds with their missing-region and complete ground "
+        "truth, in the vehicle frame, and a manifest. Run it again on the same folder to resume.",
+    )
+    dataset.add_argument("--samples", type=_positive_int, required=True)
+    dataset.add_argument("--out", type=Path, required=True, help="the dataset folder (made if missing)")
+    dataset.add_argument("--seed", type=int, default=0)
+    dataset.add_argument("--shard-size", type=_positive_int, default=256, help="samples per shard")
+    dataset.add_argument("--points", type=_positive_int, default=2048, help="partial points per sample")
+    dataset.add_argument("--vehicles", choices=VEHICLE_SETS, default="procedural",
+                         help="generated cars, or the sumo-data meshes (a held-out set)")  # fmt: skip
+    dataset.add_argument("--caster", choices=CASTERS, default="pybullet")
+    dataset.add_argument("--workers", type=_positive_int, default=None, help="processes (default: cores)")
+    dataset.set_defaults(handler=_dataset)
     return parser
 
 

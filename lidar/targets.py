@@ -30,6 +30,10 @@ DENSITIES = (2048, 4048, 6048, 8048, 10048)
 MAX_WINDOW_RAYS = 4_000_000
 
 
+class TooOccluded(ValueError):
+    """A target hidden beyond the caller's limit (target_clouds' max_occlusion)."""
+
+
 @dataclass(frozen=True, eq=False)
 class TargetClouds:
     """One target's clouds, vehicle frame. partial (n, 3); complete (m, 3); visible (m,) bool;
@@ -60,11 +64,13 @@ def target_clouds(
     *,
     seed: int = 0,
     gt_samples: int = 16384,
+    max_occlusion: float | None = None,
 ) -> TargetClouds:
     """The partial cloud of exactly `density` points and the ground truth of one target.
 
     Raises ValueError naming the target, its hit count and the density when even the finest
-    window scan hits it fewer than `density` times.
+    window scan hits it fewer than `density` times, and TooOccluded (a ValueError) before
+    any window scan when more than `max_occlusion` of its surface is hidden.
     """
     import trimesh
 
@@ -79,6 +85,18 @@ def target_clouds(
     world.set_frame(frame, exclude=(frame.ego.id,))
     origin = sensor_origin(frame, sensor)
     rng = np.random.default_rng(seed)
+    mesh = resolve_mesh(actor.mesh_id)
+    samples, _ = trimesh.sample.sample_surface(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False),
+                                               gt_samples, seed=int(rng.integers(1 << 31)))  # fmt: skip
+    world_samples = samples @ yaw_matrix(actor.yaw).T + np.array([actor.x, actor.y, 0.0])
+    to_sample = world_samples - origin
+    distance = np.linalg.norm(to_sample, axis=1)
+    short = origin + to_sample * ((distance - 2e-3) / distance)[:, None]  # stop just before the sample
+    blocker, _ = world.cast(np.broadcast_to(origin, short.shape), short)
+    visible = blocker < 0
+    occlusion = float(1.0 - visible.mean())
+    if max_occlusion is not None and occlusion > max_occlusion:
+        raise TooOccluded(f"target {actor_id!r} is {occlusion:.1%} occluded, more than {max_occlusion:.1%}")
     az_lo, az_hi, el_lo, el_hi = angular_window(origin, actor, sensor)
     if el_hi <= el_lo:
         raise ValueError(f"target {actor_id!r} lies outside the sensor's vertical field of view")
@@ -111,13 +129,4 @@ def target_clouds(
         ranges = ranges + rng.normal(0.0, sensor.range_noise, len(ranges))
     partial = _to_vehicle(origin + directions[chosen] * ranges[:, None], actor)
 
-    mesh = resolve_mesh(actor.mesh_id)
-    samples, _ = trimesh.sample.sample_surface(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False),
-                                               gt_samples, seed=int(rng.integers(1 << 31)))  # fmt: skip
-    world_samples = samples @ yaw_matrix(actor.yaw).T + np.array([actor.x, actor.y, 0.0])
-    to_sample = world_samples - origin
-    distance = np.linalg.norm(to_sample, axis=1)
-    short = origin + to_sample * ((distance - 2e-3) / distance)[:, None]  # stop just before the sample
-    blocker, _ = world.cast(np.broadcast_to(origin, short.shape), short)
-    visible = blocker < 0
-    return TargetClouds(actor_id, partial, samples, visible, float(1.0 - visible.mean()), len(a))
+    return TargetClouds(actor_id, partial, samples, visible, occlusion, len(a))

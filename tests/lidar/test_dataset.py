@@ -1,0 +1,99 @@
+"""occbench dataset: real pybullet scans of random vehicles, sharded, resumable, seeded."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import cKDTree
+
+from experiments.cli import main
+from lidar.dataset import DatasetConfig, make_dataset, read_manifest, shard_path
+from scene.vehicles import resolve_mesh
+
+SMALL = DatasetConfig(samples=5, seed=3, shard_size=2, points=512, gt_points=1024)
+
+
+def load(folder):
+    _, shards = read_manifest(folder)
+    parts = [dict(np.load(shard_path(folder, s), allow_pickle=False)) for s in shards]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("straight")
+    assert make_dataset(SMALL, folder, workers=1) == 5
+    return folder
+
+
+def test_samples_are_real_partial_scans_with_their_ground_truth(straight):
+    data = load(straight)
+    assert data["partial"].shape == (5, 512, 3) and data["partial"].dtype == np.float32
+    assert data["complete"].shape == (5, 1024, 3) and data["visible"].shape == (5, 1024)
+    np.testing.assert_array_equal(data["index"], np.arange(5))
+    for i in range(5):
+        mesh = resolve_mesh(str(data["mesh_id"][i]))
+        dense, _ = trimesh.sample.sample_surface(trimesh.Trimesh(mesh.vertices, mesh.faces), 200_000, seed=0)
+        gap, _ = cKDTree(dense).query(data["partial"][i])
+        assert np.quantile(gap, 0.99) < 0.08  # range noise (<= 3 cm sigma) and sampling spacing
+        np.testing.assert_allclose(data["dims"][i], mesh.dims, rtol=1e-5)
+        distance = np.hypot(*data["sensor_position"][i][:2])
+        assert 5.0 <= distance <= 40.0 and 1.5 < data["sensor_position"][i][2] < 2.1
+        # visible and missing split the complete surface, and the share hidden is the occlusion
+        visible = data["visible"][i]
+        assert 0 < visible.sum() < len(visible)
+        assert data["occlusion"][i] == pytest.approx(1 - visible.mean()) and data["occlusion"][i] <= 0.9
+        # the partial lies on the visible side: nearer the visible samples than the hidden ones
+        near, _ = cKDTree(data["complete"][i][visible]).query(data["partial"][i])
+        far, _ = cKDTree(data["complete"][i][~visible]).query(data["partial"][i])
+        assert (near <= far + 0.05).mean() > 0.85 and near.mean() < far.mean()
+
+
+def test_an_interrupted_run_resumes_without_loss_or_repeat(straight, tmp_path):
+    class Stop(Exception):
+        pass
+
+    seen = []
+
+    def stop_after_first_shard(n):
+        seen.append(n)
+        if sum(seen) >= 2:
+            raise Stop
+
+    with pytest.raises(Stop):
+        make_dataset(SMALL, tmp_path, workers=1, progress=stop_after_first_shard)
+    assert read_manifest(tmp_path)[1] == [0]
+    (tmp_path / ".shard-00001.npz.tmp.npz").write_bytes(b"half a file")  # a write cut short
+    assert make_dataset(SMALL, tmp_path, workers=2) == 3
+    assert not list(tmp_path.glob(".shard-*"))
+    a, b = load(straight), load(tmp_path)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+    assert make_dataset(SMALL, tmp_path) == 0
+
+
+def test_another_config_or_a_corrupt_manifest_is_refused(straight, tmp_path):
+    with pytest.raises(ValueError, match="holds another dataset \\(seed 4 here, 3 there\\)"):
+        make_dataset(DatasetConfig(samples=5, seed=4, shard_size=2, points=512, gt_points=1024), straight)
+    (tmp_path / "manifest.json").write_text("{not json")
+    with pytest.raises(ValueError, match="not a readable dataset manifest"):
+        make_dataset(SMALL, tmp_path)
+    (tmp_path / "manifest.json").write_text(json.dumps({"format": "other"}))
+    with pytest.raises(ValueError, match="format 'other'"):
+        read_manifest(tmp_path)
+    with pytest.raises(ValueError, match="dataset sensors must be presets"):
+        DatasetConfig(samples=1, sensors=("hdl128",))
+    with pytest.raises(ValueError, match="dataset samples must be a positive integer"):
+        DatasetConfig(samples=0)
+
+
+def test_dataset_command_makes_builtin_vehicle_samples(tmp_path, capsys):
+    out = tmp_path / "held_out"
+    args = ["dataset", "--samples", "2", "--out", str(out), "--points", "256", "--vehicles", "builtin"]
+    assert main(args) == 0
+    assert "2 samples in 1 shards; made 2 of them now" in capsys.readouterr().out
+    data = load(out)
+    assert all(str(m).startswith("builtin:") for m in data["mesh_id"])
+    assert main([*args[:-1], "procedural"]) == 2
+    assert "vehicles 'procedural' here, 'builtin' there" in capsys.readouterr().err
