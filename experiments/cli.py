@@ -59,6 +59,22 @@ def _bench_lidar(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_completion(args: argparse.Namespace) -> int:
+    from experiments import completion_benchmark as bench
+
+    try:
+        rows, lat = bench.run_completion_benchmark(
+            weights=args.weights, count=args.count, sumo_count=args.sumo_count, densities=args.densities,
+            repeats=args.repeats,
+            progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
+        )  # fmt: skip
+    except ValueError as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    print(bench.format_report(rows, lat))
+    return 0
+
+
 def _non_negative_float(text: str) -> float:
     try:
         value = float(text)
@@ -160,6 +176,150 @@ def _dataset(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from completion.train import TrainConfig, train
+
+    if not args.out.parent.is_dir():
+        print(f"occbench: error: cannot write {args.out}: its folder does not exist", file=sys.stderr)
+        return 2
+    try:
+        config = TrainConfig(
+            data=args.data, out=args.out, epochs=args.epochs, width=args.width, batch_size=args.batch_size,
+            lr=args.lr, sampler=args.sampler, seed=args.seed, val_data=args.val_data, threads=args.threads,
+            device=args.device,
+        )  # fmt: skip
+        summary = train(
+            config,
+            log=lambda text: tqdm.write(text, file=sys.stderr),
+            progress=lambda items, what: tqdm(items, desc=what, unit="batch", file=sys.stderr, leave=False),
+        )
+    except ValueError as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    best = summary["best"]
+    print(f"wrote {args.out}: best epoch {best['epoch']}, validation Pred->GT {best['pred_gt']:.5f}, "
+          f"GT->Pred {best['gt_pred']:.5f} (normalised units)")  # fmt: skip
+    return 0
+
+
+def _complete(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from completion import complete
+    from completion.cloud_files import read_cloud, write_cloud
+
+    if not args.out.parent.is_dir():
+        print(f"occbench: error: cannot write {args.out}: its folder does not exist", file=sys.stderr)
+        return 2
+    try:
+        points = read_cloud(args.input)
+        c, s = np.cos(args.yaw), np.sin(args.yaw)
+        turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # vehicle axes -> the file's
+        result = complete(points @ turn, method=args.method, sampler=args.sampler, weights=args.weights)
+        completed = np.concatenate([points, result.missing @ turn.T])
+        write_cloud(args.out, completed)
+    except ValueError as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:
+        print(f"occbench: error: cannot write the output: {error}", file=sys.stderr)
+        return 2
+    print(f"{args.input}: {len(points)} points + {len(result.missing)} predicted ({args.method}"
+          f"{', ' + result.sampler if result.sampler else ''}; t1 {result.t_sample_ms:.1f} ms, "
+          f"t2 {result.t_generate_ms:.1f} ms)\nwrote {args.out}")  # fmt: skip
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from experiments.study import StudyConfig, load_config, run_study, study_tasks
+
+    try:
+        config = load_config(args.config) if args.config is not None else StudyConfig()
+        out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+        start = time.perf_counter()
+        with tqdm(total=study_tasks(config), unit="target", desc="study", file=sys.stderr) as bar:
+            report = run_study(config, out, progress=bar.update)
+    except ValueError as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:
+        print(f"occbench: error: cannot write the run: {error}", file=sys.stderr)
+        return 2
+    print(f"study finished in {time.perf_counter() - start:.0f} s\nreport: {report}\n"
+          f"recording: {out / 'recording.rrd'} (occbench view {out})")  # fmt: skip
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from experiments.sweep import load_sweep, run_sweep
+
+    try:
+        config = load_sweep(args.config)
+        out = args.out or Path("sweeps") / args.config.stem
+        with tqdm(total=len(config.points()), unit="run", desc="sweep", file=sys.stderr) as bar:
+            made = run_sweep(config, out, executor=args.executor, address=args.address, progress=bar.update)
+    except (ValueError, ImportError) as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    print(f"{out / 'results.parquet'}: {len(config.points())} runs, {made} executed now")
+    return 0
+
+
+def _regress(args: argparse.Namespace) -> int:
+    from completion.api import DEFAULT_WEIGHTS
+    from experiments import regression
+
+    try:
+        if args.write_baseline:
+            config = regression.RegressConfig()
+            bins = regression.measure(config, args.weights)
+            path = regression.write_baseline(args.baseline, config, bins, args.weights or DEFAULT_WEIGHTS)
+            print(f"wrote {path}")
+            return 0
+        passed, table = regression.regress(args.baseline, args.weights)
+    except ValueError as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    print(table)
+    print("\nregression gate: " + ("passed" if passed else "FAILED"))
+    return 0 if passed else 1
+
+
+def _report(args: argparse.Namespace) -> int:
+    from experiments.report import build_report
+
+    try:
+        print(f"report: {build_report(args.run)}")
+    except ValueError as error:
+        print(f"occbench: error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    import subprocess
+
+    target = args.target / "recording.rrd" if args.target.is_dir() else args.target
+    if not target.is_file():
+        print(f"occbench: error: no recording at {target}", file=sys.stderr)
+        return 2
+    if args.check:
+        done = subprocess.run(["rerun", "rrd", "verify", str(target)], capture_output=True, text=True)
+        print(done.stdout + done.stderr, end="")
+        return 0 if done.returncode == 0 else 2
+    try:
+        return subprocess.call(["rerun", str(target)])
+    except OSError as error:
+        print(f"occbench: error: cannot start the Rerun viewer ({error})", file=sys.stderr)
+        return 2
+
+
 def build_parser() -> argparse.ArgumentParser:
     from experiments.benchmark_clouds import SHAPES
     from experiments.sampling_benchmark import SIZES
@@ -198,6 +358,25 @@ def build_parser() -> argparse.ArgumentParser:
                        help="ray casters to time (default: all installed)")  # fmt: skip
     lidar.add_argument("--repeats", type=_positive_int, default=7, help="timed runs per scan (median)")
     lidar.set_defaults(handler=_bench_lidar)
+
+    from lidar.targets import DENSITIES
+
+    bench_completion = benches.add_parser(
+        "completion",
+        help="score PF-Net against the baselines and time it against PF-Net's own sampler",
+        description="Completes held-out simulated vehicles and the sumo-data meshes at the five "
+        "densities with every method, and times one 10048-point vehicle on one core.",
+    )
+    bench_completion.add_argument("--weights", type=Path, default=None, help="default: the shipped weights")
+    bench_completion.add_argument(
+        "--count", type=_positive_int, default=16, help="held-out vehicles per density"
+    )
+    bench_completion.add_argument(
+        "--sumo-count", type=_positive_int, default=8, help="sumo-data scans per density"
+    )
+    bench_completion.add_argument("--densities", type=_positive_int, nargs="+", default=list(DENSITIES))
+    bench_completion.add_argument("--repeats", type=_positive_int, default=15)
+    bench_completion.set_defaults(handler=_bench_completion)
 
     from scene.generate import BACKENDS
     from scene.situations import SITUATIONS
@@ -253,6 +432,92 @@ def build_parser() -> argparse.ArgumentParser:
     dataset.add_argument("--caster", choices=CASTERS, default="pybullet")
     dataset.add_argument("--workers", type=_positive_int, default=None, help="processes (default: cores)")
     dataset.set_defaults(handler=_dataset)
+
+    from completion.inputs import SAMPLERS
+
+    train = commands.add_parser(
+        "train",
+        help="train PF-Net on an occbench dataset and write safetensors weights",
+        description="Trains the generator and discriminator (Chamfer + adversarial losses), scores "
+        "the validation set every epoch, checkpoints beside --out and resumes from that checkpoint.",
+    )
+    train.add_argument("--data", type=Path, required=True, help="a folder made by occbench dataset")
+    train.add_argument(
+        "--val-data", type=Path, default=None, help="validation dataset (default: 5%% of --data)"
+    )
+    train.add_argument("--epochs", type=_positive_int, default=20)
+    train.add_argument("--width", type=float, default=0.125, help="channel multiplier (1.0: the authors')")
+    train.add_argument("--batch-size", type=_positive_int, default=32)
+    train.add_argument("--lr", type=float, default=1e-3)
+    train.add_argument("--sampler", choices=SAMPLERS, default="cell_ifps")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: cores)")
+    train.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
+    train.add_argument("--out", type=Path, required=True, help="the weights file (.safetensors)")
+    train.set_defaults(handler=_train)
+
+    from completion import METHODS
+
+    complete = commands.add_parser(
+        "complete",
+        help="complete a vehicle's partial cloud from a file (.npy, .ply, .pcd, KITTI .bin)",
+        description="Reads a cropped cloud of one vehicle, predicts its missing region and writes "
+        "the input points followed by the prediction (.npy, .ply or .pcd).",
+    )
+    complete.add_argument("input", type=Path, help="the vehicle's points, metres")
+    complete.add_argument("--out", type=Path, required=True)
+    complete.add_argument(
+        "--yaw", type=float, default=0.0, help="the vehicle's heading in the file's frame, radians"
+    )
+    complete.add_argument("--method", choices=METHODS, default="pfnet")
+    complete.add_argument("--sampler", choices=SAMPLERS, default="cell_ifps")
+    complete.add_argument(
+        "--weights", type=Path, default=None, help="weights file (default: the shipped ones)"
+    )
+    complete.set_defaults(handler=_complete)
+
+    run = commands.add_parser(
+        "run",
+        help="the paper's study end to end: tables, figures, clearance check, Rerun recording",
+        description="With no arguments: the three situations on the SUMO road, three targets each, five "
+        "densities, PF-Net with the original IFPS and with Cell-IFPS, and the baselines.",
+    )
+    run.add_argument("--config", type=Path, default=None, help="a study TOML ([study] table)")
+    run.add_argument("--out", type=Path, default=None, help="the run folder (default: runs/<date-time>)")
+    run.set_defaults(handler=_run)
+
+    from experiments.sweep import EXECUTORS
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="run a grid of studies in parallel, appending to results.parquet; resumes after a kill",
+    )
+    sweep.add_argument("config", type=Path, help="a sweep TOML ([sweep] table)")
+    sweep.add_argument(
+        "--out", type=Path, default=None, help="the sweep folder (default: sweeps/<config name>)"
+    )
+    sweep.add_argument("--executor", choices=EXECUTORS, default="local")
+    sweep.add_argument("--address", default=None, help="a Ray cluster's address (default: start a local one)")
+    sweep.set_defaults(handler=_sweep)
+
+    from experiments.regression import DEFAULT_BASELINE
+
+    regress = commands.add_parser(
+        "regress", help="compare accuracy per occlusion bin with a committed baseline; fail if worse"
+    )
+    regress.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE, help="the baseline JSON")
+    regress.add_argument("--weights", type=Path, default=None, help="weights to check (default: shipped)")
+    regress.add_argument("--write-baseline", action="store_true", help="record the current figures instead")
+    regress.set_defaults(handler=_regress)
+
+    report = commands.add_parser("report", help="rebuild a run's tables and figures from results.parquet")
+    report.add_argument("run", type=Path, help="a run folder")
+    report.set_defaults(handler=_report)
+
+    view = commands.add_parser("view", help="open a run's recording in the Rerun viewer")
+    view.add_argument("target", type=Path, help="a run folder or an .rrd file")
+    view.add_argument("--check", action="store_true", help="only verify that the recording loads")
+    view.set_defaults(handler=_view)
     return parser
 
 

@@ -9,7 +9,6 @@ its nearest sample) and the Chamfer distance to the input, both as ratios to exa
 
 from __future__ import annotations
 
-import importlib.metadata
 import json
 import os
 import statistics
@@ -24,6 +23,7 @@ from scipy.spatial import cKDTree
 
 from completion.sampling import cell_ifps, fps_kernel, ifps, ifps_reference
 from experiments.benchmark_clouds import SHAPES
+from experiments.provenance import package_versions
 
 SIZES = (2048, 4048, 6048, 8048, 10048, 100000)
 STAGES = (1024, 512)
@@ -171,16 +171,6 @@ def _pin_to_one_core() -> str:
     return "not pinned (no sched_setaffinity)"
 
 
-def _versions() -> dict[str, str]:
-    out = {}
-    for package in ("occbench", "numpy", "torch", "fpsample", "open3d"):
-        try:
-            out[package] = importlib.metadata.version(package)
-        except importlib.metadata.PackageNotFoundError:
-            out[package] = "not installed"
-    return out
-
-
 def run_sampling_benchmark(
     *,
     sizes: Sequence[int] = SIZES,
@@ -245,7 +235,11 @@ def run_sampling_benchmark(
                         speedup_of_cell_ifps=median / base_ms,
                     )
                 )
-    environment = {"cores": pinned, "fps_kernel": fps_kernel(), **_versions()}
+    environment = {
+        "cores": pinned,
+        "fps_kernel": fps_kernel(),
+        **package_versions(("occbench", "numpy", "torch", "fpsample", "open3d")),
+    }
     return Report(rows, check_targets(rows), environment)
 
 

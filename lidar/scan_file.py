@@ -58,6 +58,7 @@ def save_arrays(arrays: dict, path: str | Path) -> Path:
     os.close(fd)
     try:
         np.savez(tmp, **arrays)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; a results file is not
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -28,6 +28,7 @@ from scene.model import Actor, Frame
 
 DENSITIES = (2048, 4048, 6048, 8048, 10048)
 MAX_WINDOW_RAYS = 4_000_000
+NO_HIT_RAYS = 200_000  # a window this finely scanned without one hit holds nothing to find
 
 
 class TooOccluded(ValueError):
@@ -117,7 +118,7 @@ def target_clouds(
         hits = int(on_target.sum())
         if hits >= density:
             break
-        if len(a) >= MAX_WINDOW_RAYS:
+        if len(a) >= MAX_WINDOW_RAYS or (hits == 0 and len(a) >= NO_HIT_RAYS):
             raise ValueError(
                 f"target {actor_id!r}: only {hits} rays hit it (of {len(a)} cast at its window), "
                 f"fewer than the density {density}"

@@ -1,0 +1,137 @@
+"""completion.complete and Completer: a partial vehicle cloud in, its missing region out.
+
+Contract: points (n, 3) in metres with the vehicle's axes (x forward, y left, z up), origin
+anywhere; the result is in the same frame. `completed` is the input unchanged followed by the
+prediction. t_sample_ms is the paper's t1 (normalising and the three input scales),
+t_generate_ms its t2 (the generator's forward pass and the way back to the caller's frame).
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from completion import baselines
+from completion.inputs import SAMPLERS, Normalisation, check_cloud, input_scales
+from completion.pfnet import Generator
+from completion.weights import load_weights
+
+DEFAULT_WEIGHTS = Path(__file__).parent / "pretrained" / "pfnet_default.safetensors"
+METHODS = ("pfnet", *baselines.BASELINES)
+
+
+@dataclass(frozen=True, eq=False)
+class CompletionResult:
+    """missing (m, 3) and completed (n + m, 3), float64, the caller's frame; times in ms."""
+
+    missing: np.ndarray
+    completed: np.ndarray
+    t_sample_ms: float
+    t_generate_ms: float
+    method: str
+    sampler: str | None
+
+    @property
+    def t_total_ms(self) -> float:
+        return self.t_sample_ms + self.t_generate_ms
+
+
+def _check_sampler(sampler: str) -> str:
+    if sampler not in SAMPLERS:
+        raise ValueError(f"unknown sampler {sampler!r}; choose from {SAMPLERS}")
+    return sampler
+
+
+class Completer:
+    """A loaded PF-Net generator; load once, complete many clouds."""
+
+    def __init__(self, generator: Generator, sampler: str, training: dict, path: Path | None = None) -> None:
+        self.generator = generator.eval()
+        self.sampler = _check_sampler(sampler)
+        self.training = training
+        self.path = path
+        self.device = next(generator.parameters()).device
+
+    @classmethod
+    def from_pretrained(cls, path: str | Path | None = None, *, device: str = "cpu") -> Completer:
+        """The shipped default weights (no download), or the weights file `path`."""
+        path = Path(path) if path is not None else DEFAULT_WEIGHTS
+        generator, sampler, training = load_weights(path)
+        return cls(generator.to(device), sampler, training, path)
+
+    @property
+    def config(self):
+        return self.generator.config
+
+    def _prepare(self, points, sampler: str, seed: int):
+        cloud = check_cloud(points)
+        norm = Normalisation.of(cloud)
+        scales = input_scales(norm.to_model(cloud), self.config.scales, sampler, np.random.default_rng(seed))
+        return cloud, norm, scales
+
+    def complete(self, points, *, sampler: str | None = None, seed: int = 0) -> CompletionResult:
+        """The completion of one cloud (module docstring); `sampler` overrides the one the
+        weights were trained with; `seed` draws the largest scale's subset."""
+        sampler = _check_sampler(sampler or self.sampler)
+        start = time.perf_counter()
+        cloud, norm, scales = self._prepare(points, sampler, seed)
+        sampled = time.perf_counter()
+        with torch.inference_mode():
+            detail = self.generator(tuple(torch.from_numpy(s)[None].to(self.device) for s in scales))[2]
+        missing = norm.to_caller(detail[0].cpu().numpy())
+        done = time.perf_counter()
+        return CompletionResult(missing, np.concatenate([cloud, missing]), 1e3 * (sampled - start),
+                                1e3 * (done - sampled), "pfnet", sampler)  # fmt: skip
+
+    def complete_batch(
+        self, clouds: Sequence, *, sampler: str | None = None, seed: int = 0
+    ) -> list[CompletionResult]:
+        """complete() of every cloud (each its own n), with one forward pass for all of them;
+        each result carries the batch's times divided evenly."""
+        sampler = _check_sampler(sampler or self.sampler)
+        if len(clouds) == 0:
+            return []
+        start = time.perf_counter()
+        prepared = []
+        for i, points in enumerate(clouds):
+            try:
+                prepared.append(self._prepare(points, sampler, seed + i))
+            except ValueError as error:
+                raise ValueError(f"cloud {i}: {error}") from None
+        sampled = time.perf_counter()
+        batch = tuple(
+            torch.from_numpy(np.stack([p[2][j] for p in prepared])).to(self.device) for j in range(3)
+        )
+        with torch.inference_mode():
+            detail = self.generator(batch)[2].cpu().numpy()
+        results = [(cloud, norm.to_caller(d)) for (cloud, norm, _), d in zip(prepared, detail, strict=True)]
+        done = time.perf_counter()
+        t1, t2 = 1e3 * (sampled - start) / len(clouds), 1e3 * (done - sampled) / len(clouds)
+        return [CompletionResult(m, np.concatenate([c, m]), t1, t2, "pfnet", sampler) for c, m in results]
+
+
+@functools.lru_cache(maxsize=4)
+def _completer(path: str | None) -> Completer:
+    return Completer.from_pretrained(path)
+
+
+def complete(
+    points, *, method: str = "pfnet", sampler: str = "cell_ifps", weights: str | Path | None = None
+) -> CompletionResult:
+    """Completes one partial cloud with PF-Net (the shipped weights, or `weights`) or a
+    baseline ("none", "mirror", "box"); see the module docstring for the frames."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
+    if method == "pfnet":
+        return _completer(None if weights is None else str(weights)).complete(points, sampler=sampler)
+    start = time.perf_counter()
+    cloud = check_cloud(points)
+    missing = baselines.BASELINES[method](cloud)
+    elapsed = 1e3 * (time.perf_counter() - start)
+    return CompletionResult(missing, np.concatenate([cloud, missing]), 0.0, elapsed, method, None)

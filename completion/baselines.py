@@ -1,0 +1,133 @@
+"""Simple completions to beat: the partial itself, its mirror image, and a fitted box.
+
+Each takes the partial cloud (n, 3), metres, vehicle axes (x forward, y left, z up), origin
+anywhere, and returns the predicted missing region (m, 3) in the same frame, at most `count`
+points (exact IFPS of a larger set).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from completion.sampling import ifps
+
+COUNT = 512  # points of a prediction, as PF-Net's detail level
+WIDTHS = (1.4, 2.6)  # m: the widths a car's mirror plane may imply
+
+
+def _at_most(points: np.ndarray, count: int) -> np.ndarray:
+    return points[ifps(points, count)] if len(points) > count else points
+
+
+def _new_points(candidates: np.ndarray, partial: np.ndarray) -> np.ndarray:
+    """The candidates not already covered by the partial (farther than 1.5% of its diagonal)."""
+    gap = 0.015 * float(np.linalg.norm(np.ptp(partial, axis=0)))
+    distance, _ = cKDTree(partial).query(candidates)
+    new = candidates[distance > gap]
+    return new if len(new) else candidates
+
+
+def none(points: np.ndarray, count: int = COUNT) -> np.ndarray:
+    """No completion: the partial itself stands for the missing region."""
+    return _at_most(points, count)
+
+
+def mirror_plane(points: np.ndarray) -> float:
+    """y of the longitudinal symmetry plane (y = c), estimated from the points: the c whose
+    mirror image best overlaps the cloud (trimmed mean distance of the mirrored points to
+    their nearest originals), among the planes that give the car a width within WIDTHS. A
+    wall seen alone is symmetric about itself; the width bound is what rules that plane out."""
+    y_lo, y_hi = float(points[:, 1].min()), float(points[:, 1].max())
+    half_lo, half_hi = WIDTHS[0] / 2, WIDTHS[1] / 2
+    # the width c implies is 2 * max(y_hi - c, c - y_lo)
+    lo, hi = y_hi - half_hi, y_lo + half_hi
+    if lo > hi:  # wider than any car: no plane fits the bound, keep the middle
+        return (y_lo + y_hi) / 2
+    tree = cKDTree(points)
+    subset = points[:: max(1, len(points) // 512)]
+
+    def score(c: float) -> float:
+        if y_hi - half_lo < c < y_lo + half_lo:  # implies a car narrower than WIDTHS
+            return np.inf
+        distance, _ = tree.query(subset * (1, -1, 1) + (0, 2 * c, 0))
+        return float(np.sort(distance)[: len(distance) // 2].mean())
+
+    coarse = np.linspace(lo, hi, 25)  # then a finer grid around the best coarse plane
+    best = float(min(coarse, key=score))
+    step = (hi - lo) / 24
+    return float(min(np.linspace(best - step, best + step, 11), key=score))
+
+
+def mirror(points: np.ndarray, count: int = COUNT) -> np.ndarray:
+    """The partial reflected through its estimated symmetry plane (mirror_plane), the parts it
+    already covers left out."""
+    c = mirror_plane(points)
+    return _at_most(_new_points(points * (1, -1, 1) + (0, 2 * c, 0), points), count)
+
+
+def fitted_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """The oriented box of the points: the ground-footprint rectangle by L-shape fitting with
+    the closeness criterion (Zhang et al., 2017: a LiDAR sees one or two sides of a car, so
+    the best heading puts the most points close to a rectangle edge; a minimum-area rectangle
+    would tilt to fit the hull of an L), tried every degree, refined to 0.05 degree
+    by the smallest rectangle near the best, and the points' height range.
+    Returns (centre (2,) xy, axes (2, 2) whose rows are the unit length and width directions,
+    size (2,) length and width, z_lo, z_hi), in the points' frame and units."""
+    xy = points[:: max(1, len(points) // 1024), :2]
+    floor = 0.01 * float(np.linalg.norm(np.ptp(xy, axis=0)))  # ignore closeness finer than this
+
+    def closeness(angles: np.ndarray) -> np.ndarray:
+        directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (a, 2)
+        along, across = xy @ directions.T, xy @ np.stack([-directions[:, 1], directions[:, 0]], axis=1).T
+        d = np.minimum(np.minimum(along - along.min(axis=0), along.max(axis=0) - along),
+                       np.minimum(across - across.min(axis=0), across.max(axis=0) - across))  # fmt: skip
+        return (1.0 / np.maximum(d, floor)).sum(axis=0)
+
+    def area(angles: np.ndarray) -> np.ndarray:
+        directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        along, across = xy @ directions.T, xy @ np.stack([-directions[:, 1], directions[:, 0]], axis=1).T
+        return np.ptp(along, axis=0) * np.ptp(across, axis=0)
+
+    coarse = np.radians(np.arange(0.0, 90.0, 1.0))
+    # near the right heading the closeness is flat to within its floor, but the rectangle's
+    # area is smallest exactly there: refine on the area
+    near = coarse[int(np.argmax(closeness(coarse)))] + np.radians(np.arange(-1.0, 1.0, 0.05))
+    angle = float(near[int(np.argmin(area(near)))])
+    direction = np.array([np.cos(angle), np.sin(angle)])
+    axes = np.array([direction, [-direction[1], direction[0]]])
+    local = points[:, :2] @ axes.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    size = hi - lo
+    if size[1] > size[0]:  # first axis along the length
+        axes, lo, hi, size = axes[::-1], lo[::-1], hi[::-1], size[::-1]
+    centre = ((lo + hi) / 2) @ axes
+    return centre, axes, size, float(points[:, 2].min()), float(points[:, 2].max())
+
+
+def box(points: np.ndarray, count: int = COUNT, seed: int = 0) -> np.ndarray:
+    """Area-uniform samples of the fitted box's surface (fitted_box), the parts the partial
+    already covers left out."""
+    centre, axes, (length, width), z_lo, z_hi = fitted_box(points)
+    height = max(z_hi - z_lo, 1e-6)
+    rng = np.random.default_rng(seed)
+    faces = np.array([width * height, width * height, length * height, length * height, length * width,
+                      length * width])  # fmt: skip
+    which = rng.choice(6, size=8 * count, p=faces / faces.sum())
+    u, v = rng.random(len(which)), rng.random(len(which))
+    local = np.empty((len(which), 3))
+    a, b, c = (u - 0.5) * length, (v - 0.5) * width, z_lo + v * height
+    for face, sign in ((0, 1), (1, -1)):  # front and back
+        m = which == face
+        local[m] = np.stack([np.full(m.sum(), sign * length / 2), (u[m] - 0.5) * width, c[m]], 1)
+    for face, sign in ((2, 1), (3, -1)):  # left and right
+        m = which == face
+        local[m] = np.stack([a[m], np.full(m.sum(), sign * width / 2), c[m]], 1)
+    for face, z in ((4, z_hi), (5, z_lo)):  # roof and floor
+        m = which == face
+        local[m] = np.stack([a[m], b[m], np.full(m.sum(), z)], 1)
+    world = np.column_stack([local[:, :2] @ axes + centre, local[:, 2]])
+    return _at_most(_new_points(world, points), count)
+
+
+BASELINES = {"none": none, "mirror": mirror, "box": box}

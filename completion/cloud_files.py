@@ -1,0 +1,136 @@
+"""Reading and writing a user's point clouds: .npy, .ply, .pcd and KITTI velodyne .bin.
+
+read_cloud returns (n, 3) float64 x, y, z in the file's own units and frame:
+- .npy: an (n, >=3) numeric array, the first three columns;
+- .ply: the vertices of a point cloud or mesh (trimesh);
+- .pcd: PCL's format, DATA ascii or binary with fields x, y, z (binary_compressed is refused);
+- .bin: KITTI velodyne, float32 records of x, y, z, intensity.
+Unreadable, empty or non-finite clouds raise ValueError naming the file.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+SUFFIXES = (".npy", ".ply", ".pcd", ".bin")
+_PCD_TYPES = {(t, size): f"<{t.lower()}{size}" for t in "IU" for size in (1, 2, 4, 8)}
+_PCD_TYPES.update({("F", 4): "<f4", ("F", 8): "<f8"})
+
+
+def _read_pcd(path: Path) -> np.ndarray:
+    raw = path.read_bytes()
+    header: dict[str, list[str]] = {}
+    offset = 0
+    while True:
+        end = raw.find(b"\n", offset)
+        if end < 0:
+            raise ValueError("the header has no DATA line")
+        line = raw[offset:end].decode("ascii", errors="replace").strip()
+        offset = end + 1
+        if not line or line.startswith("#"):
+            continue
+        key, *values = line.split()
+        header[key.upper()] = values
+        if key.upper() == "DATA":
+            break
+    fields = header.get("FIELDS", [])
+    if not {"x", "y", "z"} <= set(fields):
+        raise ValueError(f"fields {fields} lack x, y and z")
+    sizes = [int(v) for v in header.get("SIZE", [])]
+    types = header.get("TYPE", [])
+    counts = [int(v) for v in header.get("COUNT", ["1"] * len(fields))]
+    points = int(header.get("POINTS", [0])[0]) if "POINTS" in header else (
+        int(header["WIDTH"][0]) * int(header.get("HEIGHT", ["1"])[0]))  # fmt: skip
+    data = header["DATA"][0].lower()
+    if data == "ascii":
+        table = np.loadtxt(raw[offset:].decode("ascii").splitlines(), ndmin=2)
+        columns = np.cumsum([0, *counts])
+        return np.stack([table[:, columns[fields.index(a)]] for a in "xyz"], axis=1)
+    if data != "binary":
+        raise ValueError(f"DATA {data} is not supported (save it as ascii or binary)")
+    try:
+        dtype = np.dtype([(f, _PCD_TYPES[(t, s)], (c,)) for f, t, s, c in zip(fields, types, sizes, counts,
+                                                                              strict=True)])  # fmt: skip
+    except (KeyError, ValueError) as error:
+        raise ValueError(f"unsupported SIZE/TYPE/COUNT ({error})") from None
+    if len(raw) - offset < points * dtype.itemsize:
+        raise ValueError(f"the file ends before its {points} points")
+    table = np.frombuffer(raw, dtype=dtype, count=points, offset=offset)
+    return np.stack([table[a][:, 0] for a in "xyz"], axis=1).astype(np.float64)
+
+
+def read_cloud(path: str | Path) -> np.ndarray:
+    """The (n, 3) points of the file (module docstring)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise ValueError(f"{path}: unknown point cloud format {suffix!r}; use one of {SUFFIXES}")
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file")
+    if path.stat().st_size == 0:
+        raise ValueError(f"{path}: the file is empty")
+    try:
+        if suffix == ".npy":
+            array = np.load(path, allow_pickle=False)
+            if array.ndim != 2 or array.shape[1] < 3 or not np.issubdtype(array.dtype, np.number):
+                raise ValueError(f"expected an (n, 3) numeric array, got {array.dtype} {array.shape}")
+            points = array[:, :3]
+        elif suffix == ".bin":
+            raw = np.fromfile(path, dtype="<f4")
+            if raw.size % 4:
+                raise ValueError(f"{raw.size} floats is not a whole number of (x, y, z, intensity) records")
+            points = raw.reshape(-1, 4)[:, :3]
+        elif suffix == ".pcd":
+            points = _read_pcd(path)
+        else:
+            import trimesh
+
+            loaded = trimesh.load(path, process=False)
+            points = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))))
+    except ValueError as error:
+        raise ValueError(f"{path}: cannot read the cloud: {error}") from None
+    except Exception as error:  # the readers raise many kinds for broken files
+        raise ValueError(f"{path}: cannot read the cloud ({type(error).__name__}: {error})") from None
+    points = np.asarray(points, dtype=np.float64)
+    if len(points) == 0:
+        raise ValueError(f"{path}: the cloud has no points")
+    if not np.isfinite(points).all():
+        raise ValueError(f"{path}: the cloud has NaN or infinite coordinates")
+    return points
+
+
+def write_cloud(path: str | Path, points: np.ndarray) -> Path:
+    """Writes (n, 3) points as .npy, .ply (binary) or .pcd (ascii); whole or not at all."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".npy", ".ply", ".pcd"):
+        raise ValueError(f"{path}: can write .npy, .ply or .pcd, not {suffix!r}")
+    points = np.asarray(points, dtype=np.float64)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    os.close(fd)
+    try:
+        if suffix == ".npy":
+            np.save(tmp, points)
+        elif suffix == ".ply":
+            import trimesh
+
+            trimesh.PointCloud(points).export(tmp)
+        else:
+            n = len(points)
+            header = (
+                "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 8 8 8\nTYPE F F F\nCOUNT 1 1 1\n"
+                f"WIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA ascii\n"
+            )
+            with open(tmp, "w") as f:
+                f.write(header)
+                np.savetxt(f, points, fmt="%.9g")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

@@ -1,0 +1,117 @@
+"""Training examples from an occbench dataset folder (the format written by `occbench
+dataset`: manifest.json and shard-*.npz of partial, complete and visible arrays, vehicle
+frame, metres). This package reads the files itself rather than importing lidar.
+
+Each sample becomes one example in the model's normalised frame (completion.inputs), taken
+from its partial cloud: the three input scales from the chosen sampler, and the missing
+region (the complete surface's hidden samples) at the decoder's three point counts: exact
+IFPS of it down to `detail` points (repeated in turn when it has fewer), then IFPS of those
+down to `secondary` and `primary`, as the paper obtains Y'_gt and Y''_gt.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from completion.inputs import Normalisation, input_scales
+from completion.pfnet import PFNetConfig
+from completion.sampling import ifps
+
+DATASET_FORMAT = "occbench-dataset-1"
+
+
+@dataclass(frozen=True, eq=False)
+class Examples:
+    """scales: three (N, s_i, 3) float32 tensors; truth: (N, primary|secondary|detail, 3);
+    centre (N, 3) and scale (N,) undo the normalisation; occlusion (N,)."""
+
+    scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+    truth: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+    centre: np.ndarray
+    scale: np.ndarray
+    occlusion: np.ndarray
+    mesh_id: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.scale)
+
+    def subset(self, index) -> Examples:
+        index = np.asarray(index)
+        t = torch.from_numpy(index)
+        return Examples(tuple(s[t] for s in self.scales), tuple(g[t] for g in self.truth),
+                        self.centre[index], self.scale[index], self.occlusion[index],
+                        self.mesh_id[index])  # fmt: skip
+
+
+def read_dataset(folder: str | Path) -> dict[str, np.ndarray]:
+    """All samples of a dataset folder, concatenated: partial (N, n, 3), complete (N, m, 3),
+    visible (N, m), occlusion (N,), mesh_id (N,)... ValueError naming the problem."""
+    folder = Path(folder)
+    manifest = folder / "manifest.json"
+    try:
+        data = json.loads(manifest.read_text())
+        shards = [int(s) for s in data["shards"]]
+    except (OSError, KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{folder}: not an occbench dataset ({manifest.name}: {error})") from None
+    if data.get("format") != DATASET_FORMAT:
+        raise ValueError(f"{folder}: dataset format {data.get('format')!r}, expected {DATASET_FORMAT!r}")
+    if not shards:
+        raise ValueError(f"{folder}: the dataset has no finished shards")
+    parts = []
+    for s in shards:
+        path = folder / f"shard-{s:05d}.npz"
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                parts.append({k: f[k] for k in ("partial", "complete", "visible", "occlusion", "mesh_id")})
+        except (OSError, KeyError, ValueError) as error:
+            raise ValueError(f"{path}: unreadable shard ({error})") from None
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def missing_targets(missing: np.ndarray, config: PFNetConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The missing region (k, 3), normalised, at the decoder's (primary, secondary, detail) counts."""
+    if len(missing) >= config.detail:
+        detail = missing[ifps(missing, config.detail)]
+    else:
+        detail = missing[np.arange(config.detail) % len(missing)]
+    unique = np.unique(detail, axis=0)
+
+    def fewer(k):
+        return unique[ifps(unique, k)] if len(unique) >= k else unique[np.arange(k) % len(unique)]
+
+    return fewer(config.primary), fewer(config.secondary), detail
+
+
+def make_examples(
+    samples: dict[str, np.ndarray], config: PFNetConfig, sampler: str, seed: int = 0
+) -> Examples:
+    """The examples of read_dataset's samples (module docstring); samples with no hidden
+    surface sample are left out (nothing to predict)."""
+    rng = np.random.default_rng(seed)
+    scales = [[], [], []]
+    truth = [[], [], []]
+    centres, sizes, kept = [], [], []
+    for i in range(len(samples["partial"])):
+        hidden = ~samples["visible"][i]
+        if not hidden.any():
+            continue
+        partial = samples["partial"][i].astype(np.float64)
+        norm = Normalisation.of(partial)
+        for j, s in enumerate(input_scales(norm.to_model(partial), config.scales, sampler, rng)):
+            scales[j].append(s)
+        for j, g in enumerate(missing_targets(norm.to_model(samples["complete"][i][hidden]), config)):
+            truth[j].append(g)
+        centres.append(norm.centre)
+        sizes.append(norm.scale)
+        kept.append(i)
+    if not kept:
+        raise ValueError("no sample has a hidden region to learn from")
+    kept = np.array(kept)
+    stack = lambda xs: torch.from_numpy(np.stack(xs).astype(np.float32))  # noqa: E731
+    return Examples(tuple(stack(s) for s in scales), tuple(stack(t) for t in truth), np.array(centres),
+                    np.array(sizes), samples["occlusion"][kept], samples["mesh_id"][kept])  # fmt: skip

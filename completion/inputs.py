@@ -1,0 +1,102 @@
+"""From a caller's partial cloud to the generator's three input scales, and back.
+
+Frames: the caller gives points (n, 3) in metres with the vehicle's axes (x forward, y left,
+z up) and the origin anywhere. The model works in a normalised frame taken from the partial
+cloud itself, never from ground truth: centred on the middle of its bounding box and divided
+by its largest distance from there, so the partial fits the unit sphere.
+
+Scales (PF-Net's multi-resolution input; the paper's pipeline n -> 1024 -> 512):
+- the largest is the partial cloud itself at `scales[0]` points: a seeded uniform subset when
+  it has more, every point repeated in turn when it has fewer;
+- the second is the sampler's `scales[1]` points of the whole cloud, the third the sampler's
+  `scales[2]` points of the second.
+A cloud with fewer points than a scale (the paper's method fails below 1024) keeps all of
+its points at that scale, repeated in turn to fill it: the encoders max-pool over points, and
+batch normalisation is per point at inference, so repeats change nothing they compute.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from completion.sampling import cell_ifps, ifps, ifps_reference
+
+MIN_POINTS = 32  # below this a partial cloud holds too little of a vehicle to complete
+SAMPLERS = ("cell_ifps", "ifps", "ifps_reference")
+
+
+def check_cloud(points, name: str = "points") -> np.ndarray:
+    """points as a (n, 3) float64 array; ValueError naming the problem otherwise."""
+    try:
+        array = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an (n, 3) array of numbers") from None
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3), got {array.shape}")
+    if len(array) < MIN_POINTS:
+        raise ValueError(f"{name} has {len(array)} points; completion needs at least {MIN_POINTS}")
+    if not np.isfinite(array).all():
+        bad = ~np.isfinite(array).all(axis=1)
+        raise ValueError(f"{name} has NaN or infinite coordinates (point {int(np.flatnonzero(bad)[0])})")
+    if np.ptp(array, axis=0).max() == 0:
+        raise ValueError(f"{name}: all {len(array)} points coincide")
+    return array
+
+
+@dataclass(frozen=True)
+class Normalisation:
+    """caller frame -> model frame: (points - centre) / scale. centre (3,) metres, scale metres."""
+
+    centre: np.ndarray
+    scale: float
+
+    @classmethod
+    def of(cls, points: np.ndarray) -> Normalisation:
+        centre = (points.min(axis=0) + points.max(axis=0)) / 2
+        offset = points - centre
+        return cls(centre, float(np.sqrt(np.einsum("ij,ij->i", offset, offset).max())))
+
+    def to_model(self, points: np.ndarray) -> np.ndarray:
+        return ((points - self.centre) / self.scale).astype(np.float32)
+
+    def to_caller(self, points: np.ndarray) -> np.ndarray:
+        return np.asarray(points, dtype=np.float64) * self.scale + self.centre
+
+
+def _fill(points: np.ndarray, count: int) -> np.ndarray:
+    """All of points, repeated in turn up to count."""
+    return points[np.arange(count) % len(points)]
+
+
+def sample(points: np.ndarray, k: int, sampler: str, *, first: bool) -> np.ndarray:
+    """k of the points by `sampler` (SAMPLERS); `first` marks the n -> 1024 stage, where PF-Net's
+    own sampler starts from index 0 (RAN=True) rather than 1."""
+    if sampler == "cell_ifps":
+        return points[cell_ifps(points, k)]
+    if sampler == "ifps":
+        return points[ifps(points, k, start=0 if first else 1)]
+    if sampler == "ifps_reference":
+        return points[ifps_reference(points, k, ran=first)]
+    raise ValueError(f"unknown sampler {sampler!r}; choose from {SAMPLERS}")
+
+
+def input_scales(
+    points: np.ndarray, scales: tuple[int, int, int], sampler: str, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three scales (scales[i], 3) of a normalised float32 cloud (module docstring)."""
+    if sampler not in SAMPLERS:
+        raise ValueError(f"unknown sampler {sampler!r}; choose from {SAMPLERS}")
+    n = len(points)
+    if n > scales[0]:
+        largest = points[np.sort(rng.choice(n, scales[0], replace=False))]
+    else:
+        largest = _fill(points, scales[0])
+    middle = sample(points, scales[1], sampler, first=True) if n > scales[1] else _fill(points, scales[1])
+    unique = min(n, scales[1])
+    if unique > scales[2]:
+        smallest = sample(middle[:unique], scales[2], sampler, first=False)
+    else:
+        smallest = _fill(middle[:unique], scales[2])
+    return largest, middle, smallest

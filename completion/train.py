@@ -1,0 +1,153 @@
+"""Training PF-Net on an occbench dataset: the authors' recipe, shortened for a CPU.
+
+One epoch visits every training example once in a seeded order, in batches. Each batch
+takes a discriminator step (real missing regions against the generator's detail points) and
+a generator step on lambda_c * equation 1 + lambda_a * the adversarial loss, with Adam and
+a step decay of the learning rate (x0.2 every 40/201 of the run, as the authors' 40 of 201
+epochs). After every epoch it scores the validation set (Pred->GT and GT->Pred of the detail
+points, normalised units), writes a checkpoint beside the output, and writes the weights when
+the validation Chamfer distance is the best so far. A run on an existing checkpoint of the
+same settings resumes after the last finished epoch.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from completion.data import Examples, make_examples, read_dataset
+from completion.inputs import SAMPLERS
+from completion.losses import LAMBDA_A, LAMBDA_C, adversarial_loss, alpha, completion_loss, directed
+from completion.pfnet import Discriminator, Generator, PFNetConfig
+from completion.weights import load_checkpoint, save_checkpoint, save_weights
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    data: Path
+    out: Path  # the weights file (.safetensors); the checkpoint goes beside it
+    epochs: int = 20
+    width: float = 0.125  # PF-Net's channels times this; 1.0 is the authors' model
+    batch_size: int = 32
+    lr: float = 1e-3  # the authors' 1e-4 suits 201 epochs; a short run needs larger steps
+    weight_decay: float = 1e-3  # the authors'
+    sampler: str = "cell_ifps"
+    seed: int = 0
+    val_data: Path | None = None  # another dataset folder; else val_share of data is held out
+    val_share: float = 0.05
+    threads: int | None = None  # torch threads (default: the cores)
+    device: str | None = None  # default: cuda when present, else cpu
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1 or self.batch_size < 2:
+            raise ValueError(f"need epochs >= 1 and batch_size >= 2, got {self.epochs} and {self.batch_size}")
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"unknown sampler {self.sampler!r}; choose from {SAMPLERS}")
+        if not 0 < self.val_share < 1:
+            raise ValueError(f"val_share must lie in (0, 1), got {self.val_share}")
+
+    def summary(self) -> dict:
+        return {k: str(v) if isinstance(v, Path) else v for k, v in asdict(self).items()}
+
+
+def checkpoint_path(out: Path) -> Path:
+    return Path(out).with_name(Path(out).stem + ".ckpt.safetensors")
+
+
+def evaluate(generator: Generator, examples: Examples, device: torch.device, batch: int = 64) -> dict:
+    """Mean Pred->GT and GT->Pred of the detail points, normalised units (the partial's sphere)."""
+    generator.eval()
+    pred_gt, gt_pred = [], []
+    with torch.inference_mode():
+        for lo in range(0, len(examples), batch):
+            scales = tuple(s[lo : lo + batch].to(device) for s in examples.scales)
+            truth = examples.truth[2][lo : lo + batch].to(device)
+            detail = generator(scales)[2]
+            pred_gt.append(directed(detail, truth).cpu())
+            gt_pred.append(directed(truth, detail).cpu())
+    p, g = torch.cat(pred_gt).mean().item(), torch.cat(gt_pred).mean().item()
+    return {"pred_gt": p, "gt_pred": g, "chamfer": p + g}
+
+
+def _split(config: TrainConfig, model: PFNetConfig, log: Callable[[str], None]) -> tuple[Examples, Examples]:
+    start = time.perf_counter()
+    train = make_examples(read_dataset(config.data), model, config.sampler, seed=config.seed)
+    if config.val_data is not None:
+        val = make_examples(read_dataset(config.val_data), model, config.sampler, seed=config.seed + 1)
+    else:
+        order = np.random.default_rng(config.seed).permutation(len(train))
+        cut = max(1, round(config.val_share * len(train)))
+        train, val = train.subset(np.sort(order[cut:])), train.subset(np.sort(order[:cut]))
+    log(f"{len(train)} training and {len(val)} validation examples in {time.perf_counter() - start:.1f} s")
+    return train, val
+
+
+def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None) -> dict:
+    """Trains (or resumes) and returns the training summary stored in the weights."""
+    torch.set_num_threads(config.threads or len(os.sched_getaffinity(0)))
+    torch.manual_seed(config.seed)
+    device = torch.device(config.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    model = PFNetConfig(width=config.width)
+    generator, discriminator = Generator(model).to(device), Discriminator(model).to(device)
+    adam = dict(lr=config.lr, betas=(0.9, 0.999), weight_decay=config.weight_decay)
+    optimizers = (torch.optim.Adam(generator.parameters(), **adam),
+                  torch.optim.Adam(discriminator.parameters(), **adam))  # fmt: skip
+    step = max(1, round(config.epochs * 40 / 201))
+    summary = {"config": config.summary(), "epoch": 0, "history": [], "best": None, "device": str(device)}
+    checkpoint = checkpoint_path(config.out)
+    if checkpoint.exists():
+        summary = load_checkpoint(checkpoint, generator, discriminator, optimizers)
+        if summary["config"] != config.summary():
+            raise ValueError(f"{checkpoint} belongs to another training run ({summary['config']}); "
+                             "remove it or train with the same settings")  # fmt: skip
+        log(f"resuming after epoch {summary['epoch']} from {checkpoint}")
+    train_set, val_set = _split(config, model, log)
+    for epoch in range(summary["epoch"], config.epochs):
+        started = time.perf_counter()
+        lr = config.lr * 0.2 ** (epoch // step)
+        for optimizer in optimizers:
+            for group in optimizer.param_groups:
+                group["lr"] = lr
+        a = alpha(epoch, config.epochs)
+        generator.train()
+        discriminator.train()
+        order = torch.from_numpy(np.random.default_rng([config.seed, epoch]).permutation(len(train_set)))
+        batches = [order[i : i + config.batch_size] for i in range(0, len(order), config.batch_size)]
+        batches = [b for b in batches if len(b) > 1]  # batch normalisation needs two examples
+        losses = []
+        for b in batches if progress is None else progress(batches, f"epoch {epoch + 1}/{config.epochs}"):
+            scales = tuple(s[b].to(device) for s in train_set.scales)
+            truth = tuple(t[b].to(device) for t in train_set.truth)
+            predicted = generator(scales)
+            d_loss = adversarial_loss(discriminator(truth[2]), True) + adversarial_loss(
+                discriminator(predicted[2].detach()), False
+            )
+            optimizers[1].zero_grad()
+            d_loss.backward()
+            optimizers[1].step()
+            g_loss = LAMBDA_C * completion_loss(predicted, truth, a) + LAMBDA_A * adversarial_loss(
+                discriminator(predicted[2]), True
+            )
+            optimizers[0].zero_grad()
+            g_loss.backward()
+            optimizers[0].step()
+            losses.append(g_loss.item())
+        scores = evaluate(generator, val_set, device)
+        seconds = time.perf_counter() - started
+        record = {"epoch": epoch + 1, "loss": float(np.mean(losses)), "seconds": seconds, "lr": lr, **scores}
+        summary["history"].append(record)
+        summary["epoch"] = epoch + 1
+        log(f"epoch {epoch + 1}: loss {record['loss']:.5f}  val Pred->GT {scores['pred_gt']:.5f}  "
+            f"GT->Pred {scores['gt_pred']:.5f}  ({record['seconds']:.0f} s)")  # fmt: skip
+        if summary["best"] is None or scores["chamfer"] < summary["best"]["chamfer"]:
+            summary["best"] = record
+            summary["train_examples"], summary["val_examples"] = len(train_set), len(val_set)
+            save_weights(config.out, generator, config.sampler, summary)
+        save_checkpoint(checkpoint, generator, discriminator, optimizers, config.sampler, summary)
+    return summary

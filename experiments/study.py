@@ -1,0 +1,320 @@
+"""`occbench run`: the paper's study end to end, on built-in defaults or a TOML config.
+
+For each situation: a SUMO (or highway-env) scenario, one frame of it (by default the one
+whose farthest other vehicle is nearest, so that all of them are targets), the ego's HDL-64E
+scan, and for every other vehicle (the targets) at every density its exact-density partial
+cloud and ground truth (lidar.targets). Every method completes every partial: PF-Net with
+each sampler (the paper's original IFPS loop and Cell-IFPS by default) and the baselines.
+Each (situation, vehicle, density, method) is one row of results.parquet: the errors of
+experiments.metrics, the times t1/t2/t3 (one torch thread, as one vehicle at a time), the
+target's occlusion, and the collision-clearance check of experiments.clearance on the
+completed cloud (partial + prediction); a "ground_truth" row per target checks the complete
+surface the same way. The run folder also gets a manifest, the report (experiments.report)
+and a Rerun recording (experiments.recording).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import tomllib
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from completion import Completer, complete
+from experiments.clearance import check, true_footprint
+from experiments.metrics import errors
+from experiments.provenance import git_revision, package_versions
+
+BASELINE_METHODS = ("mirror", "box", "none")
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What a study runs; every field can be set in the [study] table of a TOML file."""
+
+    situations: tuple[str, ...] = ("following", "overtaking", "oncoming_behind_lead")
+    backend: str = "sumo"  # or "highway"
+    seed: int = 0
+    duration: float = 10.0  # s of simulation
+    # the frame to scan; None: the one whose farthest other vehicle is nearest the ego
+    traffic_density: float = 20.0  # vehicles per km and lane, for the "random" situation
+    max_distance: float = 120.0  # m: vehicles farther from the ego are not targets (HDL-64E range)
+    frame: int | None = None
+    sensor: str = "hdl64"
+    densities: tuple[int, ...] = (2048, 4048, 6048, 8048, 10048)
+    samplers: tuple[str, ...] = ("ifps_reference", "cell_ifps")
+    baselines: tuple[str, ...] = BASELINE_METHODS
+    weights: str | None = None  # a weights file; None: the shipped ones
+    caster: str = "pybullet"
+    gt_samples: int = 16384  # complete-surface samples per target
+    record: bool = True  # write recording.rrd
+
+    def __post_init__(self) -> None:
+        from completion.inputs import SAMPLERS
+        from lidar.sensors import PRESETS
+        from lidar.world import CASTERS
+        from scene.generate import BACKENDS
+        from scene.situations import SITUATIONS
+
+        for name in ("situations", "densities", "samplers", "baselines"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
+        checks = [
+            ("situations", self.situations, [*SITUATIONS, "random"]),
+            ("backend", (self.backend,), BACKENDS),
+            ("sensor", (self.sensor,), sorted(PRESETS)),
+            ("samplers", self.samplers, SAMPLERS),
+            ("baselines", self.baselines, BASELINE_METHODS),
+            ("caster", (self.caster,), CASTERS),
+        ]
+        for name, values, allowed in checks:
+            bad = [v for v in values if v not in allowed]
+            if bad:
+                raise ValueError(f"study {name}: unknown {bad}; choose from {list(allowed)}")
+        if not self.situations or not self.densities or not (self.samplers or self.baselines):
+            raise ValueError("a study needs situations, densities and at least one method")
+        if any(not isinstance(d, int) or d < 1 for d in self.densities):
+            raise ValueError(f"study densities must be positive integers, got {list(self.densities)}")
+
+
+def load_config(path: str | Path) -> StudyConfig:
+    """The [study] table of a TOML file; unknown keys are an error naming key and file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as error:
+        raise ValueError(f"{path}: not a readable TOML file ({error})") from None
+    unknown_tables = sorted(set(data) - {"study"})
+    if unknown_tables:
+        raise ValueError(f"{path}: unknown table(s) {unknown_tables}; a study config has [study]")
+    table = data.get("study", {})
+    known = {f.name for f in fields(StudyConfig)}
+    unknown = sorted(set(table) - known)
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {unknown} in [study]; known: {sorted(known)}")
+    try:
+        return StudyConfig(**table)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{path}: {error}") from None
+
+
+def _to_world(points: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return points @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + (x, y, 0.0)
+
+
+def _farthest(frame) -> float:
+    """The distance from the ego to its farthest other vehicle, metres."""
+    e = frame.ego
+    return max((math.hypot(a.x - e.x, a.y - e.y) for a in frame.others), default=0.0)
+
+
+def _methods(config: StudyConfig) -> list[str]:
+    return [f"pfnet/{s}" for s in config.samplers] + list(config.baselines)
+
+
+def study_tasks(config: StudyConfig) -> int:
+    """How many (vehicle, density) completions a study makes, for progress bars (three
+    targets a situation, as the paper's situations have)."""
+    return len(config.situations) * 3 * len(config.densities)
+
+
+def run_situation(
+    config: StudyConfig,
+    situation: str,
+    completer: Completer,
+    recorder=None,
+    progress: Callable[[int], None] | None = None,
+    run_id: str | None = None,
+) -> list[dict]:
+    """Every row of one situation (module docstring). A target too far or too hidden to be
+    hit `density` times is left out at that density (the paper's situations have none)."""
+    import torch
+
+    from lidar.scan import scan
+    from lidar.sensors import sensor as preset
+    from lidar.targets import target_clouds
+    from lidar.world import open_world
+    from scene.generate import make_scenario
+
+    scenario = make_scenario(
+        config.backend, situation, seed=config.seed, duration=config.duration, density=config.traffic_density
+    )
+    if config.frame is not None:
+        index = config.frame
+    else:
+        index = min(range(len(scenario.frames)), key=lambda i: _farthest(scenario.frames[i]))
+    if not -len(scenario.frames) <= index < len(scenario.frames):
+        raise ValueError(f"frame {index} is out of range: the scenario has {len(scenario.frames)} frames")
+    frame = scenario.frames[index]
+    spec = preset(config.sensor)
+    ego = frame.ego
+    rows = []
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # t2 of one vehicle at a time, as the paper times it
+    try:
+        with open_world(config.caster) as world:
+            revolution = scan(world, frame, spec, seed=config.seed)
+            if recorder is not None:
+                recorder.scene(situation, scenario, index, revolution)
+            for k, target in enumerate(frame.others):
+                if math.hypot(target.x - ego.x, target.y - ego.y) > config.max_distance:
+                    if progress:
+                        progress(len(config.densities))
+                    continue
+                truth = true_footprint(target.x, target.y, target.yaw, target.length, target.width)
+                left = np.array([-math.sin(target.yaw), math.cos(target.yaw)])
+                ego_offset = float((np.array([ego.x, ego.y]) - truth.centre) @ left)
+                distance = math.hypot(target.x - ego.x, target.y - ego.y)
+                for density in config.densities:
+                    try:
+                        t = target_clouds(
+                            world, frame, spec, target.id, density,
+                            seed=config.seed + 1000 * k + density, gt_samples=config.gt_samples,
+                        )  # fmt: skip
+                    except ValueError as error:  # too far or hidden at this density: no target
+                        if "fewer than the density" in str(error) or "field of view" in str(error):
+                            if progress:
+                                progress(1)
+                            continue
+                        raise
+                    base = {
+                        "run": run_id or situation,
+                        "sensor": config.sensor,
+                        "situation": situation,
+                        "backend": config.backend,
+                        "seed": config.seed,
+                        "frame": index,
+                        "time": frame.time,
+                        "vehicle": target.id,
+                        "mesh_id": target.mesh_id,
+                        "length": target.length,
+                        "width": target.width,
+                        "height": target.height,
+                        "distance": distance,
+                        "density": density,
+                        "occlusion": t.occlusion,
+                    }
+                    predictions = {}
+                    for method in _methods(config):
+                        if method.startswith("pfnet/"):
+                            result = completer.complete(t.partial, sampler=method.split("/")[1])
+                        else:
+                            result = complete(t.partial, method=method)
+                        predictions[method] = result.missing
+                        e = errors(result.missing, t.missing, t.complete)
+                        c = check(
+                            _to_world(result.completed, target.x, target.y, target.yaw),
+                            truth,
+                            target.yaw,
+                            ego_offset,
+                            ego.width,
+                        )
+                        rows.append(
+                            {
+                                **base,
+                                "method": method,
+                                "sampler": result.sampler or "",
+                                **asdict(e),
+                                "t1_ms": result.t_sample_ms,
+                                "t2_ms": result.t_generate_ms,
+                                "t3_ms": result.t_total_ms,
+                                **asdict(c),
+                            }
+                        )
+                    c = check(
+                        _to_world(t.complete, target.x, target.y, target.yaw),
+                        truth,
+                        target.yaw,
+                        ego_offset,
+                        ego.width,
+                    )
+                    nan = dict.fromkeys(
+                        ("pred_gt", "gt_pred", "pred_gt_m2", "gt_pred_m2", "cd_l1_m", "fscore"), math.nan
+                    )
+                    rows.append(
+                        {
+                            **base,
+                            "method": "ground_truth",
+                            "sampler": "",
+                            **nan,
+                            "t1_ms": math.nan,
+                            "t2_ms": math.nan,
+                            "t3_ms": math.nan,
+                            **asdict(c),
+                        }
+                    )
+                    if recorder is not None:
+                        recorder.target(
+                            situation,
+                            target,
+                            density,
+                            t,
+                            predictions,
+                            [r for r in rows[-len(predictions) - 1 :]],
+                        )
+                    if progress:
+                        progress(1)
+    finally:
+        torch.set_num_threads(threads)
+    return rows
+
+
+def write_table(rows: list[dict], path: Path) -> Path:
+    """rows as Parquet, whole or not at all."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tmp = path.with_name(f".{path.name}.tmp")
+    pq.write_table(pa.Table.from_pylist(rows), tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def write_json(data: dict, path: Path) -> Path:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True, default=str) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def run_study(config: StudyConfig, out: str | Path, progress: Callable[[int], None] | None = None) -> Path:
+    """Runs the study into the folder `out` (made; an existing run there is refused) and
+    returns the report's path."""
+    from experiments.recording import Recorder
+    from experiments.report import build_report
+
+    out = Path(out)
+    if (out / "results.parquet").exists():
+        raise ValueError(f"{out} already holds a run; choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    completer = Completer.from_pretrained(config.weights)
+    recorder = Recorder(out / "recording.rrd") if config.record else None
+    rows: list[dict] = []
+    try:
+        for situation in config.situations:
+            rows += run_situation(config, situation, completer, recorder, progress)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    write_table(rows, out / "results.parquet")
+    write_json(
+        {
+            "config": asdict(config),
+            "weights": str(completer.path),
+            "weights_training": completer.training,
+            "packages": package_versions(),
+            "git_revision": git_revision(),
+            "started": started,
+            "seconds": time.time() - started,
+            "rows": len(rows),
+        },
+        out / "manifest.json",
+    )
+    return build_report(out)

@@ -1,0 +1,214 @@
+"""`occbench sweep CONFIG.toml`: a grid of studies, in parallel, resumable, local or on Ray.
+
+The [sweep] table lists values per axis; every combination of situation, seed, sensor and
+traffic density is one run (experiments.study.run_situation with the other settings: the
+densities, samplers and baselines). Runs execute in parallel processes (`workers`, default the
+cores) or as Ray tasks (`--executor ray`, on the cluster at `--address`, a local one by
+default). Each finished run's rows land in parts/<run>.parquet (whole or not at all) and
+results.parquet is rebuilt from all parts, in grid order; a sweep started again on the same
+folder runs only the runs without a part, so a kill loses no row and repeats none. Rows get
+an `occlusion_level` column from the `occlusion_levels` bin edges.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import tomllib
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, fields
+from multiprocessing import get_context
+from pathlib import Path
+
+from experiments.study import StudyConfig, write_json, write_table
+
+EXECUTORS = ("local", "ray")
+TIMING_COLUMNS = ("t1_ms", "t2_ms", "t3_ms")  # the only columns that differ from run to run
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    situations: tuple[str, ...] = ("following", "overtaking", "oncoming_behind_lead")
+    seeds: tuple[int, ...] = (0,)
+    sensors: tuple[str, ...] = ("hdl64",)
+    traffic_densities: tuple[float, ...] = (20.0,)  # vehicles per km and lane ("random" only)
+    densities: tuple[int, ...] = (2048,)
+    samplers: tuple[str, ...] = ("cell_ifps",)
+    baselines: tuple[str, ...] = ("mirror",)
+    occlusion_levels: tuple[float, ...] = (0.0, 0.6, 0.7, 0.8, 0.9, 1.0)  # bin edges
+    backend: str = "sumo"
+    duration: float = 10.0
+    weights: str | None = None
+    caster: str = "pybullet"
+    gt_samples: int = 16384
+    max_distance: float = 120.0  # m: vehicles farther from the ego are not targets
+    workers: int | None = None
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if isinstance(getattr(self, f.name), list):
+                object.__setattr__(self, f.name, tuple(getattr(self, f.name)))
+        edges = self.occlusion_levels
+        if len(edges) < 2 or any(b <= a for a, b in itertools.pairwise(edges)):
+            raise ValueError(f"sweep occlusion_levels must be increasing bin edges, got {list(edges)}")
+        self.points()  # builds every run's StudyConfig: a bad value fails before any run starts
+
+    def points(self) -> list[tuple[str, StudyConfig, str]]:
+        """(run id, study config, situation) of every run, in grid order."""
+        out = []
+        for situation, seed, sensor, traffic in itertools.product(
+            self.situations, self.seeds, self.sensors, self.traffic_densities
+        ):
+            study = StudyConfig(
+                situations=(situation,), backend=self.backend, seed=seed, duration=self.duration,
+                sensor=sensor, densities=self.densities, samplers=self.samplers, baselines=self.baselines,
+                weights=self.weights, caster=self.caster, gt_samples=self.gt_samples, record=False,
+                traffic_density=traffic, max_distance=self.max_distance,
+            )  # fmt: skip
+            run_id = f"{situation}-seed{seed}-{sensor}" + (
+                f"-traffic{traffic:g}" if situation == "random" else ""
+            )
+            if situation != "random" and any(p[0] == run_id for p in out):
+                continue  # traffic density only changes random traffic
+            out.append((run_id, study, situation))
+        return out
+
+
+def load_sweep(path: str | Path) -> SweepConfig:
+    """The [sweep] table of a TOML file; unknown keys are an error naming key and file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as error:
+        raise ValueError(f"{path}: not a readable TOML file ({error})") from None
+    if set(data) - {"sweep"}:
+        raise ValueError(
+            f"{path}: unknown table(s) {sorted(set(data) - {'sweep'})}; a sweep config has [sweep]"
+        )
+    table = data.get("sweep", {})
+    unknown = sorted(set(table) - {f.name for f in fields(SweepConfig)})
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {unknown} in [sweep]")
+    try:
+        return SweepConfig(**table)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{path}: {error}") from None
+
+
+def execute_point(run_id: str, study: StudyConfig, situation: str) -> list[dict]:
+    """The rows of one run; a plain function, so that processes and Ray tasks can run it."""
+    import torch
+
+    from completion import Completer
+    from experiments.study import run_situation
+
+    torch.set_num_threads(1)
+    return run_situation(study, situation, Completer.from_pretrained(study.weights), run_id=run_id)
+
+
+def _level(occlusion: float, edges: tuple[float, ...]) -> str:
+    for lo, hi in itertools.pairwise(edges):
+        if occlusion <= hi:
+            return f"{lo:g}-{hi:g}"
+    return f">{edges[-1]:g}"
+
+
+def _part(out: Path, run_id: str) -> Path:
+    return out / "parts" / f"{run_id}.parquet"
+
+
+def _finish(out: Path, config: SweepConfig, run_id: str, rows: list[dict]) -> None:
+    for row in rows:
+        row["occlusion_level"] = _level(row["occlusion"], config.occlusion_levels)
+    write_table(rows, _part(out, run_id))
+    _rebuild(out, config)
+
+
+def _rebuild(out: Path, config: SweepConfig) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tables = [pq.read_table(_part(out, r)) for r, _, _ in config.points() if _part(out, r).exists()]
+    if tables:
+        table = pa.concat_tables(tables, promote_options="default")
+        tmp = out / ".results.parquet.tmp"
+        pq.write_table(table, tmp)
+        os.replace(tmp, out / "results.parquet")
+
+
+def run_sweep(
+    config: SweepConfig,
+    out: str | Path,
+    *,
+    executor: str = "local",
+    address: str | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> int:
+    """Runs (or finishes) the sweep in folder `out`; returns how many runs it executed now."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; choose from {EXECUTORS}")
+    out = Path(out).resolve()
+    (out / "parts").mkdir(parents=True, exist_ok=True)
+    manifest = out / "sweep.json"
+    mine = asdict(config)
+    if manifest.exists():
+        import json
+
+        theirs = json.loads(manifest.read_text())["config"]
+        if json.loads(json.dumps(mine)) != theirs:
+            differ = sorted(k for k in mine if json.loads(json.dumps(mine[k])) != theirs.get(k))
+            raise ValueError(f"{out} holds another sweep (its {', '.join(differ)} differ)")
+    write_json({"config": mine}, manifest)
+    for stale in (out / "parts").glob(".*"):
+        stale.unlink(missing_ok=True)
+    todo = [p for p in config.points() if not _part(out, p[0]).exists()]
+    if progress:
+        progress(len(config.points()) - len(todo))
+    if not todo:
+        _rebuild(out, config)
+        return 0
+    if executor == "ray":
+        _run_on_ray(config, out, todo, address, progress)
+    else:
+        workers = max(1, min(config.workers or len(os.sched_getaffinity(0)), len(todo)))
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(execute_point, *point): point[0] for point in todo}
+            for future in as_completed(futures):
+                _finish(out, config, futures[future], future.result())
+                if progress:
+                    progress(1)
+    return len(todo)
+
+
+def _run_on_ray(config: SweepConfig, out: Path, todo: list, address: str | None, progress) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise ImportError("--executor ray needs Ray: pip install 'occbench[ray]'") from None
+    started_here = not ray.is_initialized()
+    here = Path.cwd()
+    if started_here:
+        # Ray puts the driver's working directory on its workers' import path: from a source
+        # checkout they would import its unbuilt packages instead of the installed ones
+        os.chdir(out)
+        ray.init(address=address, num_cpus=config.workers, include_dashboard=False, log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=1)(execute_point)
+        pending = {task.remote(*point): point[0] for point in todo}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                _finish(out, config, pending.pop(ref), ray.get(ref))
+                if progress:
+                    progress(1)
+    finally:
+        if started_here:
+            ray.shutdown()
+            os.chdir(here)
+
+
+def same_results(a, b) -> bool:
+    """Whether two sweeps' result tables agree in every column but the timings."""
+    keep = [c for c in a.columns if c not in TIMING_COLUMNS]
+    return list(a.columns) == list(b.columns) and a[keep].equals(b[keep])

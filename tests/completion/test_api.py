@@ -1,0 +1,95 @@
+"""completion.complete and Completer on real simulated scans, with the shipped weights."""
+
+import numpy as np
+import pytest
+
+import completion
+from completion import Completer, complete
+from completion.baselines import fitted_box, mirror, mirror_plane
+from experiments.completion_benchmark import test_samples as held_out
+from experiments.metrics import errors
+
+
+@pytest.fixture(scope="module")
+def scans():
+    return held_out("held-out", 2048, 6)
+
+
+@pytest.fixture(scope="module")
+def completer():
+    return Completer.from_pretrained()
+
+
+def test_the_shipped_weights_load_without_a_download(completer):
+    assert completion.api.DEFAULT_WEIGHTS.stat().st_size <= 25 * 2**20
+    assert completer.sampler == "cell_ifps"
+    assert completer.training["best"]["epoch"] >= 1
+
+
+@pytest.mark.parametrize("method", completion.METHODS)
+def test_the_contract_holds_for_every_method(scans, method):
+    partial = scans[0]["partial"].astype(np.float64)
+    shifted = partial + np.array([120.0, -40.0, 0.0])  # the origin anywhere
+    a, b = complete(partial, method=method), complete(shifted, method=method)
+    assert a.missing.shape[1] == 3 and 0 < len(a.missing) <= 512
+    np.testing.assert_array_equal(a.completed[: len(partial)], partial)  # the input unchanged
+    np.testing.assert_array_equal(a.completed[len(partial) :], a.missing)
+    np.testing.assert_allclose(b.missing, a.missing + np.array([120.0, -40.0, 0.0]), atol=2e-3)
+    assert a.t_sample_ms >= 0 and a.t_generate_ms > 0 and a.method == method
+
+
+def test_bad_input_is_a_clear_error():
+    with pytest.raises(ValueError, match="unknown method 'pcn'"):
+        complete(np.zeros((100, 3)), method="pcn")
+    with pytest.raises(ValueError, match="unknown sampler 'fps'"):
+        complete(np.random.default_rng(0).normal(size=(100, 3)), sampler="fps")
+    with pytest.raises(ValueError, match=r"shape \(n, 3\)"):
+        complete(np.zeros((100, 4)))
+    with pytest.raises(ValueError, match="at least 32"):
+        complete(np.random.default_rng(0).normal(size=(5, 3)))
+    with pytest.raises(ValueError, match=r"cloud 1: .*NaN"):
+        Completer.from_pretrained().complete_batch(
+            [np.random.default_rng(0).normal(size=(50, 3)), np.full((50, 3), np.nan)]
+        )
+
+
+def test_small_inputs_still_complete(scans, completer):
+    few = scans[0]["partial"][:300].astype(np.float64)  # below the 1024 where the paper's method fails
+    result = completer.complete(few)
+    assert result.missing.shape == (512, 3) and np.isfinite(result.missing).all()
+
+
+def test_a_batch_gives_what_single_calls_give(scans, completer):
+    clouds = [s["partial"] for s in scans[:4]]
+    batch = completer.complete_batch(clouds)
+    for i, cloud in enumerate(clouds):
+        single = completer.complete(cloud, seed=i)
+        np.testing.assert_allclose(batch[i].missing, single.missing, atol=1e-4)
+
+
+def test_pfnet_beats_the_baselines_on_held_out_vehicles(scans, completer):
+    scores = {m: [] for m in ("pfnet", "mirror", "box", "none")}
+    for s in scans:
+        missing = s["complete"][~s["visible"]]
+        for m in scores:
+            e = errors(complete(s["partial"], method=m).missing, missing, s["complete"])
+            scores[m].append((e.pred_gt, e.gt_pred))
+    mean = {m: np.mean(v, axis=0) for m, v in scores.items()}
+    assert (mean["pfnet"] < mean["mirror"]).all()
+    assert mean["pfnet"][1] < mean["box"][1] and mean["pfnet"][1] < mean["none"][1]
+
+
+def test_mirror_and_box_baselines_recover_simple_shapes():
+    rng = np.random.default_rng(4)
+    # the left half and the front of a 4.4 x 1.8 m box car whose centre plane is y = 0.5
+    left = np.column_stack([rng.uniform(-2.2, 2.2, 400), np.full(400, 1.4), rng.uniform(0.3, 1.4, 400)])
+    front = np.column_stack([np.full(200, 2.2), rng.uniform(-0.4, 1.4, 200), rng.uniform(0.3, 1.4, 200)])
+    car = np.concatenate([left, front])
+    assert mirror_plane(car) == pytest.approx(0.5, abs=0.05)
+    assert mirror(car)[:, 1].min() == pytest.approx(-0.4, abs=0.1)
+    turn = np.array([[np.cos(0.3), -np.sin(0.3), 0], [np.sin(0.3), np.cos(0.3), 0], [0, 0, 1]])
+    _, axes, size, z_lo, z_hi = fitted_box(car @ turn.T)
+    np.testing.assert_allclose(size, (4.4, 1.8), atol=0.02)
+    assert abs(abs(axes[0] @ (np.cos(0.3), np.sin(0.3))) - 1) < 1e-3 and (z_lo, z_hi) == pytest.approx(
+        (0.3, 1.4), abs=0.01
+    )

@@ -1,0 +1,106 @@
+"""Weights files, checkpoints and resumed training on a real (small) scanned dataset."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from completion.data import make_examples, read_dataset
+from completion.pfnet import Generator, PFNetConfig
+from completion.train import TrainConfig, checkpoint_path, train
+from completion.weights import load_weights, save_weights
+from lidar.dataset import DatasetConfig, make_dataset
+
+TINY = dict(epochs=2, width=0.03125, batch_size=4, threads=1, device="cpu")
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("tiny")
+    make_dataset(
+        DatasetConfig(samples=12, seed=5, shard_size=6, points=512, gt_points=1024), folder, workers=1
+    )
+    return folder
+
+
+def test_weights_round_trip_and_bad_files_are_named(tmp_path):
+    torch.manual_seed(0)
+    g = Generator(PFNetConfig(width=0.0625)).eval()
+    path = save_weights(tmp_path / "w.safetensors", g, "ifps", {"note": "test"})
+    loaded, sampler, training = load_weights(path)
+    assert sampler == "ifps" and training == {"note": "test"} and loaded.config == g.config
+    x = tuple(torch.randn(1, s, 3) for s in g.config.scales)
+    with torch.no_grad():
+        torch.testing.assert_close(g(x), loaded(x), rtol=0, atol=0)
+    with pytest.raises(ValueError, match="no such weights file"):
+        load_weights(tmp_path / "nope.safetensors")
+    corrupt = tmp_path / "corrupt.safetensors"
+    corrupt.write_bytes(path.read_bytes()[:5000])
+    with pytest.raises(ValueError, match=r"corrupt.safetensors: not a readable safetensors file"):
+        load_weights(corrupt)
+    pickle = tmp_path / "model.pt"
+    torch.save(g.state_dict(), pickle)
+    with pytest.raises(ValueError, match=r"model.pt: not a readable safetensors file"):
+        load_weights(pickle)  # a pickled state dict is never unpickled
+    from safetensors.torch import load_file, save_file
+
+    tensors = load_file(path)
+    metadata = {"format": "occbench-pfnet-1", "config": PFNetConfig(width=0.125).to_json()}
+    save_file(tensors, tmp_path / "mismatch.safetensors", metadata=metadata)
+    with pytest.raises(ValueError, match=r"do not match its config .*shape of"):
+        load_weights(tmp_path / "mismatch.safetensors")
+    save_file(tensors, tmp_path / "other.safetensors", metadata={"format": "something-else"})
+    with pytest.raises(ValueError, match="not occbench PF-Net weights"):
+        load_weights(tmp_path / "other.safetensors")
+
+
+def test_examples_hold_scales_and_missing_regions_in_the_partials_frame(tiny_data):
+    config = PFNetConfig(width=0.0625)
+    samples = read_dataset(tiny_data)
+    ex = make_examples(samples, config, "cell_ifps")
+    assert len(ex) == 12
+    assert [tuple(s.shape) for s in ex.scales] == [(12, 2048, 3), (12, 1024, 3), (12, 512, 3)]
+    assert [tuple(t.shape) for t in ex.truth] == [(12, 64, 3), (12, 128, 3), (12, 512, 3)]
+    assert ex.scales[0].norm(dim=-1).amax().item() == pytest.approx(1.0, abs=1e-5)
+    # the missing region, taken back to metres, lies on the hidden side of the true surface
+    missing = ex.truth[2][0].numpy() * ex.scale[0] + ex.centre[0]
+    hidden = samples["complete"][0][~samples["visible"][0]]
+    gap = np.min(np.linalg.norm(missing[:, None] - hidden[None], axis=-1), axis=1)
+    assert gap.max() < 1e-5
+
+
+def test_training_writes_weights_resumes_and_refuses_other_runs(tiny_data, tmp_path):
+    out = tmp_path / "straight.safetensors"
+    summary = train(TrainConfig(data=tiny_data, out=out, **TINY), log=lambda _: None)
+    assert summary["epoch"] == 2 and len(summary["history"]) == 2
+    assert {"pred_gt", "gt_pred"} <= set(summary["history"][0])
+    assert out.exists() and checkpoint_path(out).exists()
+    _, _, stored = load_weights(out)
+    assert stored["best"]["epoch"] in (1, 2)
+
+    resumed = tmp_path / "resumed.safetensors"
+    train(TrainConfig(data=tiny_data, out=resumed, **{**TINY, "epochs": 1}), log=lambda _: None)
+    # a longer run of otherwise the same settings is another run; copy the checkpoint to test
+    # resuming the same run after an interruption instead
+    lines = []
+    with pytest.raises(ValueError, match="belongs to another training run"):
+        train(TrainConfig(data=tiny_data, out=resumed, **TINY), log=lines.append)
+    checkpoint = checkpoint_path(resumed)
+    from safetensors import safe_open
+    from safetensors.torch import save_file
+
+    with safe_open(str(checkpoint), framework="pt") as f:
+        meta = f.metadata()
+        tensors = {k: f.get_tensor(k) for k in f.keys()}
+    training = json.loads(meta["training"])
+    training["config"]["epochs"] = 2  # as if the two-epoch run had stopped after its first
+    meta["training"] = json.dumps(training, sort_keys=True)
+    save_file(tensors, checkpoint, metadata=meta)
+    second = train(TrainConfig(data=tiny_data, out=resumed, **TINY), log=lines.append)
+    assert any("resuming after epoch 1" in line for line in lines)
+    assert second["epoch"] == 2 and [h["epoch"] for h in second["history"]] == [1, 2]
+    straight_ckpt = load_weights(checkpoint_path(out))[0].state_dict()
+    resumed_ckpt = load_weights(checkpoint)[0].state_dict()
+    for key in straight_ckpt:
+        torch.testing.assert_close(straight_ckpt[key], resumed_ckpt[key], rtol=1e-4, atol=1e-5)

@@ -1,0 +1,78 @@
+"""occbench complete, train and bench completion, run as a user would."""
+
+import numpy as np
+
+from completion.cloud_files import read_cloud
+from experiments.cli import main
+from experiments.completion_benchmark import test_samples as held_out
+
+
+def test_complete_a_users_cloud_in_its_own_frame(tmp_path, capsys):
+    partial = held_out("held-out", 2048, 1)[0]["partial"].astype(np.float64)
+    yaw = 0.7  # the file's frame has the car turned by 0.7 rad and moved
+    c, s = np.cos(yaw), np.sin(yaw)
+    turn = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    in_file = partial @ turn.T + (30.0, 4.0, -1.7)
+    np.save(tmp_path / "car.npy", in_file)
+    assert (
+        main(["complete", str(tmp_path / "car.npy"), "--out", str(tmp_path / "car.ply"), "--yaw", "0.7"]) == 0
+    )
+    assert "2048 points + 512 predicted (pfnet, cell_ifps" in capsys.readouterr().out
+    completed = read_cloud(tmp_path / "car.ply")
+    np.testing.assert_allclose(completed[:2048], in_file, atol=1e-6)
+    # the same prediction as completing the car in its own axes, carried into the file's frame
+    assert main(["complete", str(tmp_path / "car.npy"), "--out", str(tmp_path / "plain.npy")]) == 0
+    from completion import complete
+
+    expected = complete(partial).missing @ turn.T + (30.0, 4.0, -1.7)
+    np.testing.assert_allclose(completed[2048:], expected, atol=1e-3)
+
+
+def test_complete_errors_leave_no_output(tmp_path, capsys):
+    (tmp_path / "empty.pcd").write_bytes(b"")
+    assert main(["complete", str(tmp_path / "empty.pcd"), "--out", str(tmp_path / "out.npy")]) == 2
+    assert "empty.pcd: the file is empty" in capsys.readouterr().err
+    np.save(tmp_path / "few.npy", np.random.default_rng(0).normal(size=(10, 3)))
+    assert main(["complete", str(tmp_path / "few.npy"), "--out", str(tmp_path / "out.npy")]) == 2
+    assert "at least 32" in capsys.readouterr().err
+    assert not (tmp_path / "out.npy").exists()
+    assert main(["complete", str(tmp_path / "few.npy"), "--out", str(tmp_path / "no" / "out.npy")]) == 2
+    assert "folder does not exist" in capsys.readouterr().err
+
+
+def test_bench_completion_prints_scores_and_latency(capsys):
+    args = [
+        "bench",
+        "completion",
+        "--count",
+        "2",
+        "--sumo-count",
+        "1",
+        "--densities",
+        "2048",
+        "--repeats",
+        "2",
+    ]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "| held-out | 2048 | 2 |" in out and "| sumo-data | 2048 | 1 |" in out
+    assert "Cell-IFPS within 3% of exact IFPS" in out
+    assert "Latency, one vehicle of 10048 points, one core" in out and "vehicles/s" in out
+
+
+def test_train_command_writes_weights_that_complete(tmp_path, capsys):
+    from lidar.dataset import DatasetConfig, make_dataset
+
+    make_dataset(DatasetConfig(samples=6, seed=9, shard_size=6, points=512, gt_points=1024), tmp_path / "d")
+    out = tmp_path / "w.safetensors"
+    args = ["train", "--data", str(tmp_path / "d"), "--epochs", "1", "--width", "0.03125"]
+    args += ["--batch-size", "3", "--threads", "1", "--out", str(out)]
+    assert main(args) == 0
+    assert "best epoch 1, validation Pred->GT" in capsys.readouterr().out
+    np.save(tmp_path / "car.npy", held_out("held-out", 2048, 1)[0]["partial"])
+    assert (
+        main(["complete", str(tmp_path / "car.npy"), "--out", str(tmp_path / "c.npy"), "--weights", str(out)])
+        == 0
+    )
+    assert np.load(tmp_path / "c.npy").shape == (2048 + 512, 3)
+    assert main([*args[:-1], str(tmp_path / "missing" / "w.safetensors")]) == 2

@@ -1,0 +1,39 @@
+"""occbench regress: the committed baseline holds for the shipped weights, and a worse model fails."""
+
+import torch
+
+from completion.api import DEFAULT_WEIGHTS
+from completion.pfnet import Generator
+from completion.weights import load_weights, save_weights
+from experiments.cli import main
+from experiments.regression import DEFAULT_BASELINE as GATE
+from experiments.regression import Bin, compare, read_baseline
+
+
+def test_the_shipped_weights_pass_the_committed_gate(capsys):
+    assert main(["regress"]) == 0
+    out = capsys.readouterr().out
+    assert "regression gate: passed" in out and "| occlusion | vehicles |" in out
+    config, bins, digest = read_baseline(GATE)
+    assert sum(b.count for b in bins) == config.count and len(digest) == 64
+
+
+def test_a_worse_model_fails_with_a_readable_table(tmp_path, capsys):
+    generator, sampler, _ = load_weights(DEFAULT_WEIGHTS)
+    torch.manual_seed(0)
+    untrained = Generator(generator.config)
+    path = save_weights(tmp_path / "untrained.safetensors", untrained, sampler, {"note": "untrained"})
+    assert main(["regress", "--weights", str(path)]) == 1
+    out = capsys.readouterr().out
+    assert "WORSE" in out and "regression gate: FAILED" in out
+
+
+def test_compare_names_each_worse_bin():
+    base = [Bin(0.0, 0.6, 5, 0.010, 0.020), Bin(0.6, 0.7, 5, 0.010, 0.020)]
+    now = [Bin(0.0, 0.6, 5, 0.0105, 0.020), Bin(0.6, 0.7, 5, 0.010, 0.030)]
+    passed, table = compare(base, now, 0.10)
+    assert not passed
+    rows = table.splitlines()[2:]
+    assert rows[0].endswith("| ok |") and rows[1].endswith("| WORSE: GT->Pred |")
+    passed, table = compare(base, now[:1], 0.10)
+    assert not passed and "EMPTY" in table

@@ -1,0 +1,85 @@
+"""occbench run, report and view on a small real study: one situation, one density."""
+
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from experiments.cli import main
+from experiments.study import StudyConfig, load_config, run_study
+
+SMALL = StudyConfig(situations=("following",), densities=(2048,), samplers=("cell_ifps", "ifps"),
+                    baselines=("mirror", "none"), duration=4.0)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    run_study(SMALL, out)
+    return out
+
+
+def test_a_run_writes_rows_manifest_report_and_figures(run):
+    rows = pd.read_parquet(run / "results.parquet")
+    assert len(rows) == 3 * 1 * (4 + 1)  # three targets x one density x (methods + ground truth)
+    assert set(rows["method"]) == {"pfnet/cell_ifps", "pfnet/ifps", "mirror", "none", "ground_truth"}
+    scored = rows[rows["method"] != "ground_truth"]
+    assert scored[["pred_gt", "gt_pred", "cd_l1_m", "fscore"]].notna().all().all()
+    assert (scored["t3_ms"] == scored["t1_ms"] + scored["t2_ms"]).all()
+    truth = rows[rows["method"] == "ground_truth"]
+    assert (truth["false_safe"] == 0).all() and (truth["length_error"].abs() < 0.05).all()
+    assert ((rows["occlusion"] > 0) & (rows["occlusion"] < 1)).all()
+    manifest = (run / "manifest.json").read_text()
+    assert '"git_revision"' in manifest and '"torch"' in manifest and '"situations"' in manifest
+    report = (run / "report.md").read_text()
+    assert "## Table 2" in report and "## Table 3" in report and "## Collision clearance" in report
+    for name in ("fig6_errors.png", "fig7_times.png", "fig8_generation.png", "table2.csv", "clearance.csv"):
+        assert (run / name).stat().st_size > 0
+
+
+def test_report_rebuilds_from_results_alone(run, capsys):
+    before = (run / "table2.csv").read_text()
+    for name in ("table2.csv", "report.md", "fig6_errors.png"):
+        (run / name).unlink()
+    assert main(["report", str(run)]) == 0
+    assert (run / "table2.csv").read_text() == before and (run / "fig6_errors.png").exists()
+    assert main(["report", str(run / "nothing")]) == 2
+    assert "no results.parquet" in capsys.readouterr().err
+
+
+def test_the_recording_holds_scene_scan_clouds_and_metrics(run):
+    command = ["rerun", "rrd", "print", str(run / "recording.rrd")]
+    out = subprocess.run(command, capture_output=True, text=True, timeout=120, check=True).stdout
+    assert "/following/scan - data columns: [Points3D:colors Points3D:positions" in out
+    assert "/following/vehicles - data columns: [Boxes3D:" in out
+    assert "/following/vehicles/car_ahead/mesh - data columns: [Mesh3D:" in out
+    for target in ("car_ahead", "car_beyond", "oncoming"):
+        for part in ("partial", "ground_truth", "missing", "predicted/pfnet\\/cell_ifps", "predicted/mirror"):
+            assert f"/following/targets/{target}/{part} - data columns: [Points3D:" in out
+        assert f"/following/metrics/{target}/mirror/gt_pred - data columns: [Scalars:scalars]" in out
+    assert main(["view", str(run), "--check"]) == 0
+
+
+def test_configs_name_their_mistakes(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text('[study]\nsituations = ["following"]\ndensity = [2048]\n')
+    with pytest.raises(ValueError, match=r"study.toml: unknown key\(s\) \['density'\] in \[study\]"):
+        load_config(path)
+    path.write_text('[study]\nsamplers = ["fps"]\n')
+    with pytest.raises(ValueError, match=r"study samplers: unknown \['fps'\]"):
+        load_config(path)
+    path.write_text("[study\n")
+    with pytest.raises(ValueError, match="not a readable TOML file"):
+        load_config(path)
+    path.write_text('[study]\nsituations = ["following"]\ndensities = [2048]\nsamplers = ["cell_ifps"]\n')
+    config = load_config(path)
+    assert config.situations == ("following",) and config.densities == (2048,)
+
+
+def test_an_existing_run_is_not_overwritten(run):
+    before = (run / "results.parquet").read_bytes()
+    with pytest.raises(ValueError, match="already holds a run"):
+        run_study(SMALL, run)
+    assert (run / "results.parquet").read_bytes() == before
+    assert np.isfinite(pd.read_parquet(run / "results.parquet")["t1_ms"].iloc[0])

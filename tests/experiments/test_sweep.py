@@ -1,0 +1,88 @@
+"""occbench sweep: a grid of real runs that resumes after a kill and agrees across executors."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+
+from experiments.sweep import SweepConfig, load_sweep, run_sweep, same_results
+
+TOML = """[sweep]
+situations = ["following", "oncoming_behind_lead"]
+seeds = [0, 1]
+densities = [2048]
+baselines = ["mirror"]
+duration = 3.0
+workers = 1
+"""
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sweep")
+    (folder / "grid.toml").write_text(TOML)
+    assert run_sweep(load_sweep(folder / "grid.toml"), folder / "out") == 4
+    return folder
+
+
+def test_a_sweep_covers_its_grid(straight):
+    rows = pd.read_parquet(straight / "out" / "results.parquet")
+    assert sorted(rows["run"].unique()) == sorted(
+        f"{s}-seed{seed}-hdl64" for s in ("following", "oncoming_behind_lead") for seed in (0, 1)
+    )
+    assert len(rows) == 4 * 3 * 3  # runs x targets x (cell_ifps, mirror, ground truth)
+    assert set(rows["occlusion_level"]) <= {"0-0.6", "0.6-0.7", "0.7-0.8", "0.8-0.9", "0.9-1"}
+    assert run_sweep(load_sweep(straight / "grid.toml"), straight / "out") == 0  # nothing left to do
+
+
+def test_a_killed_sweep_resumes_with_no_row_lost_or_repeated(straight, tmp_path):
+    out = tmp_path / "killed"
+    command = [
+        sys.executable,
+        "-m",
+        "experiments.cli",
+        "sweep",
+        str(straight / "grid.toml"),
+        "--out",
+        str(out),
+    ]
+    process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL, cwd=tmp_path)  # fmt: skip
+    deadline = time.time() + 300
+    while time.time() < deadline and not list((out / "parts").glob("*.parquet")):
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    done = list((out / "parts").glob("*.parquet"))
+    assert 1 <= len(done) < 4
+    assert run_sweep(load_sweep(straight / "grid.toml"), out) == 4 - len(done)
+    a = pd.read_parquet(straight / "out" / "results.parquet")
+    b = pd.read_parquet(out / "results.parquet")
+    assert same_results(a, b)
+
+
+def test_ray_gives_the_local_results(straight, tmp_path):
+    pytest.importorskip("ray")
+    config = load_sweep(straight / "grid.toml")
+    assert run_sweep(config, tmp_path / "ray", executor="ray") == 4
+    a = pd.read_parquet(straight / "out" / "results.parquet")
+    assert same_results(a, pd.read_parquet(tmp_path / "ray" / "results.parquet"))
+
+
+def test_sweep_configs_name_their_mistakes(straight, tmp_path):
+    (tmp_path / "bad.toml").write_text("[sweep]\nseed = [0]\n")
+    with pytest.raises(ValueError, match=r"bad.toml: unknown key\(s\) \['seed'\] in \[sweep\]"):
+        load_sweep(tmp_path / "bad.toml")
+    with pytest.raises(ValueError, match=r"study sensor: unknown \['hdl128'\]"):
+        SweepConfig(sensors=("hdl128",))
+    with pytest.raises(ValueError, match="occlusion_levels must be increasing"):
+        SweepConfig(occlusion_levels=(0.5, 0.2))
+    with pytest.raises(ValueError, match=r"holds another sweep \(its seeds, situations differ\)"):
+        run_sweep(SweepConfig(situations=("following",), seeds=(5,), densities=(2048,), baselines=("mirror",),
+                              duration=3.0, workers=1), straight / "out")  # fmt: skip
+    with pytest.raises(ValueError, match="unknown executor 'dask'"):
+        run_sweep(load_sweep(straight / "grid.toml"), tmp_path / "x", executor="dask")
