@@ -19,15 +19,15 @@ import json
 import math
 import os
 import time
-import tomllib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from completion import Completer, complete
 from experiments.clearance import check, true_footprint
+from experiments.config_files import read_table
 from experiments.metrics import errors
 from experiments.provenance import git_revision, package_versions
 
@@ -84,23 +84,7 @@ class StudyConfig:
 
 def load_config(path: str | Path) -> StudyConfig:
     """The [study] table of a TOML file; unknown keys are an error naming key and file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as error:
-        raise ValueError(f"{path}: not a readable TOML file ({error})") from None
-    unknown_tables = sorted(set(data) - {"study"})
-    if unknown_tables:
-        raise ValueError(f"{path}: unknown table(s) {unknown_tables}; a study config has [study]")
-    table = data.get("study", {})
-    known = {f.name for f in fields(StudyConfig)}
-    unknown = sorted(set(table) - known)
-    if unknown:
-        raise ValueError(f"{path}: unknown key(s) {unknown} in [study]; known: {sorted(known)}")
-    try:
-        return StudyConfig(**table)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{path}: {error}") from None
+    return read_table(path, "study", StudyConfig)
 
 
 def _to_world(points: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
@@ -171,6 +155,12 @@ def run_situation(
                 left = np.array([-math.sin(target.yaw), math.cos(target.yaw)])
                 ego_offset = float((np.array([ego.x, ego.y]) - truth.centre) @ left)
                 distance = math.hypot(target.x - ego.x, target.y - ego.y)
+
+                def clearance_of(cloud, target=target, truth=truth, ego_offset=ego_offset):
+                    """The clearance check of a cloud in the target's vehicle frame."""
+                    world_points = _to_world(cloud, target.x, target.y, target.yaw)
+                    return check(world_points, truth, target.yaw, ego_offset, ego.width)
+
                 for density in config.densities:
                     try:
                         t = target_clouds(
@@ -208,13 +198,7 @@ def run_situation(
                             result = complete(t.partial, method=method)
                         predictions[method] = result.missing
                         e = errors(result.missing, t.missing, t.complete)
-                        c = check(
-                            _to_world(result.completed, target.x, target.y, target.yaw),
-                            truth,
-                            target.yaw,
-                            ego_offset,
-                            ego.width,
-                        )
+                        c = clearance_of(result.completed)
                         rows.append(
                             {
                                 **base,
@@ -227,13 +211,7 @@ def run_situation(
                                 **asdict(c),
                             }
                         )
-                    c = check(
-                        _to_world(t.complete, target.x, target.y, target.yaw),
-                        truth,
-                        target.yaw,
-                        ego_offset,
-                        ego.width,
-                    )
+                    c = clearance_of(t.complete)
                     nan = dict.fromkeys(
                         ("pred_gt", "gt_pred", "pred_gt_m2", "gt_pred_m2", "cd_l1_m", "fscore"), math.nan
                     )

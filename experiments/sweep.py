@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import itertools
 import os
-import tomllib
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, fields
 from multiprocessing import get_context
 from pathlib import Path
 
+from experiments.config_files import read_table
 from experiments.study import StudyConfig, write_json, write_table
 
 EXECUTORS = ("local", "ray")
@@ -77,23 +77,7 @@ class SweepConfig:
 
 def load_sweep(path: str | Path) -> SweepConfig:
     """The [sweep] table of a TOML file; unknown keys are an error naming key and file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as error:
-        raise ValueError(f"{path}: not a readable TOML file ({error})") from None
-    if set(data) - {"sweep"}:
-        raise ValueError(
-            f"{path}: unknown table(s) {sorted(set(data) - {'sweep'})}; a sweep config has [sweep]"
-        )
-    table = data.get("sweep", {})
-    unknown = sorted(set(table) - {f.name for f in fields(SweepConfig)})
-    if unknown:
-        raise ValueError(f"{path}: unknown key(s) {unknown} in [sweep]")
-    try:
-        return SweepConfig(**table)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{path}: {error}") from None
+    return read_table(path, "sweep", SweepConfig)
 
 
 def execute_point(run_id: str, study: StudyConfig, situation: str) -> list[dict]:
