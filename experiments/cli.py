@@ -10,6 +10,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 
+def _error(message: object) -> int:
+    """Reports a user's mistake (bad input, a missing folder) on stderr; the exit status 2."""
+    print(f"occbench: error: {message}", file=sys.stderr)
+    return 2
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -24,8 +30,7 @@ def _bench_sampling(args: argparse.Namespace) -> int:
     from experiments import sampling_benchmark as bench
 
     if args.json is not None and not args.json.parent.is_dir():
-        print(f"occbench: error: the folder for --json does not exist: {args.json.parent}", file=sys.stderr)
-        return 2
+        return _error(f"the folder for --json does not exist: {args.json.parent}")
     try:
         report = bench.run_sampling_benchmark(
             sizes=args.sizes,
@@ -35,8 +40,7 @@ def _bench_sampling(args: argparse.Namespace) -> int:
             progress=lambda what: print(f"timing {what} ...", file=sys.stderr, flush=True),
         )
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     print(bench.format_report(report))
     if args.json is not None:
         bench.write_json(report, args.json)
@@ -53,8 +57,7 @@ def _bench_lidar(args: argparse.Namespace) -> int:
             progress=lambda what: print(f"timing {what} ...", file=sys.stderr, flush=True),
         )  # fmt: skip
     except (ValueError, ImportError) as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     print(bench.format_report(rows, args.sensor))
     return 0
 
@@ -69,8 +72,7 @@ def _bench_completion(args: argparse.Namespace) -> int:
             progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
         )  # fmt: skip
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     print(bench.format_report(rows, lat))
     return 0
 
@@ -92,13 +94,11 @@ def _scene(args: argparse.Namespace) -> int:
 
     for target in (args.out, args.plot):
         if target is not None and not target.parent.is_dir():
-            print(f"occbench: error: cannot write {target}: its folder does not exist", file=sys.stderr)
-            return 2
+            return _error(f"cannot write {target}: its folder does not exist")
     try:
         scenario = make_scenario(args.backend, args.situation, seed=args.seed, duration=args.duration)
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     first = scenario.frames[0]
     print(f"{scenario.backend} {args.situation} seed {scenario.seed}: {len(scenario.frames)} frames, "
           f"{scenario.frames[-1].time:.2f} s")  # fmt: skip
@@ -113,8 +113,7 @@ def _scene(args: argparse.Namespace) -> int:
         if args.plot is not None:
             print(f"wrote {plot_top_view(scenario, args.plot)}")
     except OSError as error:
-        print(f"occbench: error: cannot write the output: {error}", file=sys.stderr)
-        return 2
+        return _error(f"cannot write the output: {error}")
     return 0
 
 
@@ -124,8 +123,7 @@ def _vehicles(args: argparse.Namespace) -> int:
     try:
         files = export_vehicles(args.out, args.count, args.seed)
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     for path in files:
         print(f"wrote {path}")
     return 0
@@ -136,20 +134,17 @@ def _scan(args: argparse.Namespace) -> int:
     from scene.scenario_file import load_scenario
 
     if not args.out.parent.is_dir():
-        print(f"occbench: error: cannot write {args.out}: its folder does not exist", file=sys.stderr)
-        return 2
+        return _error(f"cannot write {args.out}: its folder does not exist")
     try:
         arrays = scan_frame(load_scenario(args.scene), args.frame, args.sensor, args.density, seed=args.seed)
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     for vid in arrays["targets"]:
         print(f"  {vid:<14} {args.density} points, occlusion {float(arrays[f'{vid}/occlusion']):.2f}")
     try:
         print(f"wrote {save_arrays(arrays, args.out)}")
     except OSError as error:
-        print(f"occbench: error: cannot write the output: {error}", file=sys.stderr)
-        return 2
+        return _error(f"cannot write the output: {error}")
     return 0
 
 
@@ -166,11 +161,9 @@ def _dataset(args: argparse.Namespace) -> int:
             made = make_dataset(config, args.out, workers=args.workers, progress=bar.update)
         seconds = time.perf_counter() - start
     except (ValueError, ImportError) as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     except OSError as error:
-        print(f"occbench: error: cannot write the dataset: {error}", file=sys.stderr)
-        return 2
+        return _error(f"cannot write the dataset: {error}")
     print(f"{args.out}: {args.samples} samples in {config.shards} shards; made {made} of them now "
           f"in {seconds:.1f} s ({made / max(seconds, 1e-9):.1f} samples/s)")  # fmt: skip
     return 0
@@ -182,8 +175,7 @@ def _train(args: argparse.Namespace) -> int:
     from completion.train import TrainConfig, train
 
     if not args.out.parent.is_dir():
-        print(f"occbench: error: cannot write {args.out}: its folder does not exist", file=sys.stderr)
-        return 2
+        return _error(f"cannot write {args.out}: its folder does not exist")
     try:
         config = TrainConfig(
             data=args.data, out=args.out, epochs=args.epochs, width=args.width, batch_size=args.batch_size,
@@ -196,8 +188,7 @@ def _train(args: argparse.Namespace) -> int:
             progress=lambda items, what: tqdm(items, desc=what, unit="batch", file=sys.stderr, leave=False),
         )
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     best = summary["best"]
     print(f"wrote {args.out}: best epoch {best['epoch']}, validation Pred->GT {best['pred_gt']:.5f}, "
           f"GT->Pred {best['gt_pred']:.5f} (normalised units)")  # fmt: skip
@@ -211,8 +202,7 @@ def _complete(args: argparse.Namespace) -> int:
     from completion.cloud_files import read_cloud, write_cloud
 
     if not args.out.parent.is_dir():
-        print(f"occbench: error: cannot write {args.out}: its folder does not exist", file=sys.stderr)
-        return 2
+        return _error(f"cannot write {args.out}: its folder does not exist")
     try:
         points = read_cloud(args.input)
         c, s = np.cos(args.yaw), np.sin(args.yaw)
@@ -221,11 +211,9 @@ def _complete(args: argparse.Namespace) -> int:
         completed = np.concatenate([points, result.missing @ turn.T])
         write_cloud(args.out, completed)
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     except OSError as error:
-        print(f"occbench: error: cannot write the output: {error}", file=sys.stderr)
-        return 2
+        return _error(f"cannot write the output: {error}")
     print(f"{args.input}: {len(points)} points + {len(result.missing)} predicted ({args.method}"
           f"{', ' + result.sampler if result.sampler else ''}; t1 {result.t_sample_ms:.1f} ms, "
           f"t2 {result.t_generate_ms:.1f} ms)\nwrote {args.out}")  # fmt: skip
@@ -244,11 +232,9 @@ def _run(args: argparse.Namespace) -> int:
         with tqdm(total=study_tasks(config), unit="target", desc="study", file=sys.stderr) as bar:
             report = run_study(config, out, progress=bar.update)
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     except OSError as error:
-        print(f"occbench: error: cannot write the run: {error}", file=sys.stderr)
-        return 2
+        return _error(f"cannot write the run: {error}")
     print(f"study finished in {time.perf_counter() - start:.0f} s\nreport: {report}\n"
           f"recording: {out / 'recording.rrd'} (occbench view {out})")  # fmt: skip
     return 0
@@ -265,8 +251,7 @@ def _sweep(args: argparse.Namespace) -> int:
         with tqdm(total=len(config.points()), unit="run", desc="sweep", file=sys.stderr) as bar:
             made = run_sweep(config, out, executor=args.executor, address=args.address, progress=bar.update)
     except (ValueError, ImportError) as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     print(f"{out / 'results.parquet'}: {len(config.points())} runs, {made} executed now")
     return 0
 
@@ -284,8 +269,7 @@ def _regress(args: argparse.Namespace) -> int:
             return 0
         passed, table = regression.regress(args.baseline, args.weights)
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     print(table)
     print("\nregression gate: " + ("passed" if passed else "FAILED"))
     return 0 if passed else 1
@@ -297,8 +281,7 @@ def _report(args: argparse.Namespace) -> int:
     try:
         print(f"report: {build_report(args.run)}")
     except ValueError as error:
-        print(f"occbench: error: {error}", file=sys.stderr)
-        return 2
+        return _error(error)
     return 0
 
 
@@ -307,8 +290,7 @@ def _view(args: argparse.Namespace) -> int:
 
     target = args.target / "recording.rrd" if args.target.is_dir() else args.target
     if not target.is_file():
-        print(f"occbench: error: no recording at {target}", file=sys.stderr)
-        return 2
+        return _error(f"no recording at {target}")
     if args.check:
         done = subprocess.run(["rerun", "rrd", "verify", str(target)], capture_output=True, text=True)
         print(done.stdout + done.stderr, end="")
@@ -316,8 +298,7 @@ def _view(args: argparse.Namespace) -> int:
     try:
         return subprocess.call(["rerun", str(target)])
     except OSError as error:
-        print(f"occbench: error: cannot start the Rerun viewer ({error})", file=sys.stderr)
-        return 2
+        return _error(f"cannot start the Rerun viewer ({error})")
 
 
 def build_parser() -> argparse.ArgumentParser:
