@@ -19,7 +19,7 @@ import torch
 
 from completion import baselines
 from completion.inputs import SAMPLERS, Normalisation, check_cloud, input_scales
-from completion.pfnet import Generator
+from completion.pfnet import Generator, fused_for_inference
 from completion.weights import load_weights
 
 DEFAULT_WEIGHTS = Path(__file__).parent / "pretrained" / "pfnet_default.safetensors"
@@ -52,7 +52,7 @@ class Completer:
     """A loaded PF-Net generator; load once, complete many clouds."""
 
     def __init__(self, generator: Generator, sampler: str, training: dict, path: Path | None = None) -> None:
-        self.generator = generator.eval()
+        self.generator = fused_for_inference(generator.eval())
         self.sampler = _check_sampler(sampler)
         self.training = training
         self.path = path

@@ -27,6 +27,14 @@ MIN_POINTS = 32  # below this a partial cloud holds too little of a vehicle to c
 SAMPLERS = ("cell_ifps", "ifps", "ifps_reference")
 
 
+def bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) corners (3,) of the bounding box of (n, 3) points. numpy reduces an (n, 3)
+    array along its first axis about ten times slower than a contiguous (3, n) one, and this
+    sits on the paper's t1 path."""
+    columns = np.ascontiguousarray(points.T)
+    return columns.min(axis=1), columns.max(axis=1)
+
+
 def check_cloud(points, name: str = "points") -> np.ndarray:
     """points as a (n, 3) float64 array; ValueError naming the problem otherwise."""
     try:
@@ -40,7 +48,8 @@ def check_cloud(points, name: str = "points") -> np.ndarray:
     if not np.isfinite(array).all():
         bad = ~np.isfinite(array).all(axis=1)
         raise ValueError(f"{name} has NaN or infinite coordinates (point {int(np.flatnonzero(bad)[0])})")
-    if np.ptp(array, axis=0).max() == 0:
+    lo, hi = bounds(array)
+    if (hi - lo).max() == 0:
         raise ValueError(f"{name}: all {len(array)} points coincide")
     return array
 
@@ -54,7 +63,8 @@ class Normalisation:
 
     @classmethod
     def of(cls, points: np.ndarray) -> Normalisation:
-        centre = (points.min(axis=0) + points.max(axis=0)) / 2
+        lo, hi = bounds(points)
+        centre = (lo + hi) / 2
         offset = points - centre
         return cls(centre, float(np.sqrt(np.einsum("ij,ij->i", offset, offset).max())))
 

@@ -10,6 +10,7 @@ completion.inputs (the partial cloud centred and scaled to the unit sphere).
 
 from __future__ import annotations
 
+import copy
 import itertools
 import json
 from dataclasses import asdict, dataclass
@@ -148,3 +149,20 @@ class Discriminator(nn.Module):
             if i >= 1:
                 pooled.append(x.amax(dim=2))
         return self.head(torch.cat(pooled, dim=1)).squeeze(1)
+
+
+def fused_for_inference(generator: Generator) -> Generator:
+    """An inference-only copy of `generator` with every batch normalisation folded into the
+    convolution before it: the same outputs in eval mode (to float rounding), with a third
+    fewer operations on the paper's t2 path. Not for training (the statistics are gone)."""
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    fused = copy.deepcopy(generator).eval()
+    for module in fused.modules():
+        if isinstance(module, nn.Sequential) and len(module) == 3 and isinstance(module[1], nn.BatchNorm1d):
+            conv, bn, relu = module[0], module[1], module[2]
+            if isinstance(conv, nn.Conv1d):
+                module[0] = fuse_conv_bn_eval(conv, bn)
+                module[1] = nn.Identity()
+                module[2] = relu
+    return fused

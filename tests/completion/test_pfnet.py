@@ -109,3 +109,20 @@ def test_every_sampler_gives_points_of_the_cloud():
     reference = input_scales(cloud, (2048, 1024, 512), "ifps_reference", np.random.default_rng(0))
     for x, y in zip(exact, reference, strict=True):  # the same selection, fast and slow
         np.testing.assert_array_equal(x, y)
+
+
+def test_folding_batch_norm_for_inference_keeps_the_outputs():
+    from completion.pfnet import fused_for_inference
+
+    torch.manual_seed(3)
+    g = Generator(SMALL)
+    g.train()
+    for _ in range(3):  # give the batch norms real running statistics
+        g(tuple(torch.randn(4, s, 3) * 0.5 + 0.1 for s in SMALL.scales))
+    g.eval()
+    fused = fused_for_inference(g)
+    assert not any(isinstance(m, torch.nn.BatchNorm1d) for m in fused.modules())
+    x = tuple(torch.randn(2, s, 3) for s in SMALL.scales)
+    with torch.no_grad():
+        for a, b in zip(g(x), fused(x), strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
