@@ -158,11 +158,11 @@ def _figures(frame, run: Path) -> list[Path]:
 
     timed = [m for m in (ORIGINAL, IMPROVED) if m in methods]
     for name, columns, title in (
-        ("fig7_times.png", ("t3_ms", "t1_ms"), "(a) total t3, (b) sampling t1"),
-        ("fig8_generation.png", ("t2_ms",), "generation t2"),
+        ("fig7_times.png", ("t3_ms", "t1_ms"), ("(a) total time t3", "(b) sampling time t1")),
+        ("fig8_generation.png", ("t2_ms",), ("generation time t2",)),
     ):
         fig, axes = plt.subplots(1, len(columns), figsize=(5.5 * len(columns), 4), squeeze=False)
-        for ax, column in zip(axes[0], columns, strict=True):
+        for ax, column, panel in zip(axes[0], columns, title, strict=True):
             index = {"t1_ms": 0, "t2_ms": 1, "t3_ms": 2}[column]
             for method in timed:
                 ax.plot(
@@ -176,7 +176,7 @@ def _figures(frame, run: Path) -> list[Path]:
                 )
                 algo = "original" if method == ORIGINAL else "improved"
                 ax.plot(list(TABLE3), [TABLE3[d][algo][index] for d in TABLE3], "--", label=f"paper {algo}")
-            ax.set(xlabel="points", ylabel=f"{column[:2]} ms", yscale="log", title=f"{title}: {column[:2]}")
+            ax.set(xlabel="points", ylabel=f"{column[:2]} ms", yscale="log", title=panel)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
         written.append(_save(fig, run / name))
