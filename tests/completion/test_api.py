@@ -93,3 +93,15 @@ def test_mirror_and_box_baselines_recover_simple_shapes():
     assert abs(abs(axes[0] @ (np.cos(0.3), np.sin(0.3))) - 1) < 1e-3 and (z_lo, z_hi) == pytest.approx(
         (0.3, 1.4), abs=0.01
     )
+
+
+def test_the_frozen_cpu_generator_answers_as_the_eager_one(scans):
+    import torch
+
+    completer = Completer.from_pretrained()
+    result = completer.complete(scans[1]["partial"])
+    assert isinstance(completer._frozen, torch.jit.ScriptModule)  # the fast path was taken
+    _, norm, scales = completer._prepare(scans[1]["partial"], "cell_ifps", 0)
+    with torch.inference_mode():
+        eager = completer.generator(tuple(torch.from_numpy(s)[None] for s in scales))[2][0].numpy()
+    np.testing.assert_allclose(result.missing, norm.to_caller(eager), atol=1e-4)
