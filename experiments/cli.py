@@ -136,8 +136,15 @@ def _scan(args: argparse.Namespace) -> int:
     if not args.out.parent.is_dir():
         return _error(f"cannot write {args.out}: its folder does not exist")
     try:
-        arrays = scan_frame(load_scenario(args.scene), args.frame, args.sensor, args.density, seed=args.seed)
-    except ValueError as error:
+        arrays = scan_frame(
+            load_scenario(args.scene),
+            args.frame,
+            args.sensor,
+            args.density,
+            seed=args.seed,
+            caster=args.caster,
+        )
+    except (ValueError, ImportError) as error:
         return _error(error)
     for vid in arrays["targets"]:
         print(f"  {vid:<14} {args.density} points, occlusion {float(arrays[f'{vid}/occlusion']):.2f}")
@@ -393,6 +400,7 @@ def build_parser() -> argparse.ArgumentParser:
     scan.add_argument("--density", type=_positive_int, default=2048, help="points per target")
     scan.add_argument("--seed", type=int, default=0)
     scan.add_argument("--out", type=Path, required=True, help="the .npz to write")
+    scan.add_argument("--caster", choices=CASTERS, default="pybullet", help="ray caster (embree: the extra)")
     scan.set_defaults(handler=_scan)
 
     from lidar.dataset import VEHICLE_SETS

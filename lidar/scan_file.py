@@ -18,14 +18,16 @@ import numpy as np
 from lidar.scan import scan
 from lidar.sensors import sensor as preset
 from lidar.targets import target_clouds
-from lidar.world import World
+from lidar.world import open_world
 from scene.model import Scenario
 
 
 def scan_frame(
-    scenario: Scenario, frame_index: int, sensor_name: str, density: int, *, seed: int = 0
-) -> dict:
-    """The arrays of the module docstring for frame `frame_index` of `scenario`."""
+    scenario: Scenario, frame_index: int, sensor_name: str, density: int, *, seed: int = 0,
+    caster: str = "pybullet",
+) -> dict:  # fmt: skip
+    """The arrays of the module docstring for frame `frame_index` of `scenario`, cast on
+    `caster` ("pybullet" or "embree", lidar.world.open_world)."""
     if not -len(scenario.frames) <= frame_index < len(scenario.frames):
         raise ValueError(
             f"frame {frame_index} is out of range: the scenario has {len(scenario.frames)} frames"
@@ -33,7 +35,7 @@ def scan_frame(
     spec = preset(sensor_name)
     frame = scenario.frames[frame_index]
     arrays: dict[str, np.ndarray] = {}
-    with World() as world:
+    with open_world(caster) as world:
         s = scan(world, frame, spec, seed=seed)
         arrays.update({
             "scan/points_world": s.points_world, "scan/points_sensor": s.points_sensor,

@@ -30,6 +30,18 @@ def test_scan_writes_plain_arrays(scene_file, tmp_path, capsys):
     assert "car_ahead" in capsys.readouterr().out
 
 
+def test_scan_on_the_embree_caster_sees_what_pybullet_sees(scene_file, tmp_path):
+    pytest.importorskip("embreex")
+    base = ["scan", "--scene", str(scene_file), "--sensor", "vlp16", "--density", "500"]
+    assert main([*base, "--out", str(tmp_path / "pb.npz")]) == 0
+    assert main([*base, "--out", str(tmp_path / "em.npz"), "--caster", "embree"]) == 0
+    pb, em = np.load(tmp_path / "pb.npz"), np.load(tmp_path / "em.npz")
+    assert (pb["scan/label"] == em["scan/label"]).mean() > 0.999
+    for vid in pb["targets"]:
+        assert em[f"{vid}/partial"].shape == (500, 3)
+        assert abs(float(pb[f"{vid}/occlusion"]) - float(em[f"{vid}/occlusion"])) < 0.01
+
+
 def test_scan_errors_leave_no_file(scene_file, tmp_path, capsys):
     out = tmp_path / "scan.npz"
     assert main(["scan", "--scene", str(scene_file), "--frame", "99", "--out", str(out)]) == 2
