@@ -242,8 +242,9 @@ def _run(args: argparse.Namespace) -> int:
         return _error(error)
     except OSError as error:
         return _error(f"cannot write the run: {error}")
-    print(f"study finished in {time.perf_counter() - start:.0f} s\nreport: {report}\n"
-          f"recording: {out / 'recording.rrd'} (occbench view {out})")  # fmt: skip
+    print(f"study finished in {time.perf_counter() - start:.0f} s\nreport: {report}")
+    if (out / "recording.rrd").exists():
+        print(f"recording: {out / 'recording.rrd'} (occbench view {out})")
     return 0
 
 

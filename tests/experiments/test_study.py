@@ -83,3 +83,17 @@ def test_an_existing_run_is_not_overwritten(run):
         run_study(SMALL, run)
     assert (run / "results.parquet").read_bytes() == before
     assert np.isfinite(pd.read_parquet(run / "results.parquet")["t1_ms"].iloc[0])
+
+
+def test_run_command_prints_where_the_report_is(tmp_path, capsys):
+    config = tmp_path / "study.toml"
+    config.write_text('[study]\nsituations = ["following"]\ndensities = [2048]\nsamplers = ["cell_ifps"]\n'
+                      'baselines = ["none"]\nduration = 3.0\nrecord = false\n')  # fmt: skip
+    assert main(["run", "--config", str(config), "--out", str(tmp_path / "run")]) == 0
+    out = capsys.readouterr().out
+    assert f"report: {tmp_path / 'run' / 'report.md'}" in out and "recording:" not in out
+    assert main(["run", "--config", str(config), "--out", str(tmp_path / "run")]) == 2
+    assert "already holds a run" in capsys.readouterr().err
+    config.write_text("[study]\nsensor = 'hdl128'\n")
+    assert main(["run", "--config", str(config)]) == 2
+    assert "study sensor: unknown ['hdl128']" in capsys.readouterr().err
