@@ -236,7 +236,13 @@ def _run(args: argparse.Namespace) -> int:
         config = load_config(args.config) if args.config is not None else StudyConfig()
         out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
         start = time.perf_counter()
-        with tqdm(total=study_tasks(config), unit="target", desc="study", file=sys.stderr) as bar:
+        with tqdm(
+            total=study_tasks(config),
+            unit="step",
+            desc="study",
+            bar_format="{l_bar}{bar}| {n:.1f}/{total} [{elapsed}<{remaining}]",
+            file=sys.stderr,
+        ) as bar:
             report = run_study(config, out, progress=bar.update)
     except ValueError as error:
         return _error(error)

@@ -103,9 +103,9 @@ def _methods(config: StudyConfig) -> list[str]:
 
 
 def study_tasks(config: StudyConfig) -> int:
-    """How many (vehicle, density) completions a study makes, for progress bars (three
-    targets a situation, as the paper's situations have)."""
-    return len(config.situations) * 3 * len(config.densities)
+    """The progress bar's total: one step per (situation, density), whatever the number of
+    targets (each (target, density) advances 1 / targets of its situation)."""
+    return len(config.situations) * len(config.densities)
 
 
 def run_situation(
@@ -113,7 +113,7 @@ def run_situation(
     situation: str,
     completer: Completer,
     recorder=None,
-    progress: Callable[[int], None] | None = None,
+    progress: Callable[[float], None] | None = None,
     run_id: str | None = None,
 ) -> list[dict]:
     """Every row of one situation (module docstring). A target too far or too hidden to be
@@ -146,10 +146,12 @@ def run_situation(
             revolution = scan(world, frame, spec, seed=config.seed)
             if recorder is not None:
                 recorder.scene(situation, scenario, index, revolution)
+            near = [a for a in frame.others if math.hypot(a.x - ego.x, a.y - ego.y) <= config.max_distance]
+            step = 1.0 / max(1, len(near))
+            if progress and not near:
+                progress(len(config.densities))
             for k, target in enumerate(frame.others):
-                if math.hypot(target.x - ego.x, target.y - ego.y) > config.max_distance:
-                    if progress:
-                        progress(len(config.densities))
+                if target not in near:
                     continue
                 truth = true_footprint(target.x, target.y, target.yaw, target.length, target.width)
                 left = np.array([-math.sin(target.yaw), math.cos(target.yaw)])
@@ -170,7 +172,7 @@ def run_situation(
                     except ValueError as error:  # too far or hidden at this density: no target
                         if "fewer than the density" in str(error) or "field of view" in str(error):
                             if progress:
-                                progress(1)
+                                progress(step)
                             continue
                         raise
                     base = {
@@ -237,7 +239,7 @@ def run_situation(
                             [r for r in rows[-len(predictions) - 1 :]],
                         )
                     if progress:
-                        progress(1)
+                        progress(step)
     finally:
         torch.set_num_threads(threads)
     return rows
@@ -261,7 +263,7 @@ def write_json(data: dict, path: Path) -> Path:
     return path
 
 
-def run_study(config: StudyConfig, out: str | Path, progress: Callable[[int], None] | None = None) -> Path:
+def run_study(config: StudyConfig, out: str | Path, progress: Callable[[float], None] | None = None) -> Path:
     """Runs the study into the folder `out` (made; an existing run there is refused) and
     returns the report's path."""
     from experiments.recording import Recorder
