@@ -14,16 +14,15 @@ vehicles per second of complete_batch over a frame's worth of vehicles.
 
 from __future__ import annotations
 
-import os
 import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from completion import Completer, complete
 from experiments.metrics import errors
+from experiments.pinning import one_core
 from lidar.dataset import DatasetConfig, make_sample
 from lidar.targets import DENSITIES
 
@@ -94,12 +93,7 @@ def accuracy(completer: Completer, vehicles: str, density: int, count: int) -> A
 
 def latency(completer: Completer, repeats: int, batch_size: int = 8) -> Latency:
     partial = test_samples("held-out", DENSITIES[-1], 1)[0]["partial"].astype(np.float64)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-    if affinity:
-        os.sched_setaffinity(0, {min(affinity)})
-    try:
+    with one_core():
         cell, reference = [], []
         for i in range(repeats + 1):
             a = completer.complete(partial, sampler="cell_ifps")
@@ -112,10 +106,6 @@ def latency(completer: Completer, repeats: int, batch_size: int = 8) -> Latency:
         per_vehicle = statistics.median(
             sum(r.t_total_ms for r in completer.complete_batch(clouds)) / len(clouds) for _ in range(5)
         )
-    finally:
-        torch.set_num_threads(threads)
-        if affinity:
-            os.sched_setaffinity(0, affinity)
     median = lambda rs, f: statistics.median(f(r) for r in rs)  # noqa: E731
     return Latency(
         len(partial),

@@ -10,7 +10,6 @@ its nearest sample) and the Chamfer distance to the input, both as ratios to exa
 from __future__ import annotations
 
 import json
-import os
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -23,6 +22,7 @@ from scipy.spatial import cKDTree
 
 from completion.sampling import cell_ifps, fps_kernel, ifps, ifps_reference
 from experiments.benchmark_clouds import SHAPES
+from experiments.pinning import one_core
 from experiments.provenance import package_versions
 
 SIZES = (2048, 4048, 6048, 8048, 10048, 100000)
@@ -163,14 +163,6 @@ class Report:
     environment: dict[str, str] = field(default_factory=dict)
 
 
-def _pin_to_one_core() -> str:
-    if hasattr(os, "sched_setaffinity"):
-        core = min(os.sched_getaffinity(0))
-        os.sched_setaffinity(0, {core})
-        return f"pinned to core {core}"
-    return "not pinned (no sched_setaffinity)"
-
-
 def run_sampling_benchmark(
     *,
     sizes: Sequence[int] = SIZES,
@@ -198,43 +190,44 @@ def run_sampling_benchmark(
     if "cell_ifps" not in chosen or "ifps" not in chosen:
         raise ValueError("the benchmark needs 'cell_ifps' (the ratios' base) and 'ifps' (the quality base)")
 
-    pinned = _pin_to_one_core()
-    torch.set_num_threads(1)
-    rows: list[Row] = []
-    for shape in shapes:
-        for n in sizes:
-            points = SHAPES[shape](n, seed=seed)
-            if progress:
-                progress(f"{shape} n={n}")
-            runners = {m: table[m](points) for m in chosen}
-            times: dict[str, list[float]] = {m: [] for m in chosen}
-            outputs: dict[str, Stages] = {}
-            for run in range(warmup + repeats):
+    with one_core() as pinned:
+        rows: list[Row] = []
+        for shape in shapes:
+            for n in sizes:
+                points = SHAPES[shape](n, seed=seed)
+                if progress:
+                    progress(f"{shape} n={n}")
+                runners = {m: table[m](points) for m in chosen}
+                times: dict[str, list[float]] = {m: [] for m in chosen}
+                outputs: dict[str, Stages] = {}
+                for run in range(warmup + repeats):
+                    for m in chosen:
+                        start = time.perf_counter()
+                        out = runners[m]()
+                        elapsed = time.perf_counter() - start
+                        if run >= warmup:
+                            times[m].append(elapsed * 1e3)
+                        outputs[m] = out
+                exact = [quality(points, s) for s in outputs["ifps"]]
+                base_ms = statistics.median(times["cell_ifps"])
                 for m in chosen:
-                    start = time.perf_counter()
-                    out = runners[m]()
-                    elapsed = time.perf_counter() - start
-                    if run >= warmup:
-                        times[m].append(elapsed * 1e3)
-                    outputs[m] = out
-            exact = [quality(points, s) for s in outputs["ifps"]]
-            base_ms = statistics.median(times["cell_ifps"])
-            for m in chosen:
-                q = [quality(points, s) for s in outputs[m]]
-                median = statistics.median(times[m])
-                rows.append(
-                    Row(
-                        shape=shape,
-                        n=n,
-                        method=m,
-                        median_ms=median,
-                        runs=repeats,
-                        counts=(len(outputs[m][0]), len(outputs[m][1])),
-                        coverage_ratio=tuple(a.coverage / b.coverage for a, b in zip(q, exact, strict=True)),
-                        chamfer_ratio=tuple(a.chamfer / b.chamfer for a, b in zip(q, exact, strict=True)),
-                        speedup_of_cell_ifps=median / base_ms,
+                    q = [quality(points, s) for s in outputs[m]]
+                    median = statistics.median(times[m])
+                    rows.append(
+                        Row(
+                            shape=shape,
+                            n=n,
+                            method=m,
+                            median_ms=median,
+                            runs=repeats,
+                            counts=(len(outputs[m][0]), len(outputs[m][1])),
+                            coverage_ratio=tuple(
+                                a.coverage / b.coverage for a, b in zip(q, exact, strict=True)
+                            ),
+                            chamfer_ratio=tuple(a.chamfer / b.chamfer for a, b in zip(q, exact, strict=True)),
+                            speedup_of_cell_ifps=median / base_ms,
+                        )
                     )
-                )
     environment = {
         "cores": pinned,
         "fps_kernel": fps_kernel(),
