@@ -57,7 +57,10 @@ class Latency:
         return self.reference_ms / self.cell_ms
 
 
-def test_samples(vehicles: str, density: int, count: int) -> list[dict]:
+def held_out_samples(vehicles: str, density: int, count: int) -> list[dict]:
+    """`count` scans of held-out vehicles ("held-out": generated with seeds training never
+    uses; "sumo-data": the sumo-data meshes) at `density` points, as lidar.dataset samples;
+    the same scans on every call."""
     builtin = vehicles == "sumo-data"
     config = DatasetConfig(
         samples=count,
@@ -76,7 +79,7 @@ def _predict(completer: Completer, method: str, partial: np.ndarray) -> np.ndarr
 
 def accuracy(completer: Completer, vehicles: str, density: int, count: int) -> AccuracyRow:
     scores = {m: ([], []) for m in METHODS}
-    for s in test_samples(vehicles, density, count):
+    for s in held_out_samples(vehicles, density, count):
         missing = s["complete"][~s["visible"]]
         for method in METHODS:
             e = errors(_predict(completer, method, s["partial"].astype(np.float64)), missing, s["complete"])
@@ -92,7 +95,7 @@ def accuracy(completer: Completer, vehicles: str, density: int, count: int) -> A
 
 
 def latency(completer: Completer, repeats: int, batch_size: int = 8) -> Latency:
-    partial = test_samples("held-out", DENSITIES[-1], 1)[0]["partial"].astype(np.float64)
+    partial = held_out_samples("held-out", DENSITIES[-1], 1)[0]["partial"].astype(np.float64)
     with one_core():
         cell, reference = [], []
         for i in range(repeats + 1):
@@ -101,7 +104,7 @@ def latency(completer: Completer, repeats: int, batch_size: int = 8) -> Latency:
             if i:  # the first pair warms up
                 cell.append(a)
                 reference.append(b)
-        clouds = [s["partial"] for s in test_samples("held-out", DENSITIES[0], batch_size)]
+        clouds = [s["partial"] for s in held_out_samples("held-out", DENSITIES[0], batch_size)]
         completer.complete_batch(clouds)
         per_vehicle = statistics.median(
             sum(r.t_total_ms for r in completer.complete_batch(clouds)) / len(clouds) for _ in range(5)

@@ -42,12 +42,12 @@ class Bin:
 def measure(config: RegressConfig, weights: str | Path | None = None) -> list[Bin]:
     """The per-bin mean errors of the fixed study (module docstring)."""
     from completion import Completer
-    from experiments.completion_benchmark import test_samples
+    from experiments.completion_benchmark import held_out_samples
     from experiments.metrics import errors
 
     completer = Completer.from_pretrained(weights)
     scored = []
-    for s in test_samples("held-out", config.density, config.count):
+    for s in held_out_samples("held-out", config.density, config.count):
         result = completer.complete(s["partial"], sampler=config.sampler)
         e = errors(result.missing, s["complete"][~s["visible"]], s["complete"])
         scored.append((float(s["occlusion"]), e.pred_gt, e.gt_pred))

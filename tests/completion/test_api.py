@@ -6,7 +6,7 @@ import pytest
 import completion
 from completion import Completer, complete
 from completion.baselines import fitted_box, mirror, mirror_plane
-from experiments.completion_benchmark import test_samples as held_out
+from experiments.completion_benchmark import held_out_samples as held_out
 from experiments.metrics import errors
 
 

@@ -4,7 +4,7 @@ import numpy as np
 
 from completion.cloud_files import read_cloud
 from experiments.cli import main
-from experiments.completion_benchmark import test_samples as held_out
+from experiments.completion_benchmark import held_out_samples as held_out
 
 
 def test_complete_a_users_cloud_in_its_own_frame(tmp_path, capsys):
