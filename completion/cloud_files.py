@@ -10,11 +10,11 @@ Unreadable, empty or non-finite clouds raise ValueError naming the file.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from completion.atomic import written_whole
 
 SUFFIXES = (".npy", ".ply", ".pcd", ".bin")
 _PCD_TYPES = {(t, size): f"<{t.lower()}{size}" for t in "IU" for size in (1, 2, 4, 8)}
@@ -110,9 +110,7 @@ def write_cloud(path: str | Path, points: np.ndarray) -> Path:
     if suffix not in (".npy", ".ply", ".pcd"):
         raise ValueError(f"{path}: can write .npy, .ply or .pcd, not {suffix!r}")
     points = np.asarray(points, dtype=np.float64)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
-    os.close(fd)
-    try:
+    with written_whole(path, suffix) as tmp:
         if suffix == ".npy":
             np.save(tmp, points)
         elif suffix == ".ply":
@@ -128,9 +126,4 @@ def write_cloud(path: str | Path, points: np.ndarray) -> Path:
             with open(tmp, "w") as f:
                 f.write(header)
                 np.savetxt(f, points, fmt="%.9g")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path

@@ -10,12 +10,11 @@ epoch reached, so that training resumes where it stopped.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 
+from completion.atomic import written_whole
 from completion.pfnet import Discriminator, Generator, PFNetConfig
 
 FORMAT = "occbench-pfnet-1"
@@ -25,15 +24,8 @@ def _save(tensors: dict[str, torch.Tensor], metadata: dict[str, str], path: Path
     from safetensors.torch import save_file
 
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    os.close(fd)
-    try:
-        save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, tmp, metadata=metadata)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; a results file is not
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with written_whole(path) as tmp:
+        save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, str(tmp), metadata=metadata)
     return path
 
 

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from completion.atomic import written_whole
+
 DEFAULT_BASELINE = Path(__file__).parent / "baselines" / "regress_default.json"
 FORMAT = "occbench-regress-1"
 
@@ -69,7 +71,8 @@ def write_baseline(path: Path, config: RegressConfig, bins: list[Bin], weights: 
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"format": FORMAT, "config": asdict(config), "weights_sha256": _digest(weights),
             "bins": [asdict(b) for b in bins]}  # fmt: skip
-    path.write_text(json.dumps(data, indent=1) + "\n")
+    with written_whole(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
     return path
 
 

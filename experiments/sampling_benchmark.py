@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from completion.atomic import written_whole
 from completion.sampling import cell_ifps, fps_kernel, ifps, ifps_reference
 from experiments.benchmark_clouds import SHAPES
 from experiments.pinning import one_core
@@ -301,7 +302,5 @@ def format_report(report: Report) -> str:
 
 def write_json(report: Report, path: Path) -> None:
     """Writes the report as JSON (rows, targets, environment); the file appears whole or not at all."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(asdict(report), indent=2))
-    tmp.replace(path)
+    with written_whole(path) as tmp:
+        tmp.write_text(json.dumps(asdict(report), indent=2))

@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, fields
 from multiprocessing import get_context
 from pathlib import Path
 
+from completion.atomic import written_whole
 from experiments.config_files import read_table
 from experiments.study import StudyConfig, write_json, write_table
 
@@ -115,10 +116,8 @@ def _rebuild(out: Path, config: SweepConfig) -> None:
 
     tables = [pq.read_table(_part(out, r)) for r, _, _ in config.points() if _part(out, r).exists()]
     if tables:
-        table = pa.concat_tables(tables, promote_options="default")
-        tmp = out / ".results.parquet.tmp"
-        pq.write_table(table, tmp)
-        os.replace(tmp, out / "results.parquet")
+        with written_whole(out / "results.parquet") as tmp:
+            pq.write_table(pa.concat_tables(tables, promote_options="default"), tmp)
 
 
 def run_sweep(

@@ -27,7 +27,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, fields
@@ -36,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lidar.scan_file import save_arrays, written_whole
 from lidar.sensors import PRESETS
 from lidar.targets import TooOccluded, target_clouds
 from lidar.world import CASTERS, open_world
@@ -169,7 +169,6 @@ def shard_path(out: Path, shard: int) -> Path:
 
 
 def _make_shard(config: DatasetConfig, out: Path, shard: int) -> int:
-    from lidar.scan_file import save_arrays
 
     lo = shard * config.shard_size
     hi = min(config.samples, lo + config.shard_size)
@@ -181,10 +180,8 @@ def _make_shard(config: DatasetConfig, out: Path, shard: int) -> int:
 
 def _write_manifest(out: Path, config: DatasetConfig, done: list[int]) -> None:
     text = json.dumps({"format": FORMAT, "config": config.to_json(), "shards": sorted(done)}, indent=1)
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=".manifest.", suffix=".json")
-    with os.fdopen(fd, "w") as f:
-        f.write(text + "\n")
-    os.replace(tmp, out / MANIFEST)
+    with written_whole(out / MANIFEST) as tmp:
+        tmp.write_text(text + "\n")
 
 
 def read_manifest(out: Path) -> tuple[DatasetConfig, list[int]]:

@@ -9,8 +9,10 @@ with numpy.load(path, allow_pickle=False).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -53,16 +55,25 @@ def scan_frame(
     return arrays
 
 
-def save_arrays(arrays: dict, path: str | Path) -> Path:
-    """Writes the arrays as .npz; the file appears whole or not at all."""
+@contextlib.contextmanager
+def written_whole(path: str | Path, suffix: str = "") -> Iterator[Path]:
+    """A temporary path beside `path` (ending in `suffix`) to write to; it replaces `path`
+    (mode 0644) when the block ends without an error, and is removed otherwise. The twin of
+    completion.atomic.written_whole, which lidar may not import (design.md section 1)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".npz")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
     os.close(fd)
     try:
-        np.savez(tmp, **arrays)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; a results file is not
+        yield Path(tmp)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return path
+
+
+def save_arrays(arrays: dict, path: str | Path) -> Path:
+    """Writes the arrays as .npz; the file appears whole or not at all."""
+    with written_whole(path, ".npz") as tmp:
+        np.savez(tmp, **arrays)
+    return Path(path)
