@@ -77,16 +77,19 @@ def fitted_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     xy = points[:: max(1, len(points) // 1024), :2]
     floor = 0.01 * float(np.linalg.norm(np.ptp(xy, axis=0)))  # ignore closeness finer than this
 
+    def projections(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n, a) coordinates of the points along each heading and across it."""
+        c, s = np.cos(angles), np.sin(angles)
+        return xy @ np.stack([c, s]), xy @ np.stack([-s, c])
+
     def closeness(angles: np.ndarray) -> np.ndarray:
-        directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (a, 2)
-        along, across = xy @ directions.T, xy @ np.stack([-directions[:, 1], directions[:, 0]], axis=1).T
+        along, across = projections(angles)
         d = np.minimum(np.minimum(along - along.min(axis=0), along.max(axis=0) - along),
                        np.minimum(across - across.min(axis=0), across.max(axis=0) - across))  # fmt: skip
         return (1.0 / np.maximum(d, floor)).sum(axis=0)
 
     def area(angles: np.ndarray) -> np.ndarray:
-        directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        along, across = xy @ directions.T, xy @ np.stack([-directions[:, 1], directions[:, 0]], axis=1).T
+        along, across = projections(angles)
         return np.ptp(along, axis=0) * np.ptp(across, axis=0)
 
     coarse = np.radians(np.arange(0.0, 90.0, 1.0))
