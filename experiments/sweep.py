@@ -13,6 +13,7 @@ an `occlusion_level` column from the `occlusion_levels` bin edges.
 from __future__ import annotations
 
 import itertools
+import json
 import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -134,13 +135,11 @@ def run_sweep(
     out = Path(out).resolve()
     (out / "parts").mkdir(parents=True, exist_ok=True)
     manifest = out / "sweep.json"
-    mine = asdict(config)
+    mine = json.loads(json.dumps(asdict(config)))  # as the manifest holds it: tuples become lists
     if manifest.exists():
-        import json
-
         theirs = json.loads(manifest.read_text())["config"]
-        if json.loads(json.dumps(mine)) != theirs:
-            differ = sorted(k for k in mine if json.loads(json.dumps(mine[k])) != theirs.get(k))
+        if mine != theirs:
+            differ = sorted(k for k in mine if mine[k] != theirs.get(k))
             raise ValueError(f"{out} holds another sweep (its {', '.join(differ)} differ)")
     write_json({"config": mine}, manifest)
     for stale in (out / "parts").glob(".*"):

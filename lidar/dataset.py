@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, fields
 from multiprocessing import get_context
@@ -233,22 +233,25 @@ def make_dataset(
     todo = [s for s in range(config.shards) if s not in done]
     made = 0
     workers = max(1, min(workers or len(os.sched_getaffinity(0)), len(todo) or 1))
+    for shard, count in _shards_made(config, out, todo, workers):
+        made += count
+        done.add(shard)
+        _write_manifest(out, config, sorted(done))
+        if progress:
+            progress(count)
+    return made
+
+
+def _shards_made(
+    config: DatasetConfig, out: Path, todo: list[int], workers: int
+) -> Iterator[tuple[int, int]]:
+    """(shard, samples) of each shard in `todo` as it is written, by `workers` processes (one
+    worker makes them in this process, with no start-up)."""
     if workers == 1:
-        for s in todo:
-            count = _make_shard(config, out, s)
-            made += count
-            done.add(s)
-            _write_manifest(out, config, sorted(done))
-            if progress:
-                progress(count)
-        return made
+        for shard in todo:
+            yield shard, _make_shard(config, out, shard)
+        return
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
         futures = {pool.submit(_make_shard, config, out, s): s for s in todo}
         for future in as_completed(futures):
-            count = future.result()
-            made += count
-            done.add(futures[future])
-            _write_manifest(out, config, sorted(done))
-            if progress:
-                progress(count)
-    return made
+            yield futures[future], future.result()
