@@ -19,7 +19,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,7 @@ from completion import Completer, complete
 from completion.atomic import written_whole
 from experiments.clearance import check, true_footprint
 from experiments.config_files import read_table
-from experiments.metrics import errors
+from experiments.metrics import Errors, errors
 from experiments.provenance import git_revision, package_versions
 
 BASELINE_METHODS = ("mirror", "box", "none")
@@ -122,7 +122,7 @@ def run_situation(
 
     from lidar.scan import scan
     from lidar.sensors import sensor as preset
-    from lidar.targets import target_clouds
+    from lidar.targets import Unscannable, target_clouds
     from lidar.world import open_world
     from scene.generate import make_scenario
 
@@ -169,12 +169,10 @@ def run_situation(
                             world, frame, spec, target.id, density,
                             seed=config.seed + 1000 * k + density, gt_samples=config.gt_samples,
                         )  # fmt: skip
-                    except ValueError as error:  # too far or hidden at this density: no target
-                        if "fewer than the density" in str(error) or "field of view" in str(error):
-                            if progress:
-                                progress(step)
-                            continue
-                        raise
+                    except Unscannable:  # too far or hidden at this density: no target
+                        if progress:
+                            progress(step)
+                        continue
                     base = {
                         "run": run_id or situation,
                         "sensor": config.sensor,
@@ -214,9 +212,7 @@ def run_situation(
                             }
                         )
                     c = clearance_of(t.complete)
-                    nan = dict.fromkeys(
-                        ("pred_gt", "gt_pred", "pred_gt_m2", "gt_pred_m2", "cd_l1_m", "fscore"), math.nan
-                    )
+                    nan = dict.fromkeys((f.name for f in fields(Errors)), math.nan)
                     rows.append(
                         {
                             **base,
@@ -236,7 +232,7 @@ def run_situation(
                             density,
                             t,
                             predictions,
-                            [r for r in rows[-len(predictions) - 1 :]],
+                            rows[-len(predictions) - 1 :],
                         )
                     if progress:
                         progress(step)

@@ -37,7 +37,7 @@ import numpy as np
 
 from lidar.scan_file import save_arrays, written_whole
 from lidar.sensors import PRESETS
-from lidar.targets import TooOccluded, target_clouds
+from lidar.targets import Unscannable, target_clouds
 from lidar.world import CASTERS, open_world
 from scene.model import Actor, Frame
 from scene.vehicle_types import BODY_TYPES, vehicle_dims
@@ -147,12 +147,8 @@ def make_sample(config: DatasetConfig, index: int) -> dict:
                 t = target_clouds(world, frame, spec, "target", config.points,
                                   seed=int(rng.integers(1 << 31)), gt_samples=config.gt_points,
                                   max_occlusion=config.max_occlusion)  # fmt: skip
-        except TooOccluded:
+        except Unscannable:  # too hidden, too few hits or out of view: draw again
             continue
-        except ValueError as error:
-            if "fewer than the density" in str(error) or "field of view" in str(error):
-                continue
-            raise
         target, ego = frame.others[0], frame.ego
         return {
             "partial": t.partial.astype(np.float32), "complete": t.complete.astype(np.float32),

@@ -31,7 +31,13 @@ MAX_WINDOW_RAYS = 4_000_000
 NO_HIT_RAYS = 200_000  # a window this finely scanned without one hit holds nothing to find
 
 
-class TooOccluded(ValueError):
+class Unscannable(ValueError):
+    """A target this sensor position cannot give the cloud asked for: outside the vertical
+    field of view, or hit fewer times than the density. Callers that draw or skip targets
+    catch this; every other ValueError is a mistake in the input."""
+
+
+class TooOccluded(Unscannable):
     """A target hidden beyond the caller's limit (target_clouds' max_occlusion)."""
 
 
@@ -70,7 +76,8 @@ def target_clouds(
     """The partial cloud of exactly `density` points and the ground truth of one target.
 
     Raises ValueError naming the target, its hit count and the density when even the finest
-    window scan hits it fewer than `density` times, and TooOccluded (a ValueError) before
+    window scan hits it fewer than `density` times or it lies outside the vertical field of
+    view (both Unscannable, a ValueError), and TooOccluded (an Unscannable) before
     any window scan when more than `max_occlusion` of its surface is hidden.
     """
     import trimesh
@@ -100,7 +107,7 @@ def target_clouds(
         raise TooOccluded(f"target {actor_id!r} is {occlusion:.1%} occluded, more than {max_occlusion:.1%}")
     az_lo, az_hi, el_lo, el_hi = angular_window(origin, actor, sensor)
     if el_hi <= el_lo:
-        raise ValueError(f"target {actor_id!r} lies outside the sensor's vertical field of view")
+        raise Unscannable(f"target {actor_id!r} lies outside the sensor's vertical field of view")
     ring_gap = (max(sensor.elevations) - min(sensor.elevations)) / max(1, len(sensor.elevations) - 1)
     aspect = max(1.0, ring_gap / sensor.azimuth_step)  # rings this many times farther apart than columns
     target_bodies = {b for b, label in world.labels.items() if label == actor_id}
@@ -119,7 +126,7 @@ def target_clouds(
         if hits >= density:
             break
         if len(a) >= MAX_WINDOW_RAYS or (hits == 0 and len(a) >= NO_HIT_RAYS):
-            raise ValueError(
+            raise Unscannable(
                 f"target {actor_id!r}: only {hits} rays hit it (of {len(a)} cast at its window), "
                 f"fewer than the density {density}"
             )

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from lidar.sensors import SensorSpec, sensor
-from lidar.targets import target_clouds
+from lidar.targets import Unscannable, target_clouds
 from lidar.world import World
 from scene.model import Actor, Frame
 from scene.vehicle_types import vehicle_dims
@@ -85,6 +85,6 @@ def test_seeded_and_errors_name_the_target():
         hidden = car("hidden", 16.0, 0.0, seed=3)  # right behind a van: no ray reaches it
         van = car("van", 8.0, 0.0, body="van", seed=2)
         with pytest.raises(
-            ValueError, match=r"target 'hidden': only 0 rays hit it .* fewer than the density 2048"
+            Unscannable, match=r"target 'hidden': only 0 rays hit it .* fewer than the density 2048"
         ):
             target_clouds(world, Frame(0.0, EGO, (van, hidden)), CLEAN, "hidden", 2048)
