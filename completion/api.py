@@ -58,8 +58,8 @@ class Completer:
         self.training = training
         self.path = path
         self.device = next(generator.parameters()).device
-        self._frozen = None  # the generator frozen for the CPU (see _forward)
-        with torch.inference_mode():  # freeze and warm up now, not inside the first t2
+        self._model = self._frozen_for_cpu() or self.generator
+        with torch.inference_mode():  # warm up now, not inside the first t2
             zeros = tuple(torch.zeros(1, s, 3, device=self.device) for s in self.config.scales)
             for _ in range(2):
                 self._forward(zeros)
@@ -71,23 +71,25 @@ class Completer:
         generator, sampler, training = load_weights(path)
         return cls(generator.to(device), sampler, training, path)
 
-    def _forward(self, scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
-        """The generator's detail points (b, d, 3) for the scales.
-
-        On the CPU the generator is traced and frozen once, when the Completer is made (torch.jit.freeze and
+    def _frozen_for_cpu(self) -> torch.jit.ScriptModule | None:
+        """On the CPU, the generator traced and frozen (torch.jit.freeze and
         optimize_for_inference fuse each convolution with its ReLU and pick faster kernels):
-        about 30% off t2 for the same outputs, to float rounding. Where that fails (a torch
-        without torch.jit, say) the eager generator answers."""
-        if self.device.type == "cpu" and self._frozen is None:
-            try:
-                with warnings.catch_warnings():  # torch.jit warns that it is deprecated
-                    warnings.simplefilter("ignore")
-                    traced = torch.jit.trace(self.generator, (scales,), check_trace=False)
-                    self._frozen = torch.jit.optimize_for_inference(torch.jit.freeze(traced.eval()))
-            except Exception:  # any failure of the optimisation leaves the eager path
-                self._frozen = False
-        model = self._frozen or self.generator
-        return model(scales)[2]
+        about 30% off t2 for the same outputs, to float rounding. None elsewhere, or where
+        that fails (a torch without torch.jit, say): then the eager generator answers."""
+        if self.device.type != "cpu":
+            return None
+        example = tuple(torch.zeros(1, s, 3) for s in self.config.scales)
+        try:
+            with warnings.catch_warnings(), torch.inference_mode():  # torch.jit warns it is deprecated
+                warnings.simplefilter("ignore")
+                traced = torch.jit.trace(self.generator, (example,), check_trace=False)
+                return torch.jit.optimize_for_inference(torch.jit.freeze(traced.eval()))
+        except Exception:  # any failure of the optimisation leaves the eager path
+            return None
+
+    def _forward(self, scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        """The generator's detail points (b, d, 3) for the scales."""
+        return self._model(scales)[2]
 
     @property
     def config(self):

@@ -100,7 +100,7 @@ def test_the_frozen_cpu_generator_answers_as_the_eager_one(scans):
 
     completer = Completer.from_pretrained()
     result = completer.complete(scans[1]["partial"])
-    assert isinstance(completer._frozen, torch.jit.ScriptModule)  # the fast path was taken
+    assert isinstance(completer._model, torch.jit.ScriptModule)  # the fast path was taken
     _, norm, scales = completer._prepare(scans[1]["partial"], "cell_ifps", 0)
     with torch.inference_mode():
         eager = completer.generator(tuple(torch.from_numpy(s)[None] for s in scales))[2][0].numpy()
