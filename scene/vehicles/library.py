@@ -12,6 +12,7 @@ A mesh id is one of
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,23 @@ from scene.vehicle_types import BODY_TYPES
 from scene.vehicles.builtin import load_builtin
 from scene.vehicles.loading import VehicleMesh, file_digest, load_vehicle_mesh
 from scene.vehicles.procedural import procedural_vehicle
+
+
+@functools.lru_cache(maxsize=256)
+def _generated(mesh_id: str) -> VehicleMesh:
+    """A procedural or built-in mesh: a pure function of its id, so it is made once and
+    shared (read-only) by the world, the ground-truth sampling and the recordings."""
+    kind, _, rest = mesh_id.partition(":")
+    if kind == "procedural":
+        body, _, seed = rest.partition(":")
+        if body not in BODY_TYPES or not seed.lstrip("-").isdigit():
+            raise ValueError(f"mesh id {mesh_id!r}: expected procedural:<body>:<integer seed>")
+        mesh = procedural_vehicle(body, int(seed))
+    else:
+        mesh = load_builtin(rest)
+    mesh.vertices.setflags(write=False)
+    mesh.faces.setflags(write=False)
+    return mesh
 
 
 def resolve_mesh(mesh_id: str) -> VehicleMesh:
@@ -38,13 +56,8 @@ def resolve_mesh(mesh_id: str) -> VehicleMesh:
         vertices = mesh.vertices * (target / np.array(mesh.dims))
         return VehicleMesh(vertices, mesh.faces, mesh_id)
     kind, _, rest = mesh_id.partition(":")
-    if kind == "procedural":
-        body, _, seed = rest.partition(":")
-        if body not in BODY_TYPES or not seed.lstrip("-").isdigit():
-            raise ValueError(f"mesh id {mesh_id!r}: expected procedural:<body>:<integer seed>")
-        return procedural_vehicle(body, int(seed))
-    if kind == "builtin":
-        return load_builtin(rest)
+    if kind in ("procedural", "builtin"):
+        return _generated(mesh_id)
     if kind == "file":
         path, _, digest = rest.partition("#sha256=")
         if not digest:
