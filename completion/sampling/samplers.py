@@ -16,13 +16,39 @@ import numpy as np
 
 from completion.sampling import clouds as _clouds
 
+
+def _installed_native():
+    """The compiled module of the installed occbench, or None. Python started in the
+    repository root imports the source tree, which shadows the installed package and has no
+    compiled module of its own; pip's record of the installed files says where it is."""
+    import sys
+    from importlib import metadata, util
+
+    try:
+        files = metadata.distribution("occbench").files or []
+    except metadata.PackageNotFoundError:
+        return None
+    for file in files:
+        if file.parts[:2] == ("completion", "sampling") and file.name.startswith("_native."):
+            spec = util.spec_from_file_location(f"{__package__}._native", file.locate())
+            if spec is None:
+                return None
+            module = util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            sys.modules[spec.name] = module
+            return module
+    return None
+
+
 try:
     from completion.sampling import _native
-except ImportError as error:  # a source checkout that was never built
-    raise ImportError(
-        "occbench's native sampler is not built: install the package with `pip install .` "
-        "from the repository root (it compiles completion/sampling/native)"
-    ) from error
+except ImportError as error:  # a source checkout: the installed build, else none at all
+    _native = _installed_native()
+    if _native is None:
+        raise ImportError(
+            "occbench's native sampler is not built: install the package with `pip install .` "
+            "from the repository root (it compiles completion/sampling/native)"
+        ) from error
 
 
 def _start_indices(batch: _clouds.Batch, start: Any, seed: Any) -> list[int]:
