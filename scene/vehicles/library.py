@@ -4,6 +4,8 @@ A mesh id is one of
 - "procedural:<body>:<seed>": scene.vehicles.procedural (body: sedan, hatchback, suv, van,
   pickup), always the same mesh for the same id;
 - "builtin:<name>": one of the sumo-data cars (scene.vehicles.builtin);
+- "trigger-rally:<name>": one of trigger-rally-data's cars (scene.vehicles.trigger_rally), an
+  evaluation set read from that Debian package where it is installed;
 - "file:<path>#sha256=<hex>": a user's mesh, loaded with detected axes; the file must still
   have that content;
 - any of these followed by "@<length>x<width>x<height>" (metres): that mesh stretched to those
@@ -21,6 +23,7 @@ from scene.vehicle_types import BODY_TYPES
 from scene.vehicles.builtin import load_builtin
 from scene.vehicles.loading import VehicleMesh, file_digest, load_vehicle_mesh
 from scene.vehicles.procedural import procedural_vehicle
+from scene.vehicles.trigger_rally import load_trigger_rally
 
 
 @functools.lru_cache(maxsize=256)
@@ -33,6 +36,8 @@ def _generated(mesh_id: str) -> VehicleMesh:
         if body not in BODY_TYPES or not seed.lstrip("-").isdigit():
             raise ValueError(f"mesh id {mesh_id!r}: expected procedural:<body>:<integer seed>")
         mesh = procedural_vehicle(body, int(seed))
+    elif kind == "trigger-rally":
+        mesh = load_trigger_rally(rest)
     else:
         mesh = load_builtin(rest)
     mesh.vertices.setflags(write=False)
@@ -56,7 +61,7 @@ def resolve_mesh(mesh_id: str) -> VehicleMesh:
         vertices = mesh.vertices * (target / np.array(mesh.dims))
         return VehicleMesh(vertices, mesh.faces, mesh_id)
     kind, _, rest = mesh_id.partition(":")
-    if kind in ("procedural", "builtin"):
+    if kind in ("procedural", "builtin", "trigger-rally"):
         return _generated(mesh_id)
     if kind == "file":
         path, _, digest = rest.partition("#sha256=")
@@ -67,7 +72,9 @@ def resolve_mesh(mesh_id: str) -> VehicleMesh:
         if file_digest(Path(path)) != digest:
             raise ValueError(f"mesh id {mesh_id!r}: {path} has changed since the scenario was made")
         return load_vehicle_mesh(path)
-    raise ValueError(f"mesh id {mesh_id!r}: unknown kind {kind!r} (procedural, builtin or file)")
+    raise ValueError(
+        f"mesh id {mesh_id!r}: unknown kind {kind!r} (procedural, builtin, trigger-rally or file)"
+    )
 
 
 def export_vehicles(out: str | Path, count: int, seed: int) -> list[Path]:
