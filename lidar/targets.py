@@ -11,6 +11,12 @@ Ground truth: `complete`, area-uniform samples of the target's mesh; a sample is
 when the segment from the sensor to it meets nothing before it (neither another actor nor
 the target itself), and `missing` is the rest. `occlusion` is the hidden share of the
 surface. All clouds are in the target's vehicle frame (x forward, y left, z up, metres).
+
+Context: what the rest of the scan says around the target, for completions that respect free
+space (completion.consistency): the sensor's position and `context`, the returns of the
+sensor's own rays (its native ring and column spacing, without noise) in the target's window
+widened by CONTEXT_MARGIN that hit something else (the ground behind it, an occluder) or
+nothing (placed at the sensor's range).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from scene.model import Actor, Frame
 DENSITIES = (2048, 4048, 6048, 8048, 10048)
 MAX_WINDOW_RAYS = 4_000_000
 NO_HIT_RAYS = 200_000  # a window this finely scanned without one hit holds nothing to find
+CONTEXT_MARGIN = 1.0  # m added around the target's box for the context rays
 
 
 class Unscannable(ValueError):
@@ -44,7 +51,9 @@ class TooOccluded(Unscannable):
 @dataclass(frozen=True, eq=False)
 class TargetClouds:
     """One target's clouds, vehicle frame. partial (n, 3); complete (m, 3); visible (m,) bool;
-    missing = complete[~visible]; occlusion in [0, 1]; window_rays: rays cast for the partial."""
+    missing = complete[~visible]; occlusion in [0, 1]; window_rays: rays cast for the partial;
+    sensor (3,) the sensor's position; context (c, 3) the other returns around the target
+    (module docstring)."""
 
     actor_id: str
     partial: np.ndarray
@@ -52,6 +61,8 @@ class TargetClouds:
     visible: np.ndarray
     occlusion: float
     window_rays: int
+    sensor: np.ndarray
+    context: np.ndarray
 
     @property
     def missing(self) -> np.ndarray:
@@ -137,4 +148,36 @@ def target_clouds(
         ranges = ranges + rng.normal(0.0, sensor.range_noise, len(ranges))
     partial = _to_vehicle(origin + directions[chosen] * ranges[:, None], actor)
 
-    return TargetClouds(actor_id, partial, samples, visible, occlusion, len(a))
+    context = _to_vehicle(context_returns(world, origin, actor, sensor, target_bodies), actor)
+    return TargetClouds(
+        actor_id, partial, samples, visible, occlusion, len(a), _to_vehicle(origin[None], actor)[0], context
+    )
+
+
+def context_returns(
+    world: World, origin: np.ndarray, actor: Actor, sensor: SensorSpec, target_bodies: set[int]
+) -> np.ndarray:
+    """(c, 3) world points: the returns of the sensor's own ray grid in the actor's window
+    widened by CONTEXT_MARGIN that are not on the target (module docstring)."""
+    from dataclasses import replace
+
+    wide = replace(
+        actor,
+        length=actor.length + 2 * CONTEXT_MARGIN,
+        width=actor.width + 2 * CONTEXT_MARGIN,
+        height=actor.height + CONTEXT_MARGIN,
+    )
+    az_lo, az_hi, el_lo, el_hi = angular_window(origin, wide, sensor)
+    elevations = np.asarray(sensor.elevations)
+    el = elevations[(elevations >= el_lo) & (elevations <= el_hi)]
+    az = np.arange(az_lo, az_hi, sensor.azimuth_step)
+    if len(el) == 0 or len(az) == 0:
+        return np.zeros((0, 3))
+    a, e = (g.ravel() for g in np.meshgrid(az, el))
+    directions = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=1)
+    body, fraction = world.cast(
+        np.broadcast_to(origin, directions.shape), origin + directions * sensor.max_range
+    )
+    other = ~np.isin(body, list(target_bodies))
+    ranges = fraction[other] * sensor.max_range  # 1 for a ray that hit nothing
+    return origin + directions[other] * ranges[:, None]
