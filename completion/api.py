@@ -3,7 +3,13 @@
 Contract: points (n, 3) in metres with the vehicle's axes (x forward, y left, z up), origin
 anywhere; the result is in the same frame. `completed` is the input unchanged followed by the
 prediction. t_sample_ms is the paper's t1 (normalising and the three input scales),
-t_generate_ms its t2 (the generator's forward pass and the way back to the caller's frame).
+t_generate_ms its t2 (the generator's forward pass and the way back to the caller's frame;
+for "symmetric", the fusion with the mirror image too).
+
+Methods: "symmetric" (the default: PF-Net fused with the partial's mirror image,
+completion.symmetric), "pfnet" (the paper's PF-Net alone) and the baselines. What the caller
+knows of the scan (`sensor`, `ground`, `scan`: completion.consistency, same frame) is
+optional; with it, no predicted point lies in space the scan saw through or below the ground.
 """
 
 from __future__ import annotations
@@ -19,12 +25,15 @@ import numpy as np
 import torch
 
 from completion import baselines
+from completion.consistency import ScanContext, enforce
 from completion.inputs import SAMPLERS, Normalisation, check_cloud, input_scales
 from completion.pfnet import Generator, fused_for_inference
+from completion.symmetric import fuse
 from completion.weights import load_weights
 
 DEFAULT_WEIGHTS = Path(__file__).parent / "pretrained" / "pfnet_default.safetensors"
-METHODS = ("pfnet", *baselines.BASELINES)
+METHODS = ("symmetric", "pfnet", *baselines.BASELINES)
+DEFAULT_METHOD = "symmetric"
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,26 +110,55 @@ class Completer:
         scales = input_scales(norm.to_model(cloud), self.config.scales, sampler, np.random.default_rng(seed))
         return cloud, norm, scales
 
-    def complete(self, points, *, sampler: str | None = None, seed: int = 0) -> CompletionResult:
+    def complete(
+        self,
+        points,
+        *,
+        sampler: str | None = None,
+        seed: int = 0,
+        symmetric: bool = False,
+        sensor=None,
+        ground: float | None = None,
+        scan=None,
+    ) -> CompletionResult:
         """The completion of one cloud (module docstring); `sampler` overrides the one the
-        weights were trained with; `seed` draws the largest scale's subset."""
+        weights were trained with; `seed` draws the largest scale's subset; `symmetric`
+        fuses the prediction with the mirror image; sensor (3,), ground (z) and scan (m, 3)
+        are what the caller knows of the scan, in the points' frame."""
         sampler = _check_sampler(sampler or self.sampler)
+        context = ScanContext.of(sensor, ground, scan)
         start = time.perf_counter()
         cloud, norm, scales = self._prepare(points, sampler, seed)
         sampled = time.perf_counter()
         with torch.inference_mode():
             detail = self._forward(tuple(torch.from_numpy(s)[None].to(self.device) for s in scales))
-        missing = norm.to_caller(detail[0].cpu().numpy())
+        missing = self._finish(cloud, norm.to_caller(detail[0].cpu().numpy()), context, symmetric)
         done = time.perf_counter()
         return CompletionResult(missing, np.concatenate([cloud, missing]), 1e3 * (sampled - start),
-                                1e3 * (done - sampled), "pfnet", sampler)  # fmt: skip
+                                1e3 * (done - sampled), _method(symmetric), sampler)  # fmt: skip
+
+    @staticmethod
+    def _finish(cloud: np.ndarray, predicted: np.ndarray, context: ScanContext | None, symmetric: bool):
+        """The generator's points (caller's frame) fused with the mirror image or held to the
+        scan context."""
+        return fuse(cloud, predicted, context) if symmetric else enforce(predicted, cloud, context)
 
     def complete_batch(
-        self, clouds: Sequence, *, sampler: str | None = None, seed: int = 0
+        self,
+        clouds: Sequence,
+        *,
+        sampler: str | None = None,
+        seed: int = 0,
+        symmetric: bool = False,
+        contexts: Sequence[dict] | None = None,
     ) -> list[CompletionResult]:
         """complete() of every cloud (each its own n), with one forward pass for all of them;
-        each result carries the batch's times divided evenly."""
+        each result carries the batch's times divided evenly. contexts: one dict of
+        complete()'s sensor/ground/scan per cloud, or None."""
         sampler = _check_sampler(sampler or self.sampler)
+        if contexts is not None and len(contexts) != len(clouds):
+            raise ValueError(f"contexts has {len(contexts)} entries for {len(clouds)} clouds")
+        known = [ScanContext.of(**c) for c in contexts] if contexts is not None else [None] * len(clouds)
         if len(clouds) == 0:
             return []
         start = time.perf_counter()
@@ -136,10 +174,18 @@ class Completer:
         )
         with torch.inference_mode():
             detail = self._forward(batch).cpu().numpy()
-        results = [(cloud, norm.to_caller(d)) for (cloud, norm, _), d in zip(prepared, detail, strict=True)]
+        results = [
+            (cloud, self._finish(cloud, norm.to_caller(d), context, symmetric))
+            for (cloud, norm, _), d, context in zip(prepared, detail, known, strict=True)
+        ]
         done = time.perf_counter()
         t1, t2 = 1e3 * (sampled - start) / len(clouds), 1e3 * (done - sampled) / len(clouds)
-        return [CompletionResult(m, np.concatenate([c, m]), t1, t2, "pfnet", sampler) for c, m in results]
+        method = _method(symmetric)
+        return [CompletionResult(m, np.concatenate([c, m]), t1, t2, method, sampler) for c, m in results]
+
+
+def _method(symmetric: bool) -> str:
+    return "symmetric" if symmetric else "pfnet"
 
 
 @functools.lru_cache(maxsize=4)
@@ -148,16 +194,27 @@ def _completer(path: str | None) -> Completer:
 
 
 def complete(
-    points, *, method: str = "pfnet", sampler: str = "cell_ifps", weights: str | Path | None = None
+    points,
+    *,
+    method: str = DEFAULT_METHOD,
+    sampler: str = "cell_ifps",
+    weights: str | Path | None = None,
+    sensor=None,
+    ground: float | None = None,
+    scan=None,
 ) -> CompletionResult:
-    """Completes one partial cloud with PF-Net (the shipped weights, or `weights`) or a
-    baseline ("none", "mirror", "box"); see the module docstring for the frames."""
+    """Completes one partial cloud with the symmetry-aware PF-Net (the default), PF-Net alone
+    (the shipped weights, or `weights`) or a baseline ("none", "mirror", "box"); sensor (3,),
+    ground (z) and scan (m, 3): what is known of the scan (module docstring), same frame."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
-    if method == "pfnet":
-        return _completer(None if weights is None else str(weights)).complete(points, sampler=sampler)
+    if method in ("symmetric", "pfnet"):
+        return _completer(None if weights is None else str(weights)).complete(
+            points, sampler=sampler, symmetric=method == "symmetric", sensor=sensor, ground=ground, scan=scan
+        )
+    context = ScanContext.of(sensor, ground, scan)
     start = time.perf_counter()
     cloud = check_cloud(points)
-    missing = baselines.BASELINES[method](cloud)
+    missing = enforce(baselines.BASELINES[method](cloud), cloud, context)
     elapsed = 1e3 * (time.perf_counter() - start)
     return CompletionResult(missing, np.concatenate([cloud, missing]), 0.0, elapsed, method, None)

@@ -20,7 +20,7 @@ def _at_most(points: np.ndarray, count: int) -> np.ndarray:
     return points[ifps(points, count)] if len(points) > count else points
 
 
-def _new_points(candidates: np.ndarray, partial: np.ndarray) -> np.ndarray:
+def new_points(candidates: np.ndarray, partial: np.ndarray) -> np.ndarray:
     """The candidates not already covered by the partial (farther than 1.5% of its diagonal)."""
     gap = 0.015 * float(np.linalg.norm(np.ptp(partial, axis=0)))
     distance, _ = cKDTree(partial).query(candidates)
@@ -33,18 +33,20 @@ def none(points: np.ndarray, count: int = COUNT) -> np.ndarray:
     return _at_most(points, count)
 
 
-def mirror_plane(points: np.ndarray) -> float:
+def mirror_plane(points: np.ndarray, reference: np.ndarray | None = None) -> float:
     """y of the longitudinal symmetry plane (y = c), estimated from the points: the c whose
     mirror image best overlaps the cloud (trimmed mean distance of the mirrored points to
     their nearest originals), among the planes that give the car a width within WIDTHS. A
-    wall seen alone is symmetric about itself; the width bound is what rules that plane out."""
+    wall seen alone is symmetric about itself; the width bound is what rules that plane out.
+    With `reference` (r, 3), the mirror image is scored against it instead (the partial with
+    a prediction of the hidden side, which tells the width a lone wall cannot)."""
     y_lo, y_hi = float(points[:, 1].min()), float(points[:, 1].max())
     half_lo, half_hi = WIDTHS[0] / 2, WIDTHS[1] / 2
     # the width c implies is 2 * max(y_hi - c, c - y_lo)
     lo, hi = y_hi - half_hi, y_lo + half_hi
     if lo > hi:  # wider than any car: no plane fits the bound, keep the middle
         return (y_lo + y_hi) / 2
-    tree = cKDTree(points)
+    tree = cKDTree(points if reference is None else reference)
     subset = points[:: max(1, len(points) // 512)]
 
     def score(c: float) -> float:
@@ -63,7 +65,7 @@ def mirror(points: np.ndarray, count: int = COUNT) -> np.ndarray:
     """The partial reflected through its estimated symmetry plane (mirror_plane), the parts it
     already covers left out."""
     c = mirror_plane(points)
-    return _at_most(_new_points(points * (1, -1, 1) + (0, 2 * c, 0), points), count)
+    return _at_most(new_points(points * (1, -1, 1) + (0, 2 * c, 0), points), count)
 
 
 def fitted_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
@@ -130,7 +132,7 @@ def box(points: np.ndarray, count: int = COUNT, seed: int = 0) -> np.ndarray:
         m = which == face
         local[m] = np.stack([a[m], b[m], np.full(m.sum(), z)], 1)
     world = np.column_stack([local[:, :2] @ axes + centre, local[:, 2]])
-    return _at_most(_new_points(world, points), count)
+    return _at_most(new_points(world, points), count)
 
 
 BASELINES = {"none": none, "mirror": mirror, "box": box}

@@ -1,0 +1,152 @@
+"""What a scan says is empty: predicted points that contradict it are left out.
+
+A LiDAR return tells more than where a surface is: the segment from the sensor to the hit is
+free space, and nothing of a car lies below the ground. A caller that knows the sensor's
+position, the ground's height or the scan's other returns (all optional, the partial's own
+frame: metres, vehicle axes) passes them as a ScanContext; `consistent` marks the predicted
+points that agree with it:
+
+- below the ground: a point lower than `ground` by more than GROUND_TOLERANCE contradicts
+  it (those within it are lifted onto the ground);
+- seen through: a point p whose NEIGHBOUR_RAYS nearest rays in direction from the sensor
+  (the partial's points and `scan`, the scan's other returns near the vehicle; all within
+  MAX_ANGLE) went on past p by more than FREE_MARGIN contradicts them: they would have hit
+  p. Inside the partial's silhouette the nearest rays are its own hits, in front of the
+  hidden side, so the hidden side is kept; at the silhouette's edge, where some rays hit and
+  some passed, the point is kept too.
+
+With the sensor alone, only the partial's own rays are used, which clears the space in front
+of the visible surface; the other returns (the ground behind the car, an occluder in front of
+it) also clear the space around it, past the bumpers and above the roof.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+GROUND_TOLERANCE = 0.05  # m below the ground still taken as on it (range noise, a tilted road)
+FREE_MARGIN = 0.15  # m a ray must pass beyond a point to clear it (range noise, thin parts)
+NEIGHBOUR_RAYS = 3  # the rays nearest a point's direction that must all have passed it
+EXTENT_MARGIN = 0.03  # m past the visible extent still taken as inside it (rounded corners)
+OCCLUDER_HEIGHT = 0.3  # m above the ground (or the partial's bottom) a return must be to occlude
+MAX_ANGLE = 0.03  # rad: rays farther from a point's direction say nothing of it (1.7 deg, a ring gap)
+
+
+@dataclass(frozen=True, eq=False)
+class ScanContext:
+    """What the caller knows of the scan, in the partial's frame (metres, vehicle axes).
+
+    sensor: (3,) the sensor's position, or None; ground: the ground's height (z), or None;
+    scan: (m, 3) other returns of the same scan near the vehicle (the ground around it,
+    occluders), or None; they are only used with the sensor.
+    """
+
+    sensor: np.ndarray | None = None
+    ground: float | None = None
+    scan: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, sensor=None, ground=None, scan=None) -> ScanContext | None:
+        """A validated context, or None when nothing is known. ValueError names a wrong
+        shape or a non-finite value."""
+        if sensor is None and ground is None and scan is None:
+            return None
+        if sensor is not None:
+            sensor = np.asarray(sensor, dtype=np.float64)
+            if sensor.shape != (3,) or not np.isfinite(sensor).all():
+                raise ValueError(f"sensor must be a finite (3,) position, got {sensor!r}")
+        if ground is not None:
+            try:
+                ground = float(ground)
+            except (TypeError, ValueError):
+                raise ValueError(f"ground must be a height in metres, got {ground!r}") from None
+            if not np.isfinite(ground):
+                raise ValueError(f"ground must be a finite height, got {ground}")
+        if scan is not None:
+            scan = np.asarray(scan, dtype=np.float64)
+            if scan.ndim != 2 or scan.shape[1] != 3:
+                raise ValueError(f"scan must have shape (m, 3), got {scan.shape}")
+            if not np.isfinite(scan).all():
+                raise ValueError("scan has NaN or infinite coordinates")
+            if sensor is None:
+                raise ValueError("scan returns need the sensor's position (sensor=...)")
+        return cls(sensor, ground, scan)
+
+
+def _rays(points: np.ndarray, sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions (n, 3) and ranges (n,) of points seen from the sensor."""
+    offset = points - sensor
+    ranges = np.linalg.norm(offset, axis=1)
+    return offset / np.maximum(ranges, 1e-9)[:, None], ranges
+
+
+def consistent(prediction: np.ndarray, partial: np.ndarray, context: ScanContext) -> np.ndarray:
+    """(m,) bool: which predicted points (m, 3) agree with the context (module docstring);
+    partial (n, 3), same frame."""
+    keep = np.ones(len(prediction), dtype=bool)
+    if context.ground is not None:
+        keep &= prediction[:, 2] >= context.ground - GROUND_TOLERANCE
+    if context.sensor is None or len(prediction) == 0:
+        return keep
+    rays = partial if context.scan is None else np.concatenate([partial, context.scan])
+    ray_dir, ray_range = _rays(rays, context.sensor)
+    directions, ranges = _rays(prediction, context.sensor)
+    k = min(NEIGHBOUR_RAYS, len(rays))
+    distance, nearest = cKDTree(ray_dir).query(directions, k=k, distance_upper_bound=MAX_ANGLE)
+    found = np.isfinite(distance)
+    beyond = np.zeros(distance.shape, dtype=bool)
+    beyond[found] = (
+        ray_range[nearest[found]] > np.broadcast_to(ranges[:, None], distance.shape)[found] + FREE_MARGIN
+    )
+    # seen through: every ray around the point's direction went on past it
+    keep &= ~(found.all(axis=1) & beyond.all(axis=1))
+    lo, hi = known_extent(partial, context)
+    keep &= ((prediction >= lo - EXTENT_MARGIN) & (prediction <= hi + EXTENT_MARGIN)).all(axis=1)
+    return keep
+
+
+def unoccluded(partial: np.ndarray, context: ScanContext) -> bool:
+    """Whether the scan shows nothing between the sensor and the car: no return of `scan`
+    above the ground nearer to the sensor than the car's nearest hit. False without a scan."""
+    if context.sensor is None or context.scan is None:
+        return False
+    floor = context.ground if context.ground is not None else float(partial[:, 2].min())
+    standing = context.scan[context.scan[:, 2] > floor + OCCLUDER_HEIGHT]
+    nearest_hit = float(np.linalg.norm(partial - context.sensor, axis=1).min())
+    return not (np.linalg.norm(standing - context.sensor, axis=1) < nearest_hit).any()
+
+
+def known_extent(partial: np.ndarray, context: ScanContext) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (3,): the car's extent that the scan shows (module docstring), -inf and inf
+    where it shows none."""
+    lo, hi = np.full(3, -np.inf), np.full(3, np.inf)
+    if not unoccluded(partial, context):
+        return lo, hi
+    p_lo, p_hi = partial.min(axis=0), partial.max(axis=0)
+    outside = (context.sensor < p_lo) | (context.sensor > p_hi)
+    for seen, bounded in ((1, 0), (0, 1)):  # a side seen whole bounds the other axis
+        if outside[seen]:
+            lo[bounded], hi[bounded] = p_lo[bounded], p_hi[bounded]
+    if context.sensor[2] > p_hi[2]:  # the roof is seen from above
+        hi[2] = p_hi[2]
+    return lo, hi
+
+
+def enforce(prediction: np.ndarray, partial: np.ndarray, context: ScanContext | None) -> np.ndarray:
+    """The prediction (m, 3) with the points that contradict the context replaced by the
+    others in turn (so the count stays m), and points just below the ground lifted onto it.
+    Unchanged without a context, or when every point contradicts it (then nothing better is
+    known)."""
+    if context is None:
+        return prediction
+    keep = consistent(prediction, partial, context)
+    if keep.any() and not keep.all():
+        kept = prediction[keep]
+        prediction = kept[np.arange(len(prediction)) % len(kept)]
+    if context.ground is not None:
+        prediction = prediction.copy()
+        np.maximum(prediction[:, 2], context.ground, out=prediction[:, 2])
+    return prediction

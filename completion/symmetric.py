@@ -1,0 +1,68 @@
+"""The symmetry-aware completion: PF-Net's prediction and the partial's mirror image, fused.
+
+Cars are mirror-symmetric left to right. The partial reflected through its symmetry plane is
+real surface wherever it lands, but covers only the mirror of what was seen; PF-Net covers
+the whole hidden region, blurred. The fusion keeps the best of each:
+- the plane is the one whose mirror image best overlaps the partial together with PF-Net's
+  prediction (completion.baselines.mirror_plane): the prediction tells the car's width
+  where a lone side seen flat cannot;
+- the mirrored points not already covered by the partial stand for the hidden side they land
+  on, and PF-Net's points farther than `radius` from them and from the partial fill what the
+  mirror cannot reach (the hidden ends of the car, or both sides when only a front or back
+  was seen), except those beyond the width the partial and its mirror image span: that
+  width is the car's. (PF-Net's points next to the seen surface mostly blur it, so dropping
+  them lowers Pred->GT more than it raises GT->Pred: on the real-car views 267 -> 246 cm^2
+  against 427 -> 461.);
+- with a scan context (completion.consistency), points of either that contradict it are left
+  out first (PF-Net's before the plane is chosen); when the scan contradicts every one, the
+  prediction is returned as it came;
+- exactly `count` points come out, by farthest point sampling of the fused set (so each
+  region is covered by area), repeated in turn if fewer are left.
+Frames: everything in the partial's frame, metres, vehicle axes (x forward, y left, z up).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from completion.baselines import mirror_plane, new_points
+from completion.consistency import ScanContext, consistent
+from completion.sampling import ifps
+
+RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored one are dropped
+
+
+def fuse(
+    partial: np.ndarray,
+    predicted: np.ndarray,
+    context: ScanContext | None = None,
+    *,
+    count: int | None = None,
+    radius: float = RADIUS,
+) -> np.ndarray:
+    """The fused prediction (count, 3) of the hidden region (module docstring); partial (n, 3),
+    predicted (m, 3) PF-Net's points; count defaults to m."""
+    count = len(predicted) if count is None else count
+    original = predicted
+    if context is not None:  # what the scan contradicts tells nothing, not even the width
+        predicted = predicted[consistent(predicted, partial, context)]
+    plane = mirror_plane(partial, reference=np.concatenate([partial, predicted]))
+    mirrored = new_points(partial * (1, -1, 1) + (0, 2 * plane, 0), partial)
+    if context is not None:
+        mirrored = mirrored[consistent(mirrored, partial, context)]
+    if len(mirrored) and len(predicted):
+        gap = radius * float(np.linalg.norm(np.ptp(partial, axis=0)))
+        distance, _ = cKDTree(mirrored).query(predicted)
+        seen, _ = cKDTree(partial).query(predicted)
+        both = np.concatenate([partial[:, 1], mirrored[:, 1]])
+        inside = (predicted[:, 1] >= both.min() - gap) & (predicted[:, 1] <= both.max() + gap)
+        predicted = predicted[(distance > gap) & (seen > gap) & inside]
+    fused = np.concatenate([mirrored, predicted])
+    if len(fused) == 0:  # the scan contradicts every candidate: nothing better is known
+        fused = original.copy()
+    if context is not None and context.ground is not None:
+        fused[:, 2] = np.maximum(fused[:, 2], context.ground)
+    if len(fused) > count:
+        return fused[ifps(fused, count)]
+    return fused[np.arange(count) % len(fused)]

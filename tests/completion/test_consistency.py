@@ -1,0 +1,87 @@
+"""completion.consistency: predicted points held to what the scan saw, on real geometry."""
+
+import numpy as np
+import pytest
+
+from completion.consistency import ScanContext, consistent, enforce, known_extent
+
+SENSOR = np.array([0.0, -10.0, 1.8])  # beside a car at the origin, looking along +y
+
+
+def _side(rng, n=3000):
+    """The near side (y = -0.9) and roof edge of a 4.4 x 1.8 x 1.5 m box car at the origin."""
+    side = np.column_stack([rng.uniform(-2.2, 2.2, n), np.full(n, -0.9), rng.uniform(0.3, 1.5, n)])
+    roof = np.column_stack(
+        [rng.uniform(-2.2, 2.2, n // 3), rng.uniform(-0.9, 0.0, n // 3), np.full(n // 3, 1.5)]
+    )
+    return np.concatenate([side, roof])
+
+
+def _ground_behind(rng, n=4000):
+    """Ground returns around the car, as the sensor's rays past it would give."""
+    xy = np.column_stack([rng.uniform(-4.0, 4.0, n), rng.uniform(-3.0, 8.0, n)])
+    outside = (np.abs(xy[:, 0]) > 2.25) | (xy[:, 1] > 0.9) | (xy[:, 1] < -0.95)
+    return np.column_stack([xy[outside], np.zeros(outside.sum())])
+
+
+def test_the_context_is_validated_with_the_value_in_the_message():
+    assert ScanContext.of() is None
+    with pytest.raises(ValueError, match=r"sensor must be a finite \(3,\)"):
+        ScanContext.of(sensor=[0.0, 1.0])
+    with pytest.raises(ValueError, match="sensor must be a finite"):
+        ScanContext.of(sensor=[0.0, np.nan, 1.0])
+    with pytest.raises(ValueError, match="ground must be a height"):
+        ScanContext.of(ground="low")
+    with pytest.raises(ValueError, match="ground must be a finite"):
+        ScanContext.of(ground=np.inf)
+    with pytest.raises(ValueError, match=r"scan must have shape \(m, 3\), got \(4, 2\)"):
+        ScanContext.of(sensor=SENSOR, scan=np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="scan has NaN"):
+        ScanContext.of(sensor=SENSOR, scan=np.full((4, 3), np.nan))
+    with pytest.raises(ValueError, match="need the sensor"):
+        ScanContext.of(scan=np.zeros((4, 3)))
+
+
+def test_points_in_front_of_the_seen_side_and_below_the_ground_contradict_it():
+    rng = np.random.default_rng(0)
+    partial = _side(rng)
+    context = ScanContext.of(sensor=SENSOR, ground=0.0)
+    far_side = np.column_stack([rng.uniform(-2.0, 2.0, 200), np.full(200, 0.9), rng.uniform(0.4, 1.4, 200)])
+    in_front = far_side - (0.0, 2.5, 0.0)  # between the sensor and the seen side: seen through
+    below = far_side * (1, 1, 0) - (0, 0, 0.3)
+    assert consistent(far_side, partial, context).all()
+    assert not consistent(in_front, partial, context).any()
+    assert not consistent(below, partial, context).any()
+    lifted = enforce(far_side * (1, 1, 0) - (0, 0, 0.02), partial, context)
+    assert lifted[:, 2].min() == 0.0  # within the tolerance: put onto the ground
+
+
+def test_a_side_seen_whole_bounds_the_length_unless_something_stands_in_front():
+    rng = np.random.default_rng(1)
+    partial, ground = _side(rng), _ground_behind(rng)
+    past_bumper = np.column_stack(
+        [rng.uniform(2.5, 3.0, 100), rng.uniform(-0.8, 0.8, 100), rng.uniform(0.3, 1.2, 100)]
+    )
+    clear = ScanContext.of(sensor=SENSOR, ground=0.0, scan=ground)
+    lo, hi = known_extent(partial, clear)
+    assert lo[0] == pytest.approx(partial[:, 0].min()) and hi[0] == pytest.approx(partial[:, 0].max())
+    assert np.isinf(lo[1]) and np.isinf(hi[1])  # the width is not seen
+    assert hi[2] == pytest.approx(1.5)  # the roof is seen from above
+    assert not consistent(past_bumper, partial, clear).any()
+    occluder = np.column_stack([rng.uniform(-1, 1, 50), np.full(50, -6.0), rng.uniform(0.5, 1.4, 50)])
+    blocked = ScanContext.of(sensor=SENSOR, ground=0.0, scan=np.concatenate([ground, occluder]))
+    assert np.isinf(known_extent(partial, blocked)[0]).all()
+    without_scan = ScanContext.of(sensor=SENSOR, ground=0.0)
+    assert np.isinf(known_extent(partial, without_scan)[1]).all()  # nothing known to stand clear
+
+
+def test_enforce_keeps_the_count_and_drops_what_contradicts():
+    rng = np.random.default_rng(2)
+    partial = _side(rng)
+    context = ScanContext.of(sensor=SENSOR, ground=0.0)
+    good = np.column_stack([rng.uniform(-2.0, 2.0, 100), np.full(100, 0.9), rng.uniform(0.4, 1.4, 100)])
+    bad = good - (0.0, 2.5, 0.0)
+    out = enforce(np.concatenate([good, bad]), partial, context)
+    assert out.shape == (200, 3)
+    assert np.isin(out.view([("", out.dtype)] * 3), good.view([("", good.dtype)] * 3)).all()
+    assert enforce(bad, partial, None) is bad  # no context: unchanged

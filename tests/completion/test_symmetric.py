@@ -1,0 +1,46 @@
+"""completion.symmetric: the mirror image and PF-Net's prediction fused."""
+
+import numpy as np
+
+from completion.consistency import FREE_MARGIN, ScanContext
+from completion.symmetric import fuse
+
+
+def _car_half(rng, n=2000, width=1.8):
+    """The right half (y < 0) of a 4.4 m box car's surface: side, roof and front, seen."""
+    side = np.column_stack([rng.uniform(-2.2, 2.2, n), np.full(n, -width / 2), rng.uniform(0.3, 1.5, n)])
+    roof = np.column_stack([rng.uniform(-2.2, 2.2, n), rng.uniform(-width / 2, 0.1, n), np.full(n, 1.5)])
+    return np.concatenate([side, roof])
+
+
+def test_the_mirror_image_gives_the_far_side_and_the_prediction_the_rest():
+    rng = np.random.default_rng(0)
+    partial = _car_half(rng)
+    # PF-Net's far side: in the right place, but blurred by 8 cm
+    far_side_guess = np.column_stack(
+        [rng.uniform(-2.2, 2.2, 400), rng.normal(0.9, 0.08, 400), rng.uniform(0.3, 1.5, 400)]
+    )
+    rear = np.column_stack([np.full(112, -2.2), rng.uniform(-0.9, 0.9, 112), rng.uniform(0.3, 1.5, 112)])
+    fused = fuse(partial, np.concatenate([far_side_guess, rear]))
+    assert fused.shape == (512, 3)
+    far = fused[fused[:, 1] > 0.5]
+    # the far side comes from the mirror image: a sharp wall near y = +0.9 (the plane is found
+    # to a few cm), where PF-Net's was blurred
+    wall = np.median(far[:, 1])
+    assert (
+        (np.abs(far[:, 1] - wall) < 0.005).mean() > 0.6 > (np.abs(far_side_guess[:, 1] - 0.9) < 0.005).mean()
+    )
+    assert abs(wall - 0.9) < 0.06
+    assert (np.abs(fused[:, 0] + 2.2) < 1e-9).sum() > 0  # the rear, which the mirror cannot give, kept
+
+
+def test_points_the_scan_saw_through_are_left_out_of_both():
+    rng = np.random.default_rng(1)
+    partial = _car_half(rng)
+    sensor = np.array([0.0, -10.0, 1.8])
+    in_front = np.column_stack([rng.uniform(-2.0, 2.0, 512), np.full(512, -3.0), rng.uniform(0.4, 1.4, 512)])
+    fused = fuse(partial, in_front, ScanContext.of(sensor=sensor, ground=0.0))
+    # the whole prediction contradicts the scan: only the mirror image is left, none of it
+    # more than the free-space margin in front of the seen side
+    assert fused.shape == (512, 3)
+    assert fused[:, 1].min() > -0.9 - FREE_MARGIN - 1e-6
