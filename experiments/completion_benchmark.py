@@ -7,6 +7,14 @@ sumo-data car meshes scanned the same way (real meshes our generator did not mak
 method completes the same partial clouds; the table gives mean Pred->GT and GT->Pred in the
 paper's normalised units (experiments.metrics), times 1000.
 
+Real cars (experiments.real_cars): every real mesh available here (sumo-data's, and
+trigger-rally-data's where installed) in self-occluded views and behind occluders, at
+`real_densities`; per view, density and occlusion bin every method's Pred->GT, GT->Pred
+(cm^2), CD-L1, F-score, share of points more than 10 cm outside the true box, and the
+footprint length / width / centre errors of partial + prediction beside the raw partial's.
+"symmetric" is the default completion with what the scan shows (sensor, ground, the other
+returns); "symmetric-blind" the same without them.
+
 Latency: one vehicle of n = 10048 points on one core, t1 + t2 of the same weights with
 Cell-IFPS and with PF-Net's original sampler, alternating, median of `repeats`; and the
 vehicles per second of complete_batch over a frame's worth of vehicles.
@@ -26,7 +34,10 @@ from experiments.pinning import one_core
 from lidar.dataset import DatasetConfig, make_sample
 from lidar.targets import DENSITIES
 
-METHODS = ("pfnet/cell_ifps", "pfnet/ifps", "mirror", "box", "none")
+METHODS = ("symmetric", "pfnet/cell_ifps", "pfnet/ifps", "mirror", "box", "none")
+REAL_METHODS = ("symmetric", "symmetric-blind", "pfnet/cell_ifps", "pfnet/ifps", "mirror")
+REAL_DENSITIES = (2048, 10048)
+OCCLUSION_BINS = (0.0, 0.6, 0.7, 0.8, 1.0)
 TEST_SEED = 10_000  # training data uses small seeds; these vehicles are new
 SAMPLER_TOLERANCE = 0.03  # Cell-IFPS within 3% of exact IFPS
 LATENCY_RATIO = 30.0
@@ -51,6 +62,7 @@ class Latency:
     reference_ms: float
     batch_size: int
     vehicles_per_s: float
+    symmetric_ms: float  # t1 + t2 of the default completion (Cell-IFPS, fused with the mirror)
 
     @property
     def ratio(self) -> float:
@@ -71,10 +83,82 @@ def held_out_samples(vehicles: str, density: int, count: int) -> list[dict]:
     return [make_sample(config, i) for i in range(count)]
 
 
-def _predict(completer: Completer, method: str, partial: np.ndarray) -> np.ndarray:
+def _predict(
+    completer: Completer, method: str, partial: np.ndarray, context: dict | None = None
+) -> np.ndarray:
+    """One method's prediction; "symmetric" uses the scan context when one is given."""
     if method.startswith("pfnet/"):
         return completer.complete(partial, sampler=method.split("/")[1]).missing
+    if method in ("symmetric", "symmetric-blind"):
+        known = context if method == "symmetric" and context is not None else {}
+        return completer.complete(partial, symmetric=True, **known).missing
     return complete(partial, method=method).missing
+
+
+@dataclass(frozen=True)
+class RealRow:
+    """Mean scores (experiments.real_cars.Score) per method over the views of one group."""
+
+    view: str
+    density: int
+    occlusion: str  # the bin, "0.6-0.7"
+    count: int
+    scores: dict[str, dict[str, float]]  # method -> Score field -> mean
+    raw: dict[str, float]  # the raw partial's footprint errors
+
+
+def real_car_rows(completer: Completer, densities: Sequence[int], per_mesh: int) -> list[RealRow]:
+    """The real-car evaluation (module docstring), grouped by view, density and occlusion bin."""
+    from dataclasses import asdict
+
+    from experiments import real_cars
+
+    groups: dict[tuple, list] = {}
+    for mesh_id in real_cars.real_mesh_ids():
+        for view in real_cars.VIEWS:
+            for density in densities:
+                for i in range(per_mesh):
+                    v = real_cars.make_view(mesh_id, view, density, i)
+                    context = {"sensor": v.sensor, "ground": 0.0, "scan": v.context}
+                    scores = {
+                        m: asdict(real_cars.score(_predict(completer, m, v.partial, context), v))
+                        for m in REAL_METHODS
+                    }
+                    raw = dict(
+                        zip(
+                            ("length_error", "width_error", "centre_error"),
+                            real_cars.footprint_errors(v.partial, v),
+                            strict=True,
+                        )
+                    )
+                    b = int(np.searchsorted(OCCLUSION_BINS, v.occlusion, side="right")) - 1
+                    b = min(max(b, 0), len(OCCLUSION_BINS) - 2)
+                    groups.setdefault((view, density, b), []).append((scores, raw))
+    rows = []
+    for (view, density, b), items in sorted(groups.items()):
+        mean = {
+            m: {k: float(np.mean([s[m][k] for s, _ in items])) for k in items[0][0][m]} for m in REAL_METHODS
+        }
+        raw = {k: float(np.mean([r[k] for _, r in items])) for k in items[0][1]}
+        rows.append(
+            RealRow(view, density, f"{OCCLUSION_BINS[b]}-{OCCLUSION_BINS[b + 1]}", len(items), mean, raw)
+        )
+    return rows
+
+
+def real_totals(rows: Sequence[RealRow]) -> dict[tuple[str, int], RealRow]:
+    """The groups of each (view, density) merged over occlusion bins, weighted by count."""
+    out = {}
+    for key in sorted({(r.view, r.density) for r in rows}):
+        part = [r for r in rows if (r.view, r.density) == key]
+        n = sum(r.count for r in part)
+        scores = {
+            m: {k: sum(r.scores[m][k] * r.count for r in part) / n for k in part[0].scores[m]}
+            for m in REAL_METHODS
+        }
+        raw = {k: sum(r.raw[k] * r.count for r in part) / n for k in part[0].raw}
+        out[key] = RealRow(key[0], key[1], "all", n, scores, raw)
+    return out
 
 
 def accuracy(completer: Completer, vehicles: str, density: int, count: int) -> AccuracyRow:
@@ -97,13 +181,15 @@ def accuracy(completer: Completer, vehicles: str, density: int, count: int) -> A
 def latency(completer: Completer, repeats: int, batch_size: int = 8) -> Latency:
     partial = held_out_samples("held-out", DENSITIES[-1], 1)[0]["partial"].astype(np.float64)
     with one_core():
-        cell, reference = [], []
+        cell, reference, symmetric = [], [], []
         for i in range(repeats + 1):
             a = completer.complete(partial, sampler="cell_ifps")
             b = completer.complete(partial, sampler="ifps_reference")
-            if i:  # the first pair warms up
+            c = completer.complete(partial, sampler="cell_ifps", symmetric=True)
+            if i:  # the first round warms up
                 cell.append(a)
                 reference.append(b)
+                symmetric.append(c)
         clouds = [s["partial"] for s in held_out_samples("held-out", DENSITIES[0], batch_size)]
         completer.complete_batch(clouds)
         per_vehicle = statistics.median(
@@ -118,6 +204,7 @@ def latency(completer: Completer, repeats: int, batch_size: int = 8) -> Latency:
         median(reference, lambda r: r.t_total_ms),
         batch_size,
         1e3 / per_vehicle,
+        median(symmetric, lambda r: r.t_total_ms),
     )
 
 
@@ -128,8 +215,10 @@ def run_completion_benchmark(
     sumo_count: int = 8,
     densities: Sequence[int] = DENSITIES,
     repeats: int = 15,
+    real_densities: Sequence[int] = REAL_DENSITIES,
+    real_per_mesh: int = 2,
     progress: Callable[[str], None] | None = None,
-) -> tuple[list[AccuracyRow], Latency]:
+) -> tuple[list[AccuracyRow], list[RealRow], Latency]:
     completer = Completer.from_pretrained(weights)
     rows = []
     for vehicles, n in (("held-out", count), ("sumo-data", sumo_count)):
@@ -138,8 +227,11 @@ def run_completion_benchmark(
                 progress(f"{vehicles} vehicles at {density} points")
             rows.append(accuracy(completer, vehicles, density, n))
     if progress:
+        progress("real cars, self-occluded and behind occluders")
+    real = real_car_rows(completer, real_densities, real_per_mesh) if real_per_mesh else []
+    if progress:
         progress("latency at 10048 points on one core")
-    return rows, latency(completer, repeats)
+    return rows, real, latency(completer, repeats)
 
 
 def check(rows: Sequence[AccuracyRow]) -> list[tuple[str, bool]]:
@@ -167,7 +259,77 @@ def _verdict(ok: bool) -> str:
     return "met" if ok else "MISSED"
 
 
-def format_report(rows: Sequence[AccuracyRow], lat: Latency) -> str:
+def real_checks(rows: Sequence[RealRow]) -> list[tuple[str, bool]]:
+    """Issue 10's targets on the real-car views, per (view, density) over all bins."""
+    out = []
+    for (view, density), r in real_totals(rows).items():
+        s, m = r.scores["symmetric"], r.scores["mirror"]
+        out.append(
+            (
+                f"{view} {density}: symmetric beats mirror on both errors",
+                s["pred_gt_cm2"] < m["pred_gt_cm2"] and s["gt_pred_cm2"] < m["gt_pred_cm2"],
+            )
+        )
+        out.append(
+            (
+                f"{view} {density}: {s['outside']:.1%} of points > 10 cm outside the box (<= 5%)",
+                s["outside"] <= 0.05,
+            )
+        )
+        worse = max(s["length_error"] - r.raw["length_error"], s["width_error"] - r.raw["width_error"])
+        if view == "self-occluded":
+            out.append(
+                (
+                    f"{view} {density}: footprint at most 5 cm worse than the partial's "
+                    f"({100 * worse:+.1f} cm)",
+                    worse <= 0.05,
+                )
+            )
+        else:
+            ratio = max(
+                s["length_error"] / max(r.raw["length_error"], 1e-9),
+                s["width_error"] / max(r.raw["width_error"], 1e-9),
+            )
+            out.append(
+                (
+                    f"{view} {density}: footprint errors at most 0.4x the partial's ({ratio:.2f}x)",
+                    ratio <= 0.4,
+                )
+            )
+    return out
+
+
+def format_real(rows: Sequence[RealRow]) -> list[str]:
+    """The real-car table: per group, each method's errors and the footprint beside the raw one."""
+    if not rows:
+        return []
+    lines = [
+        "Real cars (experiments.real_cars): Pred->GT / GT->Pred cm^2, CD-L1 cm, F-score, share > 10 cm "
+        "outside the box, footprint length / width / centre error m (partial + prediction)",
+        "",
+        "| view | n | occlusion | count | method | Pred->GT | GT->Pred | CD-L1 | F | outside "
+        "| footprint L / W / C |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in [*rows, *real_totals(rows).values()]:
+        for m in REAL_METHODS:
+            s = r.scores[m]
+            lines.append(
+                f"| {r.view} | {r.density} | {r.occlusion} | {r.count} | {m} | {s['pred_gt_cm2']:.0f} | "
+                f"{s['gt_pred_cm2']:.0f} | {s['cd_l1_cm']:.1f} | {s['fscore']:.2f} | {s['outside']:.1%} | "
+                f"{s['length_error']:.2f} / {s['width_error']:.2f} / {s['centre_error']:.2f} |"
+            )
+        raw = r.raw
+        lines.append(
+            f"| {r.view} | {r.density} | {r.occlusion} | {r.count} | raw partial | | | | | | "
+            f"{raw['length_error']:.2f} / {raw['width_error']:.2f} / {raw['centre_error']:.2f} |"
+        )
+    lines += ["", "Real-car targets:"]
+    lines += [f"- {text}: {_verdict(ok)}" for text, ok in real_checks(rows)]
+    return ["", *lines]
+
+
+def format_report(rows: Sequence[AccuracyRow], lat: Latency, real: Sequence[RealRow] = ()) -> str:
     lines = [
         "Mean Pred->GT / GT->Pred, normalised units x 1000 (lower is better)",
         "",
@@ -179,12 +341,15 @@ def format_report(rows: Sequence[AccuracyRow], lat: Latency) -> str:
         lines.append(f"| {r.vehicles} | {r.density} | {r.count} | {cells} |")
     lines += ["", "Targets:"]
     lines += [f"- {text}: {_verdict(ok)}" for text, ok in check(rows)]
+    lines += format_real(real)
     lines += [
         "",
         f"Latency, one vehicle of {lat.n} points, one core (median): Cell-IFPS {lat.cell_ms:.2f} ms "
         f"(t1 {lat.cell_t1_ms:.2f} + t2 {lat.cell_t2_ms:.2f}), PF-Net's sampler {lat.reference_ms:.1f} ms: "
         f"{lat.ratio:.1f}x (target >= {LATENCY_RATIO:.0f}x: {_verdict(lat.ratio >= LATENCY_RATIO)}; "
         f"<= {LATENCY_MS:.0f} ms: {_verdict(lat.cell_ms <= LATENCY_MS)})",
+        f"The default completion (symmetric: the same, fused with the mirror): {lat.symmetric_ms:.2f} ms "
+        f"(target <= {LATENCY_MS:.0f} ms: {_verdict(lat.symmetric_ms <= LATENCY_MS)})",
         f"complete_batch of {lat.batch_size} vehicles (2048 points each), one core: "
         f"{lat.vehicles_per_s:.0f} vehicles/s",
     ]

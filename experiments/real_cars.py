@@ -1,0 +1,170 @@
+"""The real-mesh evaluation: real car meshes no model trains on, seen as a LiDAR sees them.
+
+Meshes: the sumo-data cars (always there) and, where Debian's trigger-rally-data is
+installed, its nine cars (scene.vehicles.trigger_rally). Views of each mesh, drawn from a
+seed like the training data (lidar.dataset: a random preset at its mounting height, 6-30 m
+away in a random direction, the car's heading random, the preset's range noise):
+- "self-occluded": the car alone, so only its near side is seen;
+- "occluded": one or two procedural cars between it and the sensor, redrawn until at least
+  MIN_OCCLUDED of its surface is hidden.
+Every view keeps the sensor's position and the scan's other returns around the car
+(lidar.targets' context), so completions can be held to what the scan saw.
+
+Scores of one prediction (`score`): the paper's errors (experiments.metrics), the share of
+predicted points more than OUTSIDE_M outside the true box (the mesh's bounds, vehicle frame),
+and the footprint (experiments.clearance) of partial + prediction against the true one:
+length, width and centre errors in metres.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from experiments.clearance import footprint
+from experiments.metrics import errors
+
+VIEWS = ("self-occluded", "occluded")
+MIN_OCCLUDED = 0.65  # share of the surface hidden in an "occluded" view
+OUTSIDE_M = 0.10  # m outside the true box that counts a predicted point as outside
+SEED = 20_000  # views use seeds no dataset of the project draws
+MAX_TRIES = 40
+
+
+def real_mesh_ids() -> list[str]:
+    """The real meshes available here: sumo-data's, then trigger-rally-data's if installed."""
+    from scene.vehicles import SUMO_CARS, trigger_rally
+
+    ids = [f"builtin:{name}" for name in sorted(SUMO_CARS)]
+    if trigger_rally.available():
+        ids += [f"trigger-rally:{name}" for name in trigger_rally.NAMES]
+    return ids
+
+
+@dataclass(frozen=True, eq=False)
+class View:
+    """One scan of a real mesh. Clouds in its vehicle frame (metres): partial (n, 3), complete
+    (m, 3) surface samples with visible (m,); sensor (3,); context (c, 3) other returns;
+    dims (length, width, height) and lo, hi (3,) corners of the true box."""
+
+    mesh_id: str
+    view: str
+    density: int
+    partial: np.ndarray
+    complete: np.ndarray
+    visible: np.ndarray
+    occlusion: float
+    sensor: np.ndarray
+    context: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @property
+    def missing(self) -> np.ndarray:
+        return self.complete[~self.visible]
+
+
+def make_view(mesh_id: str, view: str, density: int, index: int, *, caster: str = "embree") -> View:
+    """View `index` of one mesh (module docstring): the same view for the same arguments."""
+    from lidar.sensors import PRESETS
+    from lidar.targets import Unscannable, target_clouds
+    from lidar.world import open_world
+    from scene.model import Actor, Frame
+    from scene.vehicle_types import BODY_TYPES, vehicle_dims
+    from scene.vehicles import resolve_mesh
+
+    if view not in VIEWS:
+        raise ValueError(f"unknown view {view!r}; choose from {VIEWS}")
+    mesh = resolve_mesh(mesh_id)
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    length, width, height = mesh.dims
+    rng = np.random.default_rng([SEED, VIEWS.index(view), density, index, *mesh_id.encode()])
+    for _ in range(MAX_TRIES):
+        spec = PRESETS[str(rng.choice(sorted(PRESETS)))]
+        spec = replace(spec, mount_height=spec.mount_height + float(rng.uniform(-0.15, 0.15)))
+        target = Actor(
+            "target",
+            "car",
+            0.0,
+            0.0,
+            float(rng.uniform(-math.pi, math.pi)),
+            length,
+            width,
+            height,
+            0.0,
+            mesh_id,
+        )
+        distance, bearing = float(rng.uniform(6.0, 30.0)), float(rng.uniform(-math.pi, math.pi))
+        sx, sy = distance * math.cos(bearing), distance * math.sin(bearing)
+        ego = Actor("sensor", "car", sx, sy, bearing + math.pi, 4.5, 1.8, 1.5, 0.0, "")
+        others = [target]
+        if view == "occluded":
+            for k in range(int(rng.integers(1, 3))):
+                along, side = float(rng.uniform(0.3, 0.7)), float(rng.uniform(-1.5, 1.5))
+                ox, oy = along * sx - side * math.sin(bearing), along * sy + side * math.cos(bearing)
+                d = vehicle_dims(str(rng.choice(sorted(BODY_TYPES))), int(rng.integers(1 << 31)))
+                yaw = float(rng.uniform(-math.pi, math.pi))
+                occluder = Actor(
+                    f"occluder_{k}", "car", ox, oy, yaw, d.length, d.width, d.height, 0.0, d.mesh_id
+                )
+                if all(
+                    math.hypot(ox - a.x, oy - a.y) > (a.length + d.length) / 2 + 0.3 for a in [*others, ego]
+                ):
+                    others.append(occluder)
+        try:
+            with open_world(caster) as world:
+                t = target_clouds(
+                    world,
+                    Frame(0.0, ego, tuple(others)),
+                    spec,
+                    "target",
+                    density,
+                    seed=int(rng.integers(1 << 31)),
+                    gt_samples=8192,
+                    max_occlusion=0.95,
+                )
+        except Unscannable:
+            continue
+        if view == "occluded" and t.occlusion < MIN_OCCLUDED:
+            continue
+        return View(
+            mesh_id, view, density, t.partial, t.complete, t.visible, t.occlusion, t.sensor, t.context, lo, hi
+        )
+    raise RuntimeError(f"{mesh_id}: no {view} view of {density} points in {MAX_TRIES} draws")
+
+
+@dataclass(frozen=True)
+class Score:
+    pred_gt_cm2: float  # mean squared nearest distance, cm^2
+    gt_pred_cm2: float
+    cd_l1_cm: float
+    fscore: float
+    outside: float  # share of predicted points more than OUTSIDE_M outside the true box
+    length_error: float  # m, |footprint length - true length|, of partial + prediction
+    width_error: float
+    centre_error: float  # m, footprint centre to the true centre
+
+
+def footprint_errors(points: np.ndarray, v: View) -> tuple[float, float, float]:
+    """|length|, |width| and centre errors (m) of the footprint of `points` (vehicle frame)."""
+    fp = footprint(points)
+    true_centre = (v.lo[:2] + v.hi[:2]) / 2
+    length, width = v.hi[0] - v.lo[0], v.hi[1] - v.lo[1]
+    return abs(fp.length - length), abs(fp.width - width), float(np.linalg.norm(fp.centre - true_centre))
+
+
+def score(prediction: np.ndarray, v: View) -> Score:
+    """The scores of a predicted hidden region (p, 3) of view v (module docstring)."""
+    e = errors(prediction, v.missing, v.complete)
+    beyond = np.maximum(v.lo - prediction, prediction - v.hi).max(axis=1)
+    fp = footprint_errors(np.concatenate([v.partial, prediction]), v)
+    return Score(
+        1e4 * e.pred_gt_m2,
+        1e4 * e.gt_pred_m2,
+        100 * e.cd_l1_m,
+        e.fscore,
+        float((beyond > OUTSIDE_M).mean()),
+        *fp,
+    )

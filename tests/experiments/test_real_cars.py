@@ -1,0 +1,40 @@
+"""experiments.real_cars: real-mesh views and their scores."""
+
+import numpy as np
+import pytest
+
+from experiments import real_cars
+
+
+@pytest.fixture(scope="module")
+def views():
+    return {
+        v: real_cars.make_view("builtin:car-normal", v, 2048, 0, caster="pybullet") for v in real_cars.VIEWS
+    }
+
+
+def test_views_are_the_same_for_the_same_arguments(views):
+    again = real_cars.make_view("builtin:car-normal", "occluded", 2048, 0, caster="pybullet")
+    np.testing.assert_array_equal(again.partial, views["occluded"].partial)
+    np.testing.assert_array_equal(again.context, views["occluded"].context)
+
+
+def test_an_occluded_view_is_hidden_at_least_as_asked(views):
+    assert views["occluded"].occlusion >= real_cars.MIN_OCCLUDED
+    v = views["self-occluded"]
+    assert v.partial.shape == (2048, 3) and len(v.context) > 0
+    assert np.linalg.norm(v.sensor[:2]) > 5.0  # 6-30 m away, in the car's frame
+
+
+def test_the_truth_scores_perfectly_and_a_shifted_copy_does_not(views):
+    v = views["self-occluded"]
+    perfect = real_cars.score(v.missing, v)
+    assert perfect.pred_gt_cm2 == 0.0 and perfect.gt_pred_cm2 == 0.0 and perfect.outside == 0.0
+    assert perfect.fscore == 1.0
+    lifted = real_cars.score(v.missing + np.array([0.0, 0.0, 2.0]), v)  # all above the roof
+    assert lifted.outside > 0.9 and lifted.pred_gt_cm2 > 100 and lifted.fscore < perfect.fscore
+
+
+def test_an_unknown_view_is_named():
+    with pytest.raises(ValueError, match="unknown view 'top'"):
+        real_cars.make_view("builtin:car-normal", "top", 2048, 0)
