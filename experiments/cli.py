@@ -66,14 +66,14 @@ def _bench_completion(args: argparse.Namespace) -> int:
     from experiments import completion_benchmark as bench
 
     try:
-        rows, lat = bench.run_completion_benchmark(
+        rows, real, lat = bench.run_completion_benchmark(
             weights=args.weights, count=args.count, sumo_count=args.sumo_count, densities=args.densities,
-            repeats=args.repeats,
+            repeats=args.repeats, real_densities=args.real_densities, real_per_mesh=args.real_per_mesh,
             progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
         )  # fmt: skip
     except ValueError as error:
         return _error(error)
-    print(bench.format_report(rows, lat))
+    print(bench.format_report(rows, lat, real))
     return 0
 
 
@@ -214,7 +214,12 @@ def _complete(args: argparse.Namespace) -> int:
         points = read_cloud(args.input)
         c, s = np.cos(args.yaw), np.sin(args.yaw)
         turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # vehicle axes -> the file's
-        result = complete(points @ turn, method=args.method, sampler=args.sampler, weights=args.weights)
+        sensor = args.sensor
+        if sensor is None and args.input.suffix.lower() == ".bin":  # KITTI: the velodyne frame's origin
+            sensor = [0.0, 0.0, 0.0]
+        sensor = None if sensor is None else np.asarray(sensor, dtype=np.float64) @ turn
+        result = complete(points @ turn, method=args.method, sampler=args.sampler, weights=args.weights,
+                          sensor=sensor, ground=args.ground)  # fmt: skip
         completed = np.concatenate([points, result.missing @ turn.T])
         write_cloud(args.out, completed)
     except ValueError as error:
@@ -360,7 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
         "completion",
         help="score PF-Net against the baselines and time it against PF-Net's own sampler",
         description="Completes held-out simulated vehicles and the sumo-data meshes at the five "
-        "densities with every method, and times one 10048-point vehicle on one core.",
+        "densities with every method, scores every real car mesh available (sumo-data, and "
+        "trigger-rally-data where installed) in self-occluded and occluded views, and times one "
+        "10048-point vehicle on one core.",
     )
     bench_completion.add_argument("--weights", type=Path, default=None, help="default: the shipped weights")
     bench_completion.add_argument(
@@ -371,6 +378,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench_completion.add_argument("--densities", type=_positive_int, nargs="+", default=list(DENSITIES))
     bench_completion.add_argument("--repeats", type=_positive_int, default=15)
+    bench_completion.add_argument(
+        "--real-densities", type=_positive_int, nargs="+", default=[2048, 10048], help="of the real-car views"
+    )
+    bench_completion.add_argument(
+        "--real-per-mesh", type=int, default=2, help="views per real mesh, view kind and density (0: none)"
+    )
     bench_completion.set_defaults(handler=_bench_completion)
 
     from scene.generate import BACKENDS
@@ -452,7 +465,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--out", type=Path, required=True, help="the weights file (.safetensors)")
     train.set_defaults(handler=_train)
 
-    from completion import METHODS
+    from completion.api import DEFAULT_METHOD, METHODS
 
     complete = commands.add_parser(
         "complete",
@@ -465,7 +478,15 @@ def build_parser() -> argparse.ArgumentParser:
     complete.add_argument(
         "--yaw", type=float, default=0.0, help="the vehicle's heading in the file's frame, radians"
     )
-    complete.add_argument("--method", choices=METHODS, default="pfnet")
+    complete.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD)
+    complete.add_argument(
+        "--sensor", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+        help="the sensor's position in the file's frame, metres (default: the origin for a KITTI .bin, "
+        "else unknown); no predicted point then lies where the scan saw through",
+    )  # fmt: skip
+    complete.add_argument(
+        "--ground", type=float, default=None, help="the ground's height in the file's frame, metres"
+    )
     complete.add_argument("--sampler", choices=SAMPLERS, default="cell_ifps")
     complete.add_argument(
         "--weights", type=Path, default=None, help="weights file (default: the shipped ones)"

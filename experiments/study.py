@@ -4,7 +4,10 @@ For each situation: a SUMO (or highway-env) scenario, one frame of it (by defaul
 whose farthest other vehicle is nearest, so that all of them are targets), the ego's HDL-64E
 scan, and for every other vehicle (the targets) at every density its exact-density partial
 cloud and ground truth (lidar.targets). Every method completes every partial: PF-Net with
-each sampler (the paper's original IFPS loop and Cell-IFPS by default) and the baselines.
+each sampler (the paper's original IFPS loop and Cell-IFPS by default), the symmetry-aware
+default completion ("symmetric": PF-Net with Cell-IFPS fused with the mirror image and held to
+what the scan shows: the sensor's position, the ground, the other returns around the target)
+and the baselines.
 Each (situation, vehicle, density, method) is one row of results.parquet: the errors of
 experiments.metrics, the times t1/t2/t3 (one torch thread, as one vehicle at a time), the
 target's occlusion, and the collision-clearance check of experiments.clearance on the
@@ -50,6 +53,7 @@ class StudyConfig:
     densities: tuple[int, ...] = (2048, 4048, 6048, 8048, 10048)
     samplers: tuple[str, ...] = ("ifps_reference", "cell_ifps")
     baselines: tuple[str, ...] = BASELINE_METHODS
+    symmetric: bool = True  # the default completion (completion.symmetric) with the scan context
     weights: str | None = None  # a weights file; None: the shipped ones
     caster: str = "pybullet"
     gt_samples: int = 16384  # complete-surface samples per target
@@ -76,7 +80,13 @@ class StudyConfig:
             bad = [v for v in values if v not in allowed]
             if bad:
                 raise ValueError(f"study {name}: unknown {bad}; choose from {list(allowed)}")
-        if not self.situations or not self.densities or not (self.samplers or self.baselines):
+        if not isinstance(self.symmetric, bool):
+            raise ValueError(f"study symmetric must be true or false, got {self.symmetric!r}")
+        if (
+            not self.situations
+            or not self.densities
+            or not (self.samplers or self.baselines or self.symmetric)
+        ):
             raise ValueError("a study needs situations, densities and at least one method")
         if any(not isinstance(d, int) or d < 1 for d in self.densities):
             raise ValueError(f"study densities must be positive integers, got {list(self.densities)}")
@@ -99,7 +109,8 @@ def _farthest(frame) -> float:
 
 
 def _methods(config: StudyConfig) -> list[str]:
-    return [f"pfnet/{s}" for s in config.samplers] + list(config.baselines)
+    symmetric = ["symmetric"] if config.symmetric else []
+    return [f"pfnet/{s}" for s in config.samplers] + symmetric + list(config.baselines)
 
 
 def study_tasks(config: StudyConfig) -> int:
@@ -194,6 +205,15 @@ def run_situation(
                     for method in _methods(config):
                         if method.startswith("pfnet/"):
                             result = completer.complete(t.partial, sampler=method.split("/")[1])
+                        elif method == "symmetric":
+                            result = completer.complete(
+                                t.partial,
+                                sampler="cell_ifps",
+                                symmetric=True,
+                                sensor=t.sensor,
+                                ground=0.0,
+                                scan=t.context,
+                            )
                         else:
                             result = complete(t.partial, method=method)
                         predictions[method] = result.missing

@@ -38,6 +38,7 @@ class SweepConfig:
     densities: tuple[int, ...] = (2048,)
     samplers: tuple[str, ...] = ("cell_ifps",)
     baselines: tuple[str, ...] = ("mirror",)
+    symmetric: bool = True  # the default completion too (the study's `symmetric`)
     occlusion_levels: tuple[float, ...] = (0.0, 0.6, 0.7, 0.8, 0.9, 1.0)  # bin edges
     backend: str = "sumo"
     duration: float = 10.0
@@ -65,6 +66,7 @@ class SweepConfig:
             study = StudyConfig(
                 situations=(situation,), backend=self.backend, seed=seed, duration=self.duration,
                 sensor=sensor, densities=self.densities, samplers=self.samplers, baselines=self.baselines,
+                symmetric=self.symmetric,
                 weights=self.weights, caster=self.caster, gt_samples=self.gt_samples, record=False,
                 traffic_density=traffic, max_distance=self.max_distance,
             )  # fmt: skip

@@ -17,7 +17,7 @@ def test_complete_a_users_cloud_in_its_own_frame(tmp_path, capsys):
     assert (
         main(["complete", str(tmp_path / "car.npy"), "--out", str(tmp_path / "car.ply"), "--yaw", "0.7"]) == 0
     )
-    assert "2048 points + 512 predicted (pfnet, cell_ifps" in capsys.readouterr().out
+    assert "2048 points + 512 predicted (symmetric, cell_ifps" in capsys.readouterr().out
     completed = read_cloud(tmp_path / "car.ply")
     np.testing.assert_allclose(completed[:2048], in_file, atol=1e-6)
     # the same prediction as completing the car in its own axes, carried into the file's frame
@@ -26,6 +26,27 @@ def test_complete_a_users_cloud_in_its_own_frame(tmp_path, capsys):
 
     expected = complete(partial).missing @ turn.T + (30.0, 4.0, -1.7)
     np.testing.assert_allclose(completed[2048:], expected, atol=1e-3)
+
+
+def test_complete_holds_the_prediction_to_the_sensor_and_ground_given_in_the_files_frame(tmp_path, capsys):
+    from experiments.real_cars import make_view
+
+    v = make_view("builtin:car-normal", "self-occluded", 2048, 0, caster="pybullet")
+    shift = np.array([30.0, 4.0, -1.7])  # the file's frame: the car moved, its ground at z = -1.7
+    np.save(tmp_path / "car.npy", v.partial + shift)
+    sensor = [str(x) for x in v.sensor + shift]
+    args = ["complete", str(tmp_path / "car.npy"), "--out", str(tmp_path / "out.npy"), "--ground", "-1.7"]
+    assert main([*args, "--sensor", *sensor]) == 0
+    held = np.load(tmp_path / "out.npy")[2048:] - shift
+    assert main(["complete", str(tmp_path / "car.npy"), "--out", str(tmp_path / "blind.npy")]) == 0
+    blind = np.load(tmp_path / "blind.npy")[2048:] - shift
+    assert held[:, 2].min() >= 0.0  # nothing below the ground
+    outside = lambda p: (np.maximum(v.lo - p, p - v.hi).max(axis=1) > 0.1).mean()  # noqa: E731
+    assert outside(held) <= outside(blind)
+    capsys.readouterr()
+    assert main([*args[:-2], "--sensor", "0", "nan", "1", "--out", str(tmp_path / "bad.npy")]) == 2
+    assert "sensor must be a finite (3,) position" in capsys.readouterr().err
+    assert not (tmp_path / "bad.npy").exists()
 
 
 def test_complete_errors_leave_no_output(tmp_path, capsys):

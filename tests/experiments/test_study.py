@@ -22,14 +22,18 @@ def run(tmp_path_factory):
 
 def test_a_run_writes_rows_manifest_report_and_figures(run):
     rows = pd.read_parquet(run / "results.parquet")
-    assert len(rows) == 3 * 1 * (4 + 1)  # three targets x one density x (methods + ground truth)
-    assert set(rows["method"]) == {"pfnet/cell_ifps", "pfnet/ifps", "mirror", "none", "ground_truth"}
+    assert len(rows) == 3 * 1 * (5 + 1)  # three targets x one density x (methods + ground truth)
+    methods = {"pfnet/cell_ifps", "pfnet/ifps", "symmetric", "mirror", "none", "ground_truth"}
+    assert set(rows["method"]) == methods
     scored = rows[rows["method"] != "ground_truth"]
     assert scored[["pred_gt", "gt_pred", "cd_l1_m", "fscore"]].notna().all().all()
     assert (scored["t3_ms"] == scored["t1_ms"] + scored["t2_ms"]).all()
     truth = rows[rows["method"] == "ground_truth"]
     assert (truth["false_safe"] == 0).all() and (truth["length_error"].abs() < 0.05).all()
     assert ((rows["occlusion"] > 0) & (rows["occlusion"] < 1)).all()
+    # the default completion, held to the scan, fits the footprint better than PF-Net alone
+    footprint = scored.groupby("method")[["length_error", "width_error"]].agg(lambda e: e.abs().mean())
+    assert (footprint.loc["symmetric"] < footprint.loc["pfnet/cell_ifps"]).all()
     manifest = (run / "manifest.json").read_text()
     assert '"git_revision"' in manifest and '"torch"' in manifest and '"situations"' in manifest
     report = (run / "report.md").read_text()
@@ -55,7 +59,14 @@ def test_the_recording_holds_scene_scan_clouds_and_metrics(run):
     assert "/following/vehicles - data columns: [Boxes3D:" in out
     assert "/following/vehicles/car_ahead/mesh - data columns: [Mesh3D:" in out
     for target in ("car_ahead", "car_beyond", "oncoming"):
-        for part in ("partial", "ground_truth", "missing", "predicted/pfnet\\/cell_ifps", "predicted/mirror"):
+        for part in (
+            "partial",
+            "ground_truth",
+            "missing",
+            "predicted/pfnet\\/cell_ifps",
+            "predicted/symmetric",
+            "predicted/mirror",
+        ):
             assert f"/following/targets/{target}/{part} - data columns: [Points3D:" in out
         assert f"/following/metrics/{target}/mirror/gt_pred - data columns: [Scalars:scalars]" in out
     assert main(["view", str(run), "--check"]) == 0

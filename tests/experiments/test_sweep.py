@@ -34,7 +34,7 @@ def test_a_sweep_covers_its_grid(straight):
     assert sorted(rows["run"].unique()) == sorted(
         f"{s}-seed{seed}-hdl64" for s in ("following", "oncoming_behind_lead") for seed in (0, 1)
     )
-    assert len(rows) == 4 * 3 * 3  # runs x targets x (cell_ifps, mirror, ground truth)
+    assert len(rows) == 4 * 3 * 4  # runs x targets x (cell_ifps, symmetric, mirror, ground truth)
     assert set(rows["occlusion_level"]) <= {"0-0.6", "0.6-0.7", "0.7-0.8", "0.8-0.9", "0.9-1"}
     assert run_sweep(load_sweep(straight / "grid.toml"), straight / "out") == 0  # nothing left to do
 
