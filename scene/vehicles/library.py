@@ -116,6 +116,7 @@ def export_vehicles(out: str | Path, count: int, seed: int) -> list[Path]:
         ax.set_xlim(-3, 3)
         ax.set_ylim(-3, 3)
         ax.set_zlim(0, 3)
+        ax.set_box_aspect((2, 2, 1), zoom=1.5)
         ax.view_init(18, -60)
         ax.set_axis_off()
         length, width, height = mesh.dims

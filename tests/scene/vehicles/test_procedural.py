@@ -77,3 +77,31 @@ def test_vehicles_command_exports_meshes_and_a_contact_sheet(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     assert main(["vehicles", "--out", str(tmp_path / "missing")]) == 2
     assert "no such folder" in capsys.readouterr().err
+
+
+def test_the_body_types_cover_real_fleets_with_rounded_bodies_and_wheel_arches():
+    assert set(BODY_TYPES) >= {"sedan", "hatchback", "wagon", "coupe", "suv", "van", "pickup", "minibus"}
+    mesh = procedural_vehicle("sedan", 3)
+    v = mesh.vertices
+    length, width, height = mesh.dims
+    # rounded plan corners: at the very front the body is narrower than its width
+    nose = v[v[:, 0] > length / 2 - 0.02]
+    assert np.ptp(nose[:, 1]) < 0.9 * width
+    # tumblehome: the roof is narrower than the body
+    roof = v[v[:, 2] > height - 0.02]
+    assert np.ptp(roof[:, 1]) < 0.9 * width
+    # wheel arches: straight down through the tyre's outer half, the body ends at the arch
+    # (axle height + radius + the gap) and the tyre starts below it
+    from scene.vehicles.procedural import _ARCH_GAP
+
+    _, wheelbase, radius, _, _ = side_profile("sedan", 3)
+    axle = wheelbase / 2 + 0.02 * length
+    t = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    down = t.ray.intersects_location(np.array([[axle, width / 2 - 0.05, 3.0]]), np.array([[0.0, 0.0, -1.0]]))[
+        0
+    ]
+    z = np.sort(down[:, 2])[::-1]
+    arch, tyre = z[np.argmin(np.abs(z - 2 * radius - _ARCH_GAP))], z[np.argmin(np.abs(z - 2 * radius))]
+    assert arch == pytest.approx(2 * radius + _ARCH_GAP, abs=0.01) and tyre == pytest.approx(
+        2 * radius, abs=0.01
+    )
