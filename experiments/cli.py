@@ -77,6 +77,17 @@ def _bench_completion(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_shapes(args: argparse.Namespace) -> int:
+    from experiments import shape_gap
+
+    try:
+        rows = shape_gap.shape_gaps(seeds=args.seeds, samples=args.samples)
+    except (ValueError, RuntimeError) as error:
+        return _error(error)
+    print(shape_gap.format_gaps(rows))
+    return 0
+
+
 def _non_negative_float(text: str) -> float:
     try:
         value = float(text)
@@ -185,9 +196,9 @@ def _train(args: argparse.Namespace) -> int:
         return _error(f"cannot write {args.out}: its folder does not exist")
     try:
         config = TrainConfig(
-            data=args.data, out=args.out, epochs=args.epochs, width=args.width, batch_size=args.batch_size,
-            lr=args.lr, sampler=args.sampler, seed=args.seed, val_data=args.val_data, threads=args.threads,
-            device=args.device,
+            data=args.data, out=args.out, epochs=args.epochs, width=args.width, unit=args.unit,
+            batch_size=args.batch_size, lr=args.lr, sampler=args.sampler, seed=args.seed,
+            val_data=args.val_data, threads=args.threads, device=args.device,
         )  # fmt: skip
         summary = train(
             config,
@@ -386,6 +397,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench_completion.set_defaults(handler=_bench_completion)
 
+    shapes = benches.add_parser(
+        "shapes",
+        help="Chamfer distance from each real car mesh to its best-fitting procedural car",
+        description="Stretches every procedural candidate (each body type, seeds 0..SEEDS-1) to each real "
+        "mesh's dimensions and prints the nearest one's Chamfer distance (cm^2).",
+    )
+    shapes.add_argument("--seeds", type=_positive_int, default=6, help="candidates per body type")
+    shapes.add_argument("--samples", type=_positive_int, default=4096, help="surface points per mesh")
+    shapes.set_defaults(handler=_bench_shapes)
+
     from scene.generate import BACKENDS
     from scene.situations import SITUATIONS
 
@@ -456,6 +477,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--epochs", type=_positive_int, default=20)
     train.add_argument("--width", type=float, default=0.125, help="channel multiplier (1.0: the authors')")
+    train.add_argument(
+        "--unit", type=float, default=0.0,
+        help="metres per model unit (0: each partial scaled by its own radius, the paper's way)",
+    )  # fmt: skip
     train.add_argument("--batch-size", type=_positive_int, default=32)
     train.add_argument("--lr", type=float, default=1e-3)
     train.add_argument("--sampler", choices=SAMPLERS, default="cell_ifps")
