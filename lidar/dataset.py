@@ -5,7 +5,8 @@ it is the same sample whichever process makes it and however often the run was i
 - a vehicle from the library (procedural bodies with a random seed, or the sumo-data cars)
   at the origin, with a random heading;
 - a sensor preset, placed 5 to 40 m away in a random direction at that preset's mounting
-  height (+-0.15 m), its forward axis towards the vehicle;
+  height (+-0.15 m), its forward axis towards the vehicle, with half to twice the preset's
+  range noise;
 - 0 to 2 other vehicles between or beside them as occluders;
 - the target's partial cloud of exactly `points` genuine hits (lidar.targets) and its
   complete surface (`gt_points` area-uniform samples) with the visibility of each sample.
@@ -141,7 +142,9 @@ def make_sample(config: DatasetConfig, index: int) -> dict:
     for _ in range(MAX_TRIES):
         frame, sensor_name = _draw_scene(rng, config)
         spec = PRESETS[sensor_name]
-        spec = replace(spec, mount_height=spec.mount_height + float(rng.uniform(-0.15, 0.15)))
+        # the preset's range noise from half to twice its published figure: sensors age and differ
+        spec = replace(spec, mount_height=spec.mount_height + float(rng.uniform(-0.15, 0.15)),
+                       range_noise=spec.range_noise * float(rng.uniform(0.5, 2.0)))  # fmt: skip
         try:
             with open_world(config.caster) as world:  # a fresh one: no vehicle is seen twice
                 t = target_clouds(world, frame, spec, "target", config.points,

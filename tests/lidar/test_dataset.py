@@ -36,7 +36,8 @@ def test_samples_are_real_partial_scans_with_their_ground_truth(straight):
         mesh = resolve_mesh(str(data["mesh_id"][i]))
         dense, _ = trimesh.sample.sample_surface(trimesh.Trimesh(mesh.vertices, mesh.faces), 200_000, seed=0)
         gap, _ = cKDTree(dense).query(data["partial"][i])
-        assert np.quantile(gap, 0.99) < 0.08  # range noise (<= 3 cm sigma) and sampling spacing
+        # range noise (up to twice the presets' 3 cm sigma) and sampling spacing
+        assert np.quantile(gap, 0.99) < 0.16
         np.testing.assert_allclose(data["dims"][i], mesh.dims, rtol=1e-5)
         distance = np.hypot(*data["sensor_position"][i][:2])
         assert 5.0 <= distance <= 40.0 and 1.5 < data["sensor_position"][i][2] < 2.1
