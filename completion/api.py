@@ -106,7 +106,7 @@ class Completer:
 
     def _prepare(self, points, sampler: str, seed: int):
         cloud = check_cloud(points)
-        norm = Normalisation.of(cloud)
+        norm = Normalisation.of(cloud, self.config.unit)
         scales = input_scales(norm.to_model(cloud), self.config.scales, sampler, np.random.default_rng(seed))
         return cloud, norm, scales
 

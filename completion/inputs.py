@@ -3,7 +3,8 @@
 Frames: the caller gives points (n, 3) in metres with the vehicle's axes (x forward, y left,
 z up) and the origin anywhere. The model works in a normalised frame taken from the partial
 cloud itself, never from ground truth: centred on the middle of its bounding box and divided
-by its largest distance from there, so the partial fits the unit sphere.
+by its largest distance from there, so the partial fits the unit sphere (the paper's way), or
+by a fixed length (the model config's `unit`, metres), so the model sees sizes as they are.
 
 Scales (PF-Net's multi-resolution input; the paper's pipeline n -> 1024 -> 512):
 - the largest is the partial cloud itself at `scales[0]` points: a seeded uniform subset when
@@ -62,9 +63,14 @@ class Normalisation:
     scale: float
 
     @classmethod
-    def of(cls, points: np.ndarray) -> Normalisation:
+    def of(cls, points: np.ndarray, unit: float = 0.0) -> Normalisation:
+        """Centred on the points' bounding box; scaled by `unit` metres, or by the points'
+        largest distance from the centre when unit is 0 (the paper's way: then a partial that
+        is a small piece of a car looks as large as a whole car to the model)."""
         lo, hi = bounds(points)
         centre = (lo + hi) / 2
+        if unit > 0:
+            return cls(centre, float(unit))
         offset = points - centre
         return cls(centre, float(np.sqrt(np.einsum("ij,ij->i", offset, offset).max())))
 

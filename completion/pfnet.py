@@ -24,16 +24,21 @@ class PFNetConfig:
     """width: multiplier of every channel count (1.0 = the authors' model);
     scales: points of the encoder's three inputs, largest first;
     primary, secondary, detail: points the decoder predicts at each level (each level must
-    multiply the one before by a whole number)."""
+    multiply the one before by a whole number);
+    unit: metres that the model's unit length stands for (completion.inputs.Normalisation);
+    0 scales each partial by its own radius, as the paper does."""
 
     width: float = 1.0
     scales: tuple[int, int, int] = (2048, 1024, 512)
     primary: int = 64
     secondary: int = 128
     detail: int = 512
+    unit: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scales", tuple(int(s) for s in self.scales))
+        if not (self.unit == 0 or 0.1 <= self.unit <= 100):
+            raise ValueError(f"unit must be 0 (the partial's radius) or 0.1 to 100 metres, got {self.unit}")
         if not (0 < self.width <= 4):
             raise ValueError(f"width must lie in (0, 4], got {self.width}")
         if len(self.scales) != 3 or not (self.scales[0] >= self.scales[1] >= self.scales[2] >= 1):

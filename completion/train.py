@@ -34,6 +34,7 @@ class TrainConfig:
     out: Path  # the weights file (.safetensors); the checkpoint goes beside it
     epochs: int = 20
     width: float = 0.125  # PF-Net's channels times this; 1.0 is the authors' model
+    unit: float = 0.0  # metres per model unit; 0: each partial's own radius (the paper's)
     batch_size: int = 32
     lr: float = 1e-3  # the authors' 1e-4 suits 201 epochs; a short run needs larger steps
     weight_decay: float = 1e-3  # the authors'
@@ -93,7 +94,7 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
     torch.set_num_threads(config.threads or len(os.sched_getaffinity(0)))
     torch.manual_seed(config.seed)
     device = torch.device(config.device or ("cuda" if torch.cuda.is_available() else "cpu"))
-    model = PFNetConfig(width=config.width)
+    model = PFNetConfig(width=config.width, unit=config.unit)
     generator, discriminator = Generator(model).to(device), Discriminator(model).to(device)
     adam = dict(lr=config.lr, betas=(0.9, 0.999), weight_decay=config.weight_decay)
     optimizers = (torch.optim.Adam(generator.parameters(), **adam),

@@ -126,3 +126,17 @@ def test_folding_batch_norm_for_inference_keeps_the_outputs():
     with torch.no_grad():
         for a, b in zip(g(x), fused(x), strict=True):
             torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
+def test_a_fixed_unit_keeps_sizes_and_is_stored_with_the_config():
+
+    piece = np.random.default_rng(0).normal(size=(100, 3)) * 0.2 + 5.0
+    own, fixed = Normalisation.of(piece), Normalisation.of(piece, 2.5)
+    assert fixed.scale == 2.5 and own.scale < 1.0  # a small piece stays small for the model
+    np.testing.assert_array_equal(own.centre, fixed.centre)
+    np.testing.assert_allclose(fixed.to_caller(fixed.to_model(piece)), piece, atol=1e-5)
+    config = PFNetConfig(width=0.125, unit=2.5)
+    assert PFNetConfig.from_json(config.to_json()) == config
+    assert PFNetConfig.from_json('{"width": 0.125, "scales": [2048, 1024, 512]}').unit == 0.0  # older files
+    with pytest.raises(ValueError, match="unit must be 0"):
+        PFNetConfig(unit=-1.0)
