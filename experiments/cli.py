@@ -176,7 +176,8 @@ def _dataset(args: argparse.Namespace) -> int:
                                points=args.points, vehicles=args.vehicles, caster=args.caster)  # fmt: skip
         start = time.perf_counter()
         with tqdm(total=args.samples, unit="sample", desc="dataset", file=sys.stderr) as bar:
-            made = make_dataset(config, args.out, workers=args.workers, progress=bar.update)
+            made = make_dataset(config, args.out, workers=args.workers, executor=args.executor,
+                                address=args.address, progress=bar.update)  # fmt: skip
         seconds = time.perf_counter() - start
     except (ValueError, ImportError) as error:
         return _error(error)
@@ -445,6 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     scan.set_defaults(handler=_scan)
 
     from lidar.dataset import VEHICLE_SETS
+    from lidar.executors import EXECUTORS
 
     dataset = commands.add_parser(
         "dataset",
@@ -461,6 +463,11 @@ def build_parser() -> argparse.ArgumentParser:
                          help="generated cars, or the sumo-data meshes (a held-out set)")  # fmt: skip
     dataset.add_argument("--caster", choices=CASTERS, default="pybullet")
     dataset.add_argument("--workers", type=_positive_int, default=None, help="processes (default: cores)")
+    dataset.add_argument(
+        "--executor", choices=EXECUTORS, default="local",
+        help="local processes, or Ray tasks (pip install 'occbench[ray]'); the folder must be shared",
+    )  # fmt: skip
+    dataset.add_argument("--address", default=None, help="a Ray cluster's address (default: a local one)")
     dataset.set_defaults(handler=_dataset)
 
     from completion.inputs import SAMPLERS
@@ -527,8 +534,6 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--config", type=Path, default=None, help="a study TOML ([study] table)")
     run.add_argument("--out", type=Path, default=None, help="the run folder (default: runs/<date-time>)")
     run.set_defaults(handler=_run)
-
-    from experiments.sweep import EXECUTORS
 
     sweep = commands.add_parser(
         "sweep",

@@ -14,18 +14,15 @@ from __future__ import annotations
 
 import itertools
 import json
-import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, fields
-from multiprocessing import get_context
 from pathlib import Path
 
 from completion.atomic import written_whole
 from experiments.config_files import read_table
 from experiments.study import StudyConfig, write_json, write_table
+from lidar.executors import EXECUTORS, completed
 
-EXECUTORS = ("local", "ray")
 TIMING_COLUMNS = ("t1_ms", "t2_ms", "t3_ms")  # the only columns that differ from run to run
 
 
@@ -134,7 +131,7 @@ def run_sweep(
     """Runs (or finishes) the sweep in folder `out`; returns how many runs it executed now."""
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; choose from {EXECUTORS}")
-    out = Path(out).resolve()
+    out = Path(out).resolve()  # Ray's workers start in another folder
     (out / "parts").mkdir(parents=True, exist_ok=True)
     manifest = out / "sweep.json"
     mine = json.loads(json.dumps(asdict(config)))  # as the manifest holds it: tuples become lists
@@ -152,44 +149,14 @@ def run_sweep(
     if not todo:
         _rebuild(out, config)
         return 0
-    if executor == "ray":
-        _run_on_ray(config, out, todo, address, progress)
-    else:
-        workers = max(1, min(config.workers or len(os.sched_getaffinity(0)), len(todo)))
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(execute_point, *point): point[0] for point in todo}
-            for future in as_completed(futures):
-                _finish(out, config, futures[future], future.result())
-                if progress:
-                    progress(1)
+    jobs = [(point[0], point) for point in todo]
+    for run, rows in completed(
+        execute_point, jobs, workers=config.workers, executor=executor, address=address
+    ):
+        _finish(out, config, run, rows)
+        if progress:
+            progress(1)
     return len(todo)
-
-
-def _run_on_ray(config: SweepConfig, out: Path, todo: list, address: str | None, progress) -> None:
-    try:
-        import ray
-    except ImportError:
-        raise ImportError("--executor ray needs Ray: pip install 'occbench[ray]'") from None
-    started_here = not ray.is_initialized()
-    here = Path.cwd()
-    if started_here:
-        # Ray puts the driver's working directory on its workers' import path: from a source
-        # checkout they would import its unbuilt packages instead of the installed ones
-        os.chdir(out)
-        ray.init(address=address, num_cpus=config.workers, include_dashboard=False, log_to_driver=False)
-    try:
-        task = ray.remote(num_cpus=1)(execute_point)
-        pending = {task.remote(*point): point[0] for point in todo}
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                _finish(out, config, pending.pop(ref), ray.get(ref))
-                if progress:
-                    progress(1)
-    finally:
-        if started_here:
-            ray.shutdown()
-            os.chdir(here)
 
 
 def same_results(a, b) -> bool:

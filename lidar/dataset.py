@@ -27,15 +27,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
+from lidar.executors import EXECUTORS, completed
 from lidar.scan_file import save_arrays, written_whole
 from lidar.sensors import PRESETS
 from lidar.targets import Unscannable, target_clouds
@@ -206,12 +204,18 @@ def make_dataset(
     out: str | Path,
     *,
     workers: int | None = None,
+    executor: str = "local",
+    address: str | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> int:
     """Makes (or finishes) the dataset `config` in folder `out`, in `workers` processes
-    (default: the cores); returns how many samples it made (0 when it was complete).
-    `progress(n)` is told of every n samples written, first of those already there."""
-    out = Path(out)
+    (default: the cores) or as Ray tasks (executor "ray", on the cluster at `address`:
+    lidar.executors; the folder must then be one the cluster's machines share); returns how
+    many samples it made (0 when it was complete). `progress(n)` is told of every n samples
+    written, first of those already there."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; choose from {EXECUTORS}")
+    out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     done: set[int] = set()
     if (out / MANIFEST).exists():
@@ -231,26 +235,11 @@ def make_dataset(
         progress(sum(min(config.shard_size, config.samples - s * config.shard_size) for s in done))
     todo = [s for s in range(config.shards) if s not in done]
     made = 0
-    workers = max(1, min(workers or len(os.sched_getaffinity(0)), len(todo) or 1))
-    for shard, count in _shards_made(config, out, todo, workers):
+    jobs = [(shard, (config, out, shard)) for shard in todo]
+    for shard, count in completed(_make_shard, jobs, workers=workers, executor=executor, address=address):
         made += count
         done.add(shard)
         _write_manifest(out, config, sorted(done))
         if progress:
             progress(count)
     return made
-
-
-def _shards_made(
-    config: DatasetConfig, out: Path, todo: list[int], workers: int
-) -> Iterator[tuple[int, int]]:
-    """(shard, samples) of each shard in `todo` as it is written, by `workers` processes (one
-    worker makes them in this process, with no start-up)."""
-    if workers == 1:
-        for shard in todo:
-            yield shard, _make_shard(config, out, shard)
-        return
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(_make_shard, config, out, s): s for s in todo}
-        for future in as_completed(futures):
-            yield futures[future], future.result()

@@ -98,3 +98,17 @@ def test_dataset_command_makes_builtin_vehicle_samples(tmp_path, capsys):
     assert all(str(m).startswith("builtin:") for m in data["mesh_id"])
     assert main([*args[:-1], "procedural"]) == 2
     assert "vehicles 'procedural' here, 'builtin' there" in capsys.readouterr().err
+
+
+def test_ray_tasks_make_the_same_shards_as_local_processes(straight, tmp_path):
+    pytest.importorskip("ray")
+    config, folder = SMALL, straight
+    assert make_dataset(config, tmp_path / "ray", executor="ray", workers=2) == config.samples
+    for shard in range(config.shards):
+        with np.load(shard_path(folder, shard)) as a, np.load(shard_path(tmp_path / "ray", shard)) as b:
+            for key in a.files:
+                np.testing.assert_array_equal(a[key], b[key])
+    assert read_manifest(tmp_path / "ray")[1] == list(range(config.shards))
+    with pytest.raises(ValueError, match="unknown executor 'slurm'"):
+        make_dataset(config, tmp_path / "other", executor="slurm")
+    assert not (tmp_path / "other").exists()

@@ -1,0 +1,83 @@
+"""Where independent jobs run: here, in parallel processes, or as Ray tasks on a cluster.
+
+`completed(function, jobs, ...)` calls `function(*args)` for every `(key, args)` of `jobs`
+and yields `(key, result)` as each finishes, in whatever order they finish; callers record
+each result as it comes, so an interrupted run keeps everything yielded before.
+- "local": one job at a time in this process when `workers` is 1 (no start-up), else a
+  pool of `workers` spawned processes (libsumo and pybullet hold one simulation per
+  process, so jobs never share one);
+- "ray": Ray tasks of one CPU each, on the cluster at `address`, or on a local one started
+  here with `workers` CPUs (the `ray` extra: pip install 'occbench[ray]').
+The long commands of lidar (`occbench dataset`) and experiments (`occbench sweep`) both run
+through it.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+EXECUTORS = ("local", "ray")
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    return len(os.sched_getaffinity(0))
+
+
+def completed(
+    function: Callable[..., Any],
+    jobs: Sequence[tuple[Any, tuple]],
+    *,
+    workers: int | None = None,
+    executor: str = "local",
+    address: str | None = None,
+) -> Iterator[tuple[Any, Any]]:
+    """(key, function(*args)) of every (key, args) in jobs, as each finishes (module
+    docstring). ValueError for an unknown executor; ImportError naming the extra when Ray is
+    asked for and missing."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; choose from {EXECUTORS}")
+    if not jobs:
+        return
+    workers = max(1, min(workers or default_workers(), len(jobs)))
+    if executor == "ray":
+        yield from _on_ray(function, jobs, workers, address)
+    elif workers == 1:
+        for key, args in jobs:
+            yield key, function(*args)
+    else:
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(function, *args): key for key, args in jobs}
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+
+
+def _on_ray(function, jobs, workers: int, address: str | None) -> Iterator[tuple[Any, Any]]:
+    try:
+        import ray
+    except ImportError:
+        raise ImportError("--executor ray needs Ray: pip install 'occbench[ray]'") from None
+    started_here = not ray.is_initialized()
+    here = Path.cwd()
+    if started_here:
+        # Ray puts the driver's working directory on its workers' import path: from a source
+        # checkout they would import its unbuilt packages instead of the installed ones
+        os.chdir(Path.home())
+        cpus = {} if address else {"num_cpus": workers}  # a running cluster has its own
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, **cpus)
+    try:
+        task = ray.remote(num_cpus=1)(function)
+        pending = {task.remote(*args): key for key, args in jobs}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                yield pending.pop(ref), ray.get(ref)
+    finally:
+        if started_here:
+            ray.shutdown()
+            os.chdir(here)
