@@ -150,11 +150,11 @@ def make_sample(config: DatasetConfig, index: int) -> dict:
                                   max_occlusion=config.max_occlusion)  # fmt: skip
         except Unscannable:  # too hidden, too few hits or out of view: draw again
             continue
-        target, ego = frame.others[0], frame.ego
+        target = frame.others[0]
         return {
             "partial": t.partial.astype(np.float32), "complete": t.complete.astype(np.float32),
             "visible": t.visible, "occlusion": np.float32(t.occlusion),
-            "sensor_position": np.array([ego.x, ego.y, spec.mount_height], dtype=np.float32),
+            "sensor_position": t.sensor.astype(np.float32),
             "dims": np.array([target.length, target.width, target.height], dtype=np.float32),
             "mesh_id": target.mesh_id, "sensor": sensor_name, "index": np.int64(index),
         }  # fmt: skip

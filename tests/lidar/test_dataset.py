@@ -112,3 +112,12 @@ def test_ray_tasks_make_the_same_shards_as_local_processes(straight, tmp_path):
     with pytest.raises(ValueError, match="unknown executor 'slurm'"):
         make_dataset(config, tmp_path / "other", executor="slurm")
     assert not (tmp_path / "other").exists()
+
+
+def test_the_sensor_position_is_in_the_vehicle_frame(straight):
+    data = load(straight)
+    for partial, sensor in zip(data["partial"], data["sensor_position"], strict=True):
+        distance = np.linalg.norm(sensor[:2])
+        assert SMALL.min_distance - 3 <= distance <= SMALL.max_distance + 3
+        # the seen points face the sensor: nearer to it than the car's centre is
+        assert np.linalg.norm(partial - sensor, axis=1).mean() < distance
