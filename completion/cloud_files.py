@@ -104,7 +104,8 @@ def read_cloud(path: str | Path) -> np.ndarray:
 
 
 def write_cloud(path: str | Path, points: np.ndarray) -> Path:
-    """Writes (n, 3) points as .npy, .ply (binary) or .pcd (ascii); whole or not at all."""
+    """Writes (n, 3) points as .npy, .ply (binary doubles) or .pcd (ascii, 17 digits), at
+    float64 precision (a car at map coordinates keeps its shape); whole or not at all."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".npy", ".ply", ".pcd"):
@@ -113,10 +114,12 @@ def write_cloud(path: str | Path, points: np.ndarray) -> Path:
     with written_whole(path, suffix) as tmp:
         if suffix == ".npy":
             np.save(tmp, points)
-        elif suffix == ".ply":
-            import trimesh
-
-            trimesh.PointCloud(points).export(tmp)
+        elif suffix == ".ply":  # doubles, so map coordinates keep every digit they came with
+            header = (
+                f"ply\nformat binary_little_endian 1.0\nelement vertex {len(points)}\n"
+                "property double x\nproperty double y\nproperty double z\nend_header\n"
+            )
+            tmp.write_bytes(header.encode("ascii") + points.astype("<f8").tobytes())
         else:
             n = len(points)
             header = (
@@ -125,5 +128,5 @@ def write_cloud(path: str | Path, points: np.ndarray) -> Path:
             )
             with open(tmp, "w") as f:
                 f.write(header)
-                np.savetxt(f, points, fmt="%.9g")
+                np.savetxt(f, points, fmt="%.17g")  # every digit of a float64
     return path

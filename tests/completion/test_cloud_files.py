@@ -61,3 +61,12 @@ def test_broken_files_are_named(tmp_path):
         read_cloud(tmp_path / "c.pcd")
     with pytest.raises(ValueError, match=r"can write .npy, .ply or .pcd"):
         write_cloud(tmp_path / "out.bin", POINTS)
+
+
+@pytest.mark.parametrize("suffix", [".npy", ".ply", ".pcd"])
+def test_map_coordinates_come_back_to_the_last_digit(tmp_path, suffix):
+    car = np.random.default_rng(0).normal(size=(2048, 3)) + np.array([5e5, 5.4e6, 100.0])
+    write_cloud(tmp_path / f"car{suffix}", car)
+    back = read_cloud(tmp_path / f"car{suffix}")
+    np.testing.assert_array_equal(back, car)
+    assert len(np.unique(back[:, 1])) == 2048
