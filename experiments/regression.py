@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -76,6 +77,19 @@ def write_baseline(path: Path, config: RegressConfig, bins: list[Bin], weights: 
     return path
 
 
+def _check_baseline(config: RegressConfig, bins: list[Bin]) -> None:
+    """ValueError unless the baseline can fail: a gate with no bin, or a NaN or infinite
+    tolerance or figure (every comparison with NaN is false), would pass whatever it measured."""
+    if not bins:
+        raise ValueError("it has no bins: it would check nothing")
+    if not (math.isfinite(config.tolerance) and config.tolerance >= 0):
+        raise ValueError(f"its tolerance must be a finite number >= 0, got {config.tolerance}")
+    for b in bins:
+        figures = (b.lo, b.hi, b.pred_gt, b.gt_pred)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in figures):
+            raise ValueError(f"bin {b.lo}-{b.hi} has a figure that is not a finite number: {figures}")
+
+
 def read_baseline(path: Path) -> tuple[RegressConfig, list[Bin], str]:
     try:
         data = json.loads(Path(path).read_text())
@@ -83,6 +97,7 @@ def read_baseline(path: Path) -> tuple[RegressConfig, list[Bin], str]:
             raise ValueError(f"format {data.get('format')!r}, expected {FORMAT!r}")
         config = RegressConfig(**{**data["config"], "bins": tuple(data["config"]["bins"])})
         bins = [Bin(**b) for b in data["bins"]]
+        _check_baseline(config, bins)
         return config, bins, data.get("weights_sha256", "")
     except (OSError, KeyError, TypeError, ValueError) as error:
         raise ValueError(f"{path}: not a readable regression baseline ({error})") from None

@@ -1,5 +1,6 @@
 """occbench regress: the committed baseline holds for the shipped weights, and a worse model fails."""
 
+import pytest
 import torch
 
 from completion.api import DEFAULT_WEIGHTS
@@ -37,3 +38,23 @@ def test_compare_names_each_worse_bin():
     assert rows[0].endswith("| ok |") and rows[1].endswith("| WORSE: GT->Pred |")
     passed, table = compare(base, now[:1], 0.10)
     assert not passed and "EMPTY" in table
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d.update(bins=[]), "no bins"),
+        (lambda d: d["config"].update(tolerance=float("nan")), "tolerance must be a finite"),
+        (lambda d: d["bins"][0].update(pred_gt=float("nan")), "not a finite number"),
+    ],
+)
+def test_a_baseline_that_could_never_fail_is_refused(tmp_path, capsys, change, message):
+    import json
+
+    data = json.loads(GATE.read_text())
+    change(data)
+    path = tmp_path / "base.json"
+    path.write_text(json.dumps(data))
+    assert main(["regress", "--baseline", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "passed" not in err
