@@ -218,8 +218,11 @@ def cell_ifps_details(
     representative: str = "centroid",
 ) -> CellIfpsResult:
     """cell_ifps of one (n, 3) cloud, with the cell size and the split between cells and steps."""
-    if isinstance(points, np.ndarray) and points.ndim != 2:
-        raise ValueError(f"cell_ifps_details takes one cloud of shape (n, 3), got {points.shape}")
+    if not isinstance(points, np.ndarray) or points.ndim != 2:
+        what = f"shape {points.shape}" if isinstance(points, np.ndarray) else type(points).__name__
+        raise ValueError(
+            f"cell_ifps_details takes one cloud of shape (n, 3), got {what}; use cell_ifps for a batch"
+        )
     _, indices, infos = _cell_ifps_native(points, k, seed, 1, fill, representative)
     cell_size, cells, added, passes = infos[0]
     return CellIfpsResult(indices[0], cell_size, cells, added, passes)

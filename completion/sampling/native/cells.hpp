@@ -133,6 +133,7 @@ void make_relative(const Cloud<T>& c, const char* what, Relative<T>& r) {
     }
     if (!finite)
         bounds_of_finite(c, what);  // throws, naming the first bad point
+    check_span<T>(r.bounds, what);
     for (int a = 0; a < 3; ++a) {
         // Coordinates relative to the minimum are computed in the input's precision; a spread
         // that overflows it would turn them into inf.

@@ -1,8 +1,10 @@
 // A read-only view of one point cloud and the checks every sampler runs on it.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -49,6 +51,21 @@ inline void require_count(int64_t k, int64_t n, const char* what) {
 }
 
 // Bounding box of the cloud; rejects NaN and inf, naming the first bad point.
+// Squared distances are summed in T: past this span they overflow to inf and every point
+// looks equally far, so the samplers would quietly return the first indices.
+template <class T>
+void check_span(const Bounds& b, const char* what) {
+    double span = 0.0;
+    for (int a = 0; a < 3; ++a)
+        span = std::max(span, b.hi[a] - b.lo[a]);
+    if (3.0 * span * span > static_cast<double>(std::numeric_limits<T>::max())) {
+        char text[32];
+        std::snprintf(text, sizeof text, "%.3g", span);
+        throw std::invalid_argument(std::string(what) + ": the cloud spans " + text +
+                                    " units, too far for squared distances in its precision; scale it down");
+    }
+}
+
 template <class T>
 Bounds bounds_of_finite(const Cloud<T>& c, const char* what) {
     T lo[3], hi[3];
@@ -80,6 +97,7 @@ Bounds bounds_of_finite(const Cloud<T>& c, const char* what) {
         b.lo[a] = static_cast<double>(lo[a]);
         b.hi[a] = static_cast<double>(hi[a]);
     }
+    check_span<T>(b, what);
     return b;
 }
 

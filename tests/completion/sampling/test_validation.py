@@ -147,3 +147,20 @@ def test_reference_checks_its_input():
         ifps_reference(np.full((5, 3), np.nan, np.float32), 2)
     with pytest.raises(ValueError, match="empty"):
         ifps_reference(np.zeros((0, 3), np.float32), 1)
+
+
+@pytest.mark.parametrize("name,sample", samplers_with_k())
+@pytest.mark.parametrize("dtype,scale,fine", [(np.float64, 1e200, 1e100), (np.float32, 1e20, 1e16)])
+def test_clouds_too_large_for_squared_distances_are_refused(name, sample, dtype, scale, fine):
+    points = (GOOD.astype(np.float64) * scale).astype(dtype)
+    with pytest.raises(ValueError, match=r"spans \d\.\d+e\+\d+ units, too far for squared distances"):
+        sample(points, 5)
+    fits = (GOOD.astype(np.float64) * fine).astype(dtype)  # well inside the precision's range
+    assert len(sample(fits, 5)) == 5
+
+
+def test_cell_ifps_details_takes_one_cloud_and_says_so_for_a_list():
+    with pytest.raises(ValueError, match=r"one cloud of shape .*got list; use cell_ifps for a batch"):
+        cell_ifps_details([GOOD, GOOD], 5)
+    with pytest.raises(ValueError, match=r"got shape \(2, 50, 3\)"):
+        cell_ifps_details(np.stack([GOOD, GOOD]), 5)
