@@ -137,10 +137,14 @@ class Completer:
         return CompletionResult(missing, np.concatenate([cloud, missing]), 1e3 * (sampled - start),
                                 1e3 * (done - sampled), _method(symmetric), sampler)  # fmt: skip
 
-    @staticmethod
-    def _finish(cloud: np.ndarray, predicted: np.ndarray, context: ScanContext | None, symmetric: bool):
+    def _finish(self, cloud: np.ndarray, predicted: np.ndarray, context: ScanContext | None, symmetric: bool):
         """The generator's points (caller's frame) fused with the mirror image or held to the
-        scan context."""
+        scan context; ValueError when the generator gave NaN or infinite points (broken
+        weights), rather than passing them on."""
+        if not np.isfinite(predicted).all():
+            raise ValueError(
+                f"the model predicted NaN or infinite points: its weights ({self.path}) are broken"
+            )
         return fuse(cloud, predicted, context) if symmetric else enforce(predicted, cloud, context)
 
     def complete_batch(

@@ -25,6 +25,7 @@ import numpy as np
 from completion.sampling import cell_ifps, ifps, ifps_reference
 
 MIN_POINTS = 32  # below this a partial cloud holds too little of a vehicle to complete
+MAX_COORDINATE = 1e9  # m: farther than any map frame puts a car (UTM northings are below 1e7)
 SAMPLERS = ("cell_ifps", "ifps", "ifps_reference")
 
 
@@ -50,6 +51,9 @@ def check_cloud(points, name: str = "points") -> np.ndarray:
         bad = ~np.isfinite(array).all(axis=1)
         raise ValueError(f"{name} has NaN or infinite coordinates (point {int(np.flatnonzero(bad)[0])})")
     lo, hi = bounds(array)
+    if max(abs(lo).max(), abs(hi).max()) > MAX_COORDINATE:
+        raise ValueError(f"{name} has coordinates up to {max(abs(lo).max(), abs(hi).max()):.3g}: more than "
+                         f"{MAX_COORDINATE:.0e} m from the origin is not a vehicle in metres")  # fmt: skip
     if (hi - lo).max() == 0:
         raise ValueError(f"{name}: all {len(array)} points coincide")
     return array

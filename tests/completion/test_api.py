@@ -105,3 +105,19 @@ def test_the_frozen_cpu_generator_answers_as_the_eager_one(scans):
     with torch.inference_mode():
         eager = completer.generator(tuple(torch.from_numpy(s)[None] for s in scales))[2][0].numpy()
     np.testing.assert_allclose(result.missing, norm.to_caller(eager), atol=1e-4)
+
+
+def test_answers_that_would_be_quietly_wrong_are_errors(scans):
+    import torch
+
+    from completion.pfnet import Generator, PFNetConfig
+
+    partial = scans[0]["partial"].astype(np.float64)
+    with pytest.raises(ValueError, match="not a vehicle in metres"):
+        complete(partial * 1e160)
+    broken = Generator(PFNetConfig(width=0.125))
+    with torch.no_grad():
+        for p in broken.parameters():
+            p.fill_(float("nan"))
+    with pytest.raises(ValueError, match="predicted NaN or infinite points"):
+        Completer(broken, "cell_ifps", {}).complete(partial)
