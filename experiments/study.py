@@ -80,8 +80,15 @@ class StudyConfig:
             bad = [v for v in values if v not in allowed]
             if bad:
                 raise ValueError(f"study {name}: unknown {bad}; choose from {list(allowed)}")
-        if not isinstance(self.symmetric, bool):
-            raise ValueError(f"study symmetric must be true or false, got {self.symmetric!r}")
+        for name in ("symmetric", "record"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"study {name} must be true or false, got {getattr(self, name)!r}")
+        for name in ("situations", "densities", "samplers", "baselines"):
+            values = getattr(self, name)
+            if len(set(values)) != len(values):
+                raise ValueError(
+                    f"study {name} repeats a value: {list(values)} (rows would be counted twice)"
+                )
         if (
             not self.situations
             or not self.densities

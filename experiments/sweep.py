@@ -49,6 +49,10 @@ class SweepConfig:
         for f in fields(self):
             if isinstance(getattr(self, f.name), list):
                 object.__setattr__(self, f.name, tuple(getattr(self, f.name)))
+        for name in ("situations", "seeds", "sensors", "traffic_densities"):
+            values = getattr(self, name)
+            if len(set(values)) != len(values):
+                raise ValueError(f"sweep {name} repeats a value: {list(values)}")
         edges = self.occlusion_levels
         if len(edges) < 2 or any(b <= a for a, b in itertools.pairwise(edges)):
             raise ValueError(f"sweep occlusion_levels must be increasing bin edges, got {list(edges)}")
@@ -70,8 +74,11 @@ class SweepConfig:
             run_id = f"{situation}-seed{seed}-{sensor}" + (
                 f"-traffic{traffic:g}" if situation == "random" else ""
             )
-            if situation != "random" and any(p[0] == run_id for p in out):
-                continue  # traffic density only changes random traffic
+            if any(p[0] == run_id for p in out):
+                if situation != "random":
+                    continue  # traffic density only changes random traffic
+                raise ValueError(f"sweep traffic_densities {list(self.traffic_densities)} name run {run_id} "
+                                 "twice: make them differ in their first six digits")  # fmt: skip
             out.append((run_id, study, situation))
         return out
 

@@ -83,6 +83,14 @@ def test_configs_name_their_mistakes(tmp_path):
     path.write_text("[study\n")
     with pytest.raises(ValueError, match="not a readable TOML file"):
         load_config(path)
+    for text, message in [
+        ('situations = ["following", "following"]', r"study situations repeats a value"),
+        ("densities = [2048, 2048]", r"study densities repeats a value"),
+        ('record = "no"', r"study record must be true or false, got 'no'"),
+    ]:
+        path.write_text(f"[study]\n{text}\n")
+        with pytest.raises(ValueError, match=message):
+            load_config(path)
     path.write_text('[study]\nsituations = ["following"]\ndensities = [2048]\nsamplers = ["cell_ifps"]\n')
     config = load_config(path)
     assert config.situations == ("following",) and config.densities == (2048,)

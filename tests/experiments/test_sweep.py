@@ -86,3 +86,10 @@ def test_sweep_configs_name_their_mistakes(straight, tmp_path):
                               duration=3.0, workers=1), straight / "out")  # fmt: skip
     with pytest.raises(ValueError, match="unknown executor 'dask'"):
         run_sweep(load_sweep(straight / "grid.toml"), tmp_path / "x", executor="dask")
+
+
+def test_grids_that_would_name_one_run_twice_are_refused():
+    with pytest.raises(ValueError, match="sweep seeds repeats a value"):
+        SweepConfig(situations=("random",), seeds=(1, 1))
+    with pytest.raises(ValueError, match="name run random-seed0-hdl64-traffic10 twice"):
+        SweepConfig(situations=("random",), traffic_densities=(10.0, 10.000001))
