@@ -154,11 +154,15 @@ def _scan(args: argparse.Namespace) -> int:
             args.density,
             seed=args.seed,
             caster=args.caster,
+            targets=args.targets,
+            max_distance=args.max_distance,
         )
     except (ValueError, ImportError) as error:
         return _error(error)
     for vid in arrays["targets"]:
         print(f"  {vid:<14} {args.density} points, occlusion {float(arrays[f'{vid}/occlusion']):.2f}")
+    for vid, reason in zip(arrays["skipped"], arrays["skipped_reason"], strict=True):
+        print(f"  {vid:<14} skipped: {reason}")
     try:
         print(f"wrote {save_arrays(arrays, args.out)}")
     except OSError as error:
@@ -443,6 +447,11 @@ def build_parser() -> argparse.ArgumentParser:
     scan.add_argument("--seed", type=int, default=0)
     scan.add_argument("--out", type=Path, required=True, help="the .npz to write")
     scan.add_argument("--caster", choices=CASTERS, default="pybullet", help="ray caster (embree: the extra)")
+    scan.add_argument("--targets", nargs="+", default=None, help="car ids to scan (default: every other car)")
+    scan.add_argument(
+        "--max-distance", type=_non_negative_float, default=120.0,
+        help="metres: farther cars are skipped (default 120, the HDL-64E's range)",
+    )  # fmt: skip
     scan.set_defaults(handler=_scan)
 
     from lidar.dataset import VEHICLE_SETS

@@ -56,3 +56,20 @@ def test_scan_errors_leave_no_file(scene_file, tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["scan", "--scene", str(scene_file), "--sensor", "hdl128", "--out", str(out)])
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["bad.json"]
+
+
+def test_scan_of_random_traffic_writes_the_scannable_cars_and_names_the_others(tmp_path, capsys):
+    path = save_scenario(make_scenario("sumo", "random", seed=11, duration=3.0), tmp_path / "random.json")
+    out = tmp_path / "x.npz"
+    args = ["scan", "--scene", str(path), "--frame", "0", "--density", "2048", "--out", str(out)]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    data = np.load(out, allow_pickle=False)
+    assert len(data["targets"]) >= 1 and len(data["skipped"]) >= 1
+    for vid, reason in zip(data["skipped"], data["skipped_reason"], strict=True):
+        assert f"{vid}" in printed and "skipped" in printed and " m away" in reason
+    far = str(data["skipped"][0])
+    assert main([*args[:-2], "--targets", far, "--out", str(tmp_path / "far.npz")]) == 2
+    assert far in capsys.readouterr().err and not (tmp_path / "far.npz").exists()
+    assert main([*args[:-2], "--targets", "nobody", "--out", str(tmp_path / "n.npz")]) == 2
+    assert "no car ['nobody']" in capsys.readouterr().err
