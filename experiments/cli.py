@@ -577,11 +577,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _stopped(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     if hasattr(signal, "SIGPIPE"):  # `occbench ... | head` ends quietly, as other command-line tools do
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     args = build_parser().parse_args(argv)
-    return args.handler(args)
+    # SIGTERM stops a command as Ctrl-C does: the long commands record what is finished and
+    # take their workers with them (lidar.executors) on the way out
+    previous = signal.signal(signal.SIGTERM, _stopped)
+    try:
+        return args.handler(args)
+    except KeyboardInterrupt:
+        print("occbench: stopped; what was finished is kept, and the same command goes on from there",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

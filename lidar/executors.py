@@ -15,6 +15,7 @@ through it.
 from __future__ import annotations
 
 import os
+import signal
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
@@ -51,10 +52,31 @@ def completed(
         for key, args in jobs:
             yield key, function(*args)
     else:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(function, *args): key for key, args in jobs}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
+        yield from _in_processes(function, jobs, workers)
+
+
+def _ignore_interrupts() -> None:
+    """In a worker: Ctrl-C reaches the whole process group, but stopping is the parent's call."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _in_processes(function, jobs, workers: int) -> Iterator[tuple[Any, Any]]:
+    """The local pool. Whatever stops the caller (Ctrl-C, SIGTERM made KeyboardInterrupt, an
+    error, the caller leaving the loop) ends the workers too: none is left to keep writing."""
+    pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_ignore_interrupts)
+    try:
+        futures = {pool.submit(function, *args): key for key, args in jobs}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+    except BaseException:
+        processes = list((pool._processes or {}).values())  # no public handle on the workers
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.join(timeout=5)
+        raise
+    pool.shutdown()
 
 
 def _on_ray(function, jobs, workers: int, address: str | None) -> Iterator[tuple[Any, Any]]:

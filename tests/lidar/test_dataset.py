@@ -121,3 +121,39 @@ def test_the_sensor_position_is_in_the_vehicle_frame(straight):
         assert SMALL.min_distance - 3 <= distance <= SMALL.max_distance + 3
         # the seen points face the sensor: nearer to it than the car's centre is
         assert np.linalg.norm(partial - sensor, axis=1).mean() < distance
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(tmp_path, sig):
+    import os
+    import shutil
+    import signal
+    import subprocess
+    import time
+
+    command = [shutil.which("occbench") or "occbench", "dataset", "--samples", "400", "--shard-size", "4",
+               "--points", "256", "--workers", "2", "--out", str(tmp_path / "d")]  # fmt: skip
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if (tmp_path / "d" / "manifest.json").exists() and read_manifest(tmp_path / "d")[1]:
+            break
+        time.sleep(0.2)
+    os.killpg(process.pid, getattr(signal, sig))  # as a terminal's Ctrl-C reaches the whole group
+    start = time.monotonic()
+    _, err = process.communicate(timeout=30)
+    assert time.monotonic() - start < 10
+    assert process.returncode == 130 and "stopped" in err and "Traceback" not in err
+    gone = time.monotonic() + 5
+    while time.monotonic() < gone:  # no worker is left writing (nor multiprocessing's tracker)
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    with pytest.raises(ProcessLookupError):
+        os.killpg(process.pid, 0)
+    _, shards = read_manifest(tmp_path / "d")
+    assert sorted(p.name for p in (tmp_path / "d").glob("shard-*.npz")) == [shard_path(tmp_path / "d", s).name
+                                                                          for s in shards]  # fmt: skip
+    assert 0 < len(shards) < 100
