@@ -12,6 +12,7 @@ same settings resumes after the last finished epoch.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Callable
@@ -52,9 +53,25 @@ class TrainConfig:
             raise ValueError(f"unknown sampler {self.sampler!r}; choose from {SAMPLERS}")
         if not 0 < self.val_share < 1:
             raise ValueError(f"val_share must lie in (0, 1), got {self.val_share}")
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            raise ValueError(f"lr must be a finite positive number, got {self.lr}")
+        cores = len(os.sched_getaffinity(0))
+        if self.threads is not None and not 1 <= self.threads <= MAX_THREADS_PER_CORE * cores:
+            raise ValueError(f"threads must lie in 1..{MAX_THREADS_PER_CORE * cores} on this machine's "
+                             f"{cores} cores, got {self.threads} (more slows torch down or crashes it)")  # fmt: skip
+        if self.device is not None and self.device.startswith("cuda") and not torch.cuda.is_available():
+            raise ValueError(f"device {self.device!r} was asked for, but this torch sees no CUDA device")
+        out = Path(self.out)
+        if out.is_dir():
+            raise ValueError(f"cannot write the weights to {out}: it is a folder; name a .safetensors file")
+        if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
+            raise ValueError(f"cannot write the weights to {out}: {out.parent} is not a writable folder")
 
     def summary(self) -> dict:
         return {k: str(v) if isinstance(v, Path) else v for k, v in asdict(self).items()}
+
+
+MAX_THREADS_PER_CORE = 4
 
 
 def checkpoint_path(out: Path) -> Path:

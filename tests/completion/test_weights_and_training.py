@@ -104,3 +104,18 @@ def test_training_writes_weights_resumes_and_refuses_other_runs(tiny_data, tmp_p
     resumed_ckpt = load_weights(checkpoint)[0].state_dict()
     for key in straight_ckpt:
         torch.testing.assert_close(straight_ckpt[key], resumed_ckpt[key], rtol=1e-4, atol=1e-5)
+
+
+def test_training_settings_that_cannot_work_are_refused_before_any_work(tmp_path):
+    base = {"data": tmp_path, "out": tmp_path / "w.safetensors"}
+    for change, message in [
+        ({"threads": 100000}, "threads must lie in 1.."),
+        ({"lr": float("inf")}, "lr must be a finite positive"),
+        ({"out": tmp_path}, "it is a folder"),
+        ({"out": tmp_path / "missing" / "w.safetensors"}, "not a writable folder"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            TrainConfig(**{**base, **change})
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="sees no CUDA device"):
+            TrainConfig(**base, device="cuda")
