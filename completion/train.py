@@ -57,8 +57,11 @@ class TrainConfig:
             raise ValueError(f"lr must be a finite positive number, got {self.lr}")
         cores = len(os.sched_getaffinity(0))
         if self.threads is not None and not 1 <= self.threads <= MAX_THREADS_PER_CORE * cores:
-            raise ValueError(f"threads must lie in 1..{MAX_THREADS_PER_CORE * cores} on this machine's "
-                             f"{cores} cores, got {self.threads} (more slows torch down or crashes it)")  # fmt: skip
+            limit = MAX_THREADS_PER_CORE * cores
+            raise ValueError(
+                f"threads must lie in 1..{limit} on this machine's {cores} cores, got {self.threads} "
+                "(more slows torch down or crashes it)"
+            )
         if self.device is not None and self.device.startswith("cuda") and not torch.cuda.is_available():
             raise ValueError(f"device {self.device!r} was asked for, but this torch sees no CUDA device")
         out = Path(self.out)
