@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -36,7 +37,7 @@ import numpy as np
 from lidar.executors import EXECUTORS, completed
 from lidar.scan_file import save_arrays, written_whole
 from lidar.sensors import PRESETS
-from lidar.targets import Unscannable, target_clouds
+from lidar.targets import MAX_DENSITY, Unscannable, target_clouds
 from lidar.world import CASTERS, open_world
 from scene.model import Actor, Frame
 from scene.vehicle_types import BODY_TYPES, vehicle_dims
@@ -45,6 +46,12 @@ FORMAT = "occbench-dataset-1"
 MANIFEST = "manifest.json"
 VEHICLE_SETS = ("procedural", "builtin")
 MAX_TRIES = 20  # draws per sample before giving up (never reached in practice)
+MAX_GT_POINTS = 1_000_000
+
+
+def sample_bytes(config: DatasetConfig) -> int:
+    """About how many bytes one sample takes on disk (float32 clouds, the visibility mask)."""
+    return 12 * config.points + 13 * config.gt_points + 256
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,12 @@ class DatasetConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"dataset {name} must be a positive integer, got {value!r}")
+        if self.points > MAX_DENSITY:
+            raise ValueError(
+                f"dataset points must be at most {MAX_DENSITY} (a window scan's limit), got {self.points}"
+            )
+        if self.gt_points > MAX_GT_POINTS:
+            raise ValueError(f"dataset gt_points must be at most {MAX_GT_POINTS}, got {self.gt_points}")
         if not 0 < self.min_distance <= self.max_distance:
             raise ValueError(f"dataset distances must satisfy 0 < min <= max, got "
                              f"{self.min_distance} and {self.max_distance}")  # fmt: skip
@@ -216,6 +229,11 @@ def make_dataset(
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; choose from {EXECUTORS}")
     out = Path(out).resolve()
+    need = config.samples * sample_bytes(config)
+    free = shutil.disk_usage(next(p for p in (out, *out.parents) if p.exists())).free
+    if need > free:
+        raise ValueError(f"{config.samples} samples need about {need / 1e9:.3g} GB; "
+                         f"{out} has {free / 1e9:.3g} GB free")  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     done: set[int] = set()
     if (out / MANIFEST).exists():

@@ -34,6 +34,7 @@ from scene.model import Actor, Frame
 
 DENSITIES = (2048, 4048, 6048, 8048, 10048)
 MAX_WINDOW_RAYS = 4_000_000
+MAX_DENSITY = MAX_WINDOW_RAYS // 8  # points a window scan can be asked for (a target fills part of it)
 NO_HIT_RAYS = 200_000  # a window this finely scanned without one hit holds nothing to find
 CONTEXT_MARGIN = 1.0  # m added around the target's box for the context rays
 
@@ -100,6 +101,9 @@ def target_clouds(
         raise ValueError(f"no target {actor_id!r} in the frame; its other actors are {sorted(targets)}")
     if isinstance(density, bool) or not isinstance(density, (int, np.integer)) or density < 1:
         raise ValueError(f"density must be a positive integer, got {density!r}")
+    if density > MAX_DENSITY:
+        raise ValueError(f"density {density} is more than a window scan can give (at most {MAX_DENSITY} "
+                         f"points: it stops at {MAX_WINDOW_RAYS} rays)")  # fmt: skip
     actor = targets[actor_id]
     world.set_frame(frame, exclude=(frame.ego.id,))
     origin = sensor_origin(frame, sensor)

@@ -157,3 +157,11 @@ def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(t
     assert sorted(p.name for p in (tmp_path / "d").glob("shard-*.npz")) == [shard_path(tmp_path / "d", s).name
                                                                           for s in shards]  # fmt: skip
     assert 0 < len(shards) < 100
+
+
+def test_what_a_dataset_cannot_be_is_said_before_any_work(tmp_path):
+    with pytest.raises(ValueError, match="dataset points must be at most"):
+        DatasetConfig(samples=1, points=1_000_000_000)
+    with pytest.raises(ValueError, match=r"need about .* GB; .* GB free"):
+        make_dataset(DatasetConfig(samples=1_000_000_000_000), tmp_path / "huge")
+    assert not (tmp_path / "huge").exists()

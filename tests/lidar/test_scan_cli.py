@@ -73,3 +73,9 @@ def test_scan_of_random_traffic_writes_the_scannable_cars_and_names_the_others(t
     assert far in capsys.readouterr().err and not (tmp_path / "far.npz").exists()
     assert main([*args[:-2], "--targets", "nobody", "--out", str(tmp_path / "n.npz")]) == 2
     assert "no car ['nobody']" in capsys.readouterr().err
+
+
+def test_a_density_no_window_scan_can_give_is_refused_at_once(scene_file, tmp_path, capsys):
+    out = tmp_path / "x.npz"
+    assert main(["scan", "--scene", str(scene_file), "--density", "1000000000", "--out", str(out)]) == 2
+    assert "more than a window scan can give" in capsys.readouterr().err and not out.exists()
