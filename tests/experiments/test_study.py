@@ -86,7 +86,6 @@ def test_configs_name_their_mistakes(tmp_path):
     for text, message in [
         ('situations = ["following", "following"]', r"study situations repeats a value"),
         ("densities = [2048, 2048]", r"study densities repeats a value"),
-        ('record = "no"', r"study record must be true or false, got 'no'"),
     ]:
         path.write_text(f"[study]\n{text}\n")
         with pytest.raises(ValueError, match=message):
@@ -116,3 +115,25 @@ def test_run_command_prints_where_the_report_is(tmp_path, capsys):
     config.write_text("[study]\nsensor = 'hdl128'\n")
     assert main(["run", "--config", str(config)]) == 2
     assert "study sensor: unknown ['hdl128']" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('frame = "first"', r"frame = 'first' is not an integer"),
+        ('densities = [2048, "x"]', r"densities = \[2048, 'x'\] is not a list of integers"),
+        ('record = "no"', r"record = 'no' is not true or false"),
+    ],
+)
+def test_values_of_the_wrong_type_are_named_before_any_work(tmp_path, text, message):
+    path = tmp_path / "study.toml"
+    path.write_text(f"[study]\n{text}\n")
+    with pytest.raises(ValueError, match=message):
+        load_config(path)
+
+
+def test_a_config_that_is_not_utf8_is_named(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_bytes(b"[study]\nsituations = ['\xff']\n")
+    with pytest.raises(ValueError, match=r"study\.toml: not a readable TOML file"):
+        load_config(path)
