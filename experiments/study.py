@@ -80,6 +80,8 @@ class StudyConfig:
             bad = [v for v in values if v not in allowed]
             if bad:
                 raise ValueError(f"study {name}: unknown {bad}; choose from {list(allowed)}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2**31:
+            raise ValueError(f"study seed must be an integer from 0 to 2**31 - 1, got {self.seed!r}")
         for name in ("symmetric", "record"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"study {name} must be true or false, got {getattr(self, name)!r}")

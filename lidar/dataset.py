@@ -72,6 +72,8 @@ class DatasetConfig:
     caster: str = "pybullet"
 
     def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2**63:
+            raise ValueError(f"dataset seed must be an integer from 0 to 2**63 - 1, got {self.seed!r}")
         for name in ("samples", "shard_size", "points", "gt_points"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -229,6 +231,7 @@ def make_dataset(
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; choose from {EXECUTORS}")
     out = Path(out).resolve()
+    fresh = not out.exists()
     need = config.samples * sample_bytes(config)
     free = shutil.disk_usage(next(p for p in (out, *out.parents) if p.exists())).free
     if need > free:
@@ -254,10 +257,15 @@ def make_dataset(
     todo = [s for s in range(config.shards) if s not in done]
     made = 0
     jobs = [(shard, (config, out, shard)) for shard in todo]
-    for shard, count in completed(_make_shard, jobs, workers=workers, executor=executor, address=address):
-        made += count
-        done.add(shard)
-        _write_manifest(out, config, sorted(done))
-        if progress:
-            progress(count)
+    try:
+        for shard, count in completed(_make_shard, jobs, workers=workers, executor=executor, address=address):
+            made += count
+            done.add(shard)
+            _write_manifest(out, config, sorted(done))
+            if progress:
+                progress(count)
+    except BaseException:
+        if fresh and not done:  # nothing to resume: leave no folder that would refuse the fixed rerun
+            shutil.rmtree(out, ignore_errors=True)
+        raise
     return made

@@ -6,6 +6,7 @@ from scene.model import RoadParams, Scenario
 from scene.situations import SITUATIONS, random_traffic
 
 BACKENDS = ("sumo", "highway")
+MAX_SEED = 2**31 - 1  # SUMO takes a 32-bit signed seed
 
 
 def make_scenario(
@@ -29,6 +30,10 @@ def make_scenario(
         raise ValueError(f"unknown backend {backend!r}; choose from {list(BACKENDS)}")
     if situation != "random" and situation not in SITUATIONS:
         raise ValueError(f"unknown situation {situation!r}; choose from {[*SITUATIONS, 'random']}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise ValueError(
+            f"seed must be an integer from 0 to {MAX_SEED} (SUMO's and highway-env's range), got {seed!r}"
+        )
     info = {"situation": situation}
     if backend == "highway":
         from scene.highway_backend import run_highway

@@ -165,3 +165,11 @@ def test_what_a_dataset_cannot_be_is_said_before_any_work(tmp_path):
     with pytest.raises(ValueError, match=r"need about .* GB; .* GB free"):
         make_dataset(DatasetConfig(samples=1_000_000_000_000), tmp_path / "huge")
     assert not (tmp_path / "huge").exists()
+
+
+def test_a_failed_start_leaves_nothing_that_blocks_the_fixed_rerun(tmp_path, capsys):
+    out = tmp_path / "d"
+    assert main(["dataset", "--samples", "2", "--seed", "-1", "--out", str(out)]) == 2
+    assert "dataset seed must be an integer from 0" in capsys.readouterr().err and not out.exists()
+    args = ["dataset", "--samples", "2", "--shard-size", "2", "--points", "256", "--workers", "1"]
+    assert main([*args, "--seed", "0", "--out", str(out)]) == 0

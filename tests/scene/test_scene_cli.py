@@ -34,3 +34,9 @@ def test_console_script_runs_a_scene(tmp_path):
     )
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr and "ego" in done.stdout
+
+
+def test_a_seed_outside_the_simulators_range_is_a_one_line_error(tmp_path, capsys):
+    assert main(["scene", "--seed", "99999999999999", "--out", str(tmp_path / "s.json")]) == 2
+    assert "seed must be an integer from 0 to 2147483647" in capsys.readouterr().err
+    assert not (tmp_path / "s.json").exists()
