@@ -45,9 +45,13 @@ def _read_pcd(path: Path) -> np.ndarray:
     counts = [int(v) for v in header.get("COUNT", ["1"] * len(fields))]
     points = int(header.get("POINTS", [0])[0]) if "POINTS" in header else (
         int(header["WIDTH"][0]) * int(header.get("HEIGHT", ["1"])[0]))  # fmt: skip
+    if points <= 0:
+        raise ValueError(f"its header says {points} points")
     data = header["DATA"][0].lower()
     if data == "ascii":
         table = np.loadtxt(raw[offset:].decode("ascii").splitlines(), ndmin=2)
+        if len(table) != points:
+            raise ValueError(f"its header says {points} points, the file holds {len(table)}")
         columns = np.cumsum([0, *counts])
         return np.stack([table[:, columns[fields.index(a)]] for a in "xyz"], axis=1)
     if data != "binary":
@@ -75,6 +79,8 @@ def read_cloud(path: str | Path) -> np.ndarray:
         raise ValueError(f"{path}: the file is empty")
     try:
         if suffix == ".npy":
+            if path.read_bytes()[:6] != b"\x93NUMPY":  # numpy's own error would suggest allow_pickle
+                raise ValueError("it is not a numpy .npy file (no .npy header)")
             array = np.load(path, allow_pickle=False)
             if array.ndim != 2 or array.shape[1] < 3 or not np.issubdtype(array.dtype, np.number):
                 raise ValueError(f"expected an (n, 3) numeric array, got {array.dtype} {array.shape}")

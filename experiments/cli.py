@@ -226,6 +226,8 @@ def _complete(args: argparse.Namespace) -> int:
 
     if not args.out.parent.is_dir():
         return _error(f"cannot write {args.out}: its folder does not exist")
+    if not np.isfinite(args.yaw):
+        return _error(f"--yaw must be a finite angle in radians, got {args.yaw}")
     try:
         points = read_cloud(args.input)
         c, s = np.cos(args.yaw), np.sin(args.yaw)

@@ -70,3 +70,20 @@ def test_map_coordinates_come_back_to_the_last_digit(tmp_path, suffix):
     back = read_cloud(tmp_path / f"car{suffix}")
     np.testing.assert_array_equal(back, car)
     assert len(np.unique(back[:, 1])) == 2048
+
+
+def test_files_that_lie_about_themselves_are_named(tmp_path):
+    png = tmp_path / "car.npy"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(100))
+    with pytest.raises(ValueError, match=r"not a numpy \.npy file") as error:
+        read_cloud(png)
+    assert "allow_pickle" not in str(error.value)
+    head = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+    for points, message in (
+        ("0", "says 0 points"),
+        ("-5", "says -5 points"),
+        ("3", "says 3 points, the file holds 2"),
+    ):
+        (tmp_path / "c.pcd").write_text(f"{head}POINTS {points}\nDATA ascii\n1 2 3\n4 5 6\n")
+        with pytest.raises(ValueError, match=message):
+            read_cloud(tmp_path / "c.pcd")

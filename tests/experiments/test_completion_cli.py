@@ -97,3 +97,12 @@ def test_train_command_writes_weights_that_complete(tmp_path, capsys):
     )
     assert np.load(tmp_path / "c.npy").shape == (2048 + 512, 3)
     assert main([*args[:-1], str(tmp_path / "missing" / "w.safetensors")]) == 2
+
+
+def test_a_yaw_that_is_not_a_number_is_named(tmp_path, capsys):
+    np.save(tmp_path / "car.npy", np.random.default_rng(0).normal(size=(100, 3)))
+    assert (
+        main(["complete", str(tmp_path / "car.npy"), "--out", str(tmp_path / "o.npy"), "--yaw", "nan"]) == 2
+    )
+    err = capsys.readouterr().err
+    assert "--yaw must be a finite angle" in err and "points" not in err
