@@ -266,7 +266,8 @@ def _run(args: argparse.Namespace) -> int:
             bar_format="{l_bar}{bar}| {n:.1f}/{total} [{elapsed}<{remaining}]",
             file=sys.stderr,
         ) as bar:
-            report = run_study(config, out, progress=bar.update)
+            # fractional steps (1 / targets) add up to a hair past the total in floating point
+            report = run_study(config, out, progress=lambda step: bar.update(min(step, bar.total - bar.n)))
     except ValueError as error:
         return _error(error)
     except OSError as error:

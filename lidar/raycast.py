@@ -2,11 +2,31 @@
 
 from __future__ import annotations
 
+import os
+import sys
+
 import numpy as np
 
 # pybullet's MAX_RAY_INTERSECTION_BATCH_SIZE is 16384, but a batch of exactly 16384 returns
 # nothing for numpy input (design.md): stay one below.
 BATCH = 16383
+
+
+def pybullet_module():
+    """pybullet, imported without the build banner it prints on stderr (it lands inside the
+    long commands' progress bars)."""
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    sys.stderr.flush()
+    saved, quiet = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(quiet, 2)
+        import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(quiet)
+    return pybullet
 
 
 def cast_rays(client: int, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -15,7 +35,7 @@ def cast_rays(client: int, starts: np.ndarray, ends: np.ndarray) -> tuple[np.nda
     Returns (body, fraction): (n,) int64 body ids (-1: no hit) and (n,) float64 fractions of the
     segment at the hit (1 where none).
     """
-    import pybullet as p
+    p = pybullet_module()
 
     starts = np.ascontiguousarray(starts, dtype=np.float64)
     ends = np.ascontiguousarray(ends, dtype=np.float64)

@@ -16,7 +16,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from lidar.raycast import cast_rays
+from lidar.raycast import cast_rays, pybullet_module
 from scene.model import Actor, Frame
 
 MAX_VERTICES = 131072  # pybullet's limit for one mesh shape
@@ -52,7 +52,7 @@ class World:
     """A pybullet DIRECT world; `labels[body_id]` is the actor id ("ground" for the ground)."""
 
     def __init__(self) -> None:
-        import pybullet as p
+        p = pybullet_module()
 
         self._p = p
         self.client = p.connect(p.DIRECT)

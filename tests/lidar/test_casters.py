@@ -68,3 +68,12 @@ def test_a_window_scan_returns_what_the_revolution_returns_on_targets(overtaking
 def test_unknown_caster_is_named():
     with pytest.raises(ValueError, match="unknown ray caster 'optix'"):
         open_world("optix")
+
+
+def test_pybullet_s_build_banner_stays_out_of_the_output():
+    import subprocess
+    import sys
+
+    code = "from lidar.world import World\nwith World() as w: print('ready')"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd="/")
+    assert done.stdout.strip() == "ready" and "pybullet build time" not in done.stderr

@@ -40,3 +40,8 @@ def test_a_seed_outside_the_simulators_range_is_a_one_line_error(tmp_path, capsy
     assert main(["scene", "--seed", "99999999999999", "--out", str(tmp_path / "s.json")]) == 2
     assert "seed must be an integer from 0 to 2147483647" in capsys.readouterr().err
     assert not (tmp_path / "s.json").exists()
+
+
+def test_a_scene_file_is_readable_like_every_other_output(tmp_path):
+    assert main(["scene", "--duration", "1", "--out", str(tmp_path / "s.json")]) == 0
+    assert (tmp_path / "s.json").stat().st_mode & 0o777 == 0o644
