@@ -8,6 +8,16 @@
 This package imports none of scene, lidar or experiments, so it serves real scans as well.
 """
 
-from completion.api import METHODS, Completer, CompletionResult, complete
+from completion.methods import METHODS
 
 __all__ = ["METHODS", "Completer", "CompletionResult", "complete"]
+
+
+def __getattr__(name: str):
+    """The API is imported on first use: its torch takes seconds to load, and a command such
+    as `occbench --help` or a script that only samples points needs none of it."""
+    if name in ("Completer", "CompletionResult", "complete"):
+        from completion import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'completion' has no attribute {name!r}")

@@ -27,13 +27,12 @@ import torch
 from completion import baselines
 from completion.consistency import ScanContext, enforce
 from completion.inputs import SAMPLERS, Normalisation, check_cloud, input_scales
+from completion.methods import DEFAULT_METHOD, METHODS
 from completion.pfnet import Generator, fused_for_inference
 from completion.symmetric import fuse
 from completion.weights import load_weights
 
 DEFAULT_WEIGHTS = Path(__file__).parent / "pretrained" / "pfnet_default.safetensors"
-METHODS = ("symmetric", "pfnet", *baselines.BASELINES)
-DEFAULT_METHOD = "symmetric"
 
 
 @dataclass(frozen=True, eq=False)

@@ -116,3 +116,4 @@ def box_surface(n: int, *, seed: int = 0, size: tuple[float, float, float] = (4.
 
 
 SHAPES = {"car_scan": car_scan, "box_surface": box_surface}
+SIZES = (2048, 4048, 6048, 8048, 10048, 100000)  # points: the paper's five densities and a large scan

@@ -340,8 +340,7 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from experiments.benchmark_clouds import SHAPES
-    from experiments.sampling_benchmark import SIZES
+    from experiments.benchmark_clouds import SHAPES, SIZES
 
     parser = argparse.ArgumentParser(prog="occbench", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -509,7 +508,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--out", type=Path, required=True, help="the weights file (.safetensors)")
     train.set_defaults(handler=_train)
 
-    from completion.api import DEFAULT_METHOD, METHODS
+    from completion.methods import DEFAULT_METHOD, METHODS
 
     complete = commands.add_parser(
         "complete",

@@ -22,11 +22,10 @@ from scipy.spatial import cKDTree
 
 from completion.atomic import written_whole
 from completion.sampling import cell_ifps, fps_kernel, ifps, ifps_reference
-from experiments.benchmark_clouds import SHAPES
+from experiments.benchmark_clouds import SHAPES, SIZES
 from experiments.pinning import one_core
 from experiments.provenance import package_versions
 
-SIZES = (2048, 4048, 6048, 8048, 10048, 100000)
 STAGES = (1024, 512)
 
 # A method is prepared once per cloud (work that is not sampling: wrapping the array for a

@@ -12,7 +12,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import torch
 
 
 def ifps_reference(points: Any, k: int, *, ran: bool = True) -> np.ndarray:
@@ -25,6 +24,8 @@ def ifps_reference(points: Any, k: int, *, ran: bool = True) -> np.ndarray:
     Returns int64 indices (k,) or (b, k). PF-Net's quirks are kept: a point farther than 1e5
     units from every sample never lowers its initial distance of 1e10.
     """
+    import torch  # only here: the samplers and the CLI load without it
+
     xyz = points if isinstance(points, torch.Tensor) else torch.from_numpy(np.asarray(points))
     single = xyz.dim() == 2
     if single:

@@ -121,3 +121,10 @@ def test_answers_that_would_be_quietly_wrong_are_errors(scans):
             p.fill_(float("nan"))
     with pytest.raises(ValueError, match="predicted NaN or infinite points"):
         Completer(broken, "cell_ifps", {}).complete(partial)
+
+
+def test_the_method_names_match_the_methods():
+    from completion import baselines, methods
+
+    assert tuple(baselines.BASELINES) == methods.BASELINE_NAMES
+    assert methods.DEFAULT_METHOD in methods.METHODS and completion.METHODS == methods.METHODS

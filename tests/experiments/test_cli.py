@@ -36,3 +36,16 @@ def test_console_script_is_installed():
     assert script, "the occbench console script is not on PATH"
     done = subprocess.run([script, "bench", "sampling", "--help"], capture_output=True, text=True)
     assert done.returncode == 0 and "--repeats" in done.stdout
+
+
+def test_the_command_line_loads_nothing_heavy_before_a_command_needs_it():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom experiments.cli import build_parser\nbuild_parser()\n"
+        "heavy = ('torch', 'pybullet', 'trimesh', 'rerun', 'scipy.spatial')\n"
+        "print(sorted(m for m in heavy if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd="/")
+    assert done.stdout.strip() == "[]", done.stderr
