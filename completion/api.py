@@ -88,11 +88,19 @@ class Completer:
             return None
         example = tuple(torch.zeros(1, s, 3) for s in self.config.scales)
         try:
-            with warnings.catch_warnings(), torch.inference_mode():  # torch.jit warns it is deprecated
-                warnings.simplefilter("ignore")
+            with warnings.catch_warnings(), torch.inference_mode():
+                # torch.jit warns that it is deprecated, on every call: that one warning only
+                warnings.filterwarnings("ignore", category=DeprecationWarning)
+                warnings.filterwarnings("ignore", message=".*deprecated.*")
                 traced = torch.jit.trace(self.generator, (example,), check_trace=False)
                 return torch.jit.optimize_for_inference(torch.jit.freeze(traced.eval()))
-        except Exception:  # any failure of the optimisation leaves the eager path
+        except Exception as error:  # any failure of the optimisation leaves the eager path
+            warnings.warn(
+                f"the generator could not be frozen for the CPU ({type(error).__name__}: {error}); "
+                "the eager model answers, about 30% slower",
+                RuntimeWarning,
+                stacklevel=3,
+            )
             return None
 
     def _forward(self, scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:

@@ -128,3 +128,16 @@ def test_the_method_names_match_the_methods():
 
     assert tuple(baselines.BASELINES) == methods.BASELINE_NAMES
     assert methods.DEFAULT_METHOD in methods.METHODS and completion.METHODS == methods.METHODS
+
+
+def test_a_generator_that_cannot_be_frozen_says_so_and_still_answers(scans, monkeypatch):
+    import torch
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no tracing here")
+
+    monkeypatch.setattr(torch.jit, "trace", broken)
+    with pytest.warns(RuntimeWarning, match="could not be frozen for the CPU .*no tracing here"):
+        completer = Completer.from_pretrained()
+    assert completer._model is completer.generator
+    assert completer.complete(scans[0]["partial"]).missing.shape == (512, 3)
