@@ -30,6 +30,7 @@ from scipy.spatial import cKDTree
 GROUND_TOLERANCE = 0.05  # m below the ground still taken as on it (range noise, a tilted road)
 FREE_MARGIN = 0.15  # m a ray must pass beyond a point to clear it (range noise, thin parts)
 NEIGHBOUR_RAYS = 3  # the rays nearest a point's direction that must all have passed it
+GRAZING = 0.3  # a side seen at less than atan(0.3) = 17 degrees from edge-on is not seen whole
 EXTENT_MARGIN = 0.03  # m past the visible extent still taken as inside it (rounded corners)
 OCCLUDER_HEIGHT = 0.3  # m above the ground (or the partial's bottom) a return must be to occlude
 MAX_ANGLE = 0.03  # rad: rays farther from a point's direction say nothing of it (1.7 deg, a ring gap)
@@ -127,8 +128,11 @@ def known_extent(partial: np.ndarray, context: ScanContext) -> tuple[np.ndarray,
         return lo, hi
     p_lo, p_hi = partial.min(axis=0), partial.max(axis=0)
     outside = (context.sensor < p_lo) | (context.sensor > p_hi)
+    offset = np.abs(context.sensor[:2] - (p_lo[:2] + p_hi[:2]) / 2)
     for seen, bounded in ((1, 0), (0, 1)):  # a side seen whole bounds the other axis
-        if outside[seen]:
+        # ... unless it is seen at a grazing angle, where the rounded corner at its far end
+        # hides the last part of it
+        if outside[seen] and offset[seen] > GRAZING * offset[bounded]:
             lo[bounded], hi[bounded] = p_lo[bounded], p_hi[bounded]
     if context.sensor[2] > p_hi[2]:  # the roof is seen from above
         hi[2] = p_hi[2]

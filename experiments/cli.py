@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -584,8 +585,6 @@ def _stopped(signum, frame) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    if hasattr(signal, "SIGPIPE"):  # `occbench ... | head` ends quietly, as other command-line tools do
-        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     args = build_parser().parse_args(argv)
     # SIGTERM stops a command as Ctrl-C does: the long commands record what is finished and
     # take their workers with them (lidar.executors) on the way out
@@ -596,6 +595,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("occbench: stopped; what was finished is kept, and the same command goes on from there",
               file=sys.stderr)  # fmt: skip
         return 130
+    except BrokenPipeError:
+        # `occbench ... | head` ends quietly, as other command-line tools do. (Letting SIGPIPE
+        # end the process would also end it when a worker or multiprocessing's tracker dies.)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     finally:
         signal.signal(signal.SIGTERM, previous)
 

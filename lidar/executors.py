@@ -56,8 +56,11 @@ def completed(
 
 
 def _ignore_interrupts() -> None:
-    """In a worker: Ctrl-C reaches the whole process group, but stopping is the parent's call."""
+    """In a worker: Ctrl-C (or a SIGTERM sent to the process group) reaches every process, but
+    stopping is the parent's call. A worker that died first would leave the parent writing
+    into a closed pipe, and `occbench` lets SIGPIPE end a process (for `| head`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def _in_processes(function, jobs, workers: int) -> Iterator[tuple[Any, Any]]:
@@ -72,7 +75,7 @@ def _in_processes(function, jobs, workers: int) -> Iterator[tuple[Any, Any]]:
         processes = list((pool._processes or {}).values())  # no public handle on the workers
         pool.shutdown(wait=False, cancel_futures=True)
         for process in processes:
-            process.terminate()
+            process.kill()  # they ignore SIGTERM; a shard half-written is a temporary file
         for process in processes:
             process.join(timeout=5)
         raise

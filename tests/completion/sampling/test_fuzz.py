@@ -39,6 +39,13 @@ def clouds(draw):
     return points
 
 
+def too_far(points) -> bool:
+    """Whether squared distances across the cloud overflow its dtype (the samplers refuse it)."""
+    wide = points.astype(np.float64)
+    span = float((wide.max(axis=0) - wide.min(axis=0)).max())
+    return 3.0 * span * span > float(np.finfo(points.dtype).max)
+
+
 def assert_valid(indices, n, k):
     assert indices.dtype == np.int64 and indices.shape == (k,)
     assert len(np.unique(indices)) == k
@@ -50,17 +57,21 @@ def assert_valid(indices, n, k):
 def test_ifps_and_cell_ifps_always_give_k_distinct_indices(points, data):
     n = len(points)
     k = data.draw(st.integers(1, n))
-    assert_valid(ifps(points, k, start=data.draw(st.integers(0, n - 1))), n, k)
+    start = data.draw(st.integers(0, n - 1))
+    if too_far(points):
+        with pytest.raises(ValueError, match="too far for squared distances"):
+            ifps(points, k, start=start)
+    else:
+        assert_valid(ifps(points, k, start=start), n, k)
     fill = data.draw(st.sampled_from([1.0, 0.9, 0.5, 0.01]))
     rep = data.draw(st.sampled_from(["centre", "centroid"]))
     try:
         got = cell_ifps(points, k, fill=fill, representative=rep, seed=data.draw(st.integers(0, 3)))
-    except ValueError as error:  # only a spread beyond the dtype's range is refused
-        assert "overflows its precision" in str(error)
-        with np.errstate(over="ignore"):
-            spread = points.max(axis=0) - points.min(axis=0)
-        assert not np.isfinite(spread).all()
+    except ValueError as error:  # only a spread beyond what the dtype's squares hold is refused
+        assert "overflows its precision" in str(error) or "too far for squared distances" in str(error)
+        assert too_far(points)
         return
+    assert not too_far(points)
     assert_valid(got, n, k)
 
 
@@ -70,7 +81,12 @@ def test_cell_sample_gives_distinct_valid_indices_or_a_clear_error(points, size)
     try:
         got = cell_sample(points, size)
     except ValueError as error:
-        assert "too small for the cloud's extent" in str(error) or "overflows its precision" in str(error)
+        message = str(error)
+        assert (
+            "too small for the cloud's extent" in message
+            or "overflows its precision" in message
+            or ("too far for squared distances" in message and too_far(points))
+        )
         return
     assert len(np.unique(got)) == len(got) >= 1
     assert got.max() < len(points)
@@ -79,10 +95,8 @@ def test_cell_sample_gives_distinct_valid_indices_or_a_clear_error(points, size)
 @SETTINGS
 @given(points=clouds(), data=st.data())
 def test_ifps_matches_the_reference_on_fuzzed_clouds(points, data, reference):
-    with np.errstate(over="ignore"):
-        squares_overflow = not np.isfinite(points.astype(np.float64) ** 2).all()
-    if squares_overflow:
-        return  # overflow to inf makes many exact ties; covered by the test above
+    if too_far(points):
+        return  # refused, as the test above holds
     k = data.draw(st.integers(1, min(len(points), 40)))
     np.testing.assert_array_equal(ifps(points, k), reference.ifps(points, k))
 
@@ -120,7 +134,14 @@ def test_native_entry_points_never_crash(n, k, start, threads, size, shift, fill
 def test_extreme_magnitudes(dtype):
     big = np.finfo(dtype).max / 2
     points = np.array([[-big, 0, 0], [big, 0, 0], [0, big, 0], [0, 0, -big], [1, 1, 1]], dtype=dtype)
-    assert_valid(ifps(points, 5), 5, 5)
-    assert_valid(cell_ifps(points, 3), 5, 3)
+    for sample in (lambda: ifps(points, 5), lambda: cell_ifps(points, 3)):
+        with pytest.raises(ValueError, match="too far for squared distances"):  # not the first indices
+            sample()
+    largest = np.sqrt(np.finfo(dtype).max / 3) / 2.2  # nearly the widest cloud whose squares fit
+    fits = np.array(
+        [[-largest, 0, 0], [largest, 0, 0], [0, largest, 0], [0, 0, -largest], [1, 1, 1]], dtype=dtype
+    )
+    assert_valid(ifps(fits, 5), 5, 5)
+    assert_valid(cell_ifps(fits, 3), 5, 3)
     tiny = np.random.default_rng(0).random((100, 3)).astype(dtype) * np.finfo(dtype).tiny
     assert_valid(cell_ifps(tiny, 40), 100, 40)
