@@ -141,3 +141,15 @@ def test_a_generator_that_cannot_be_frozen_says_so_and_still_answers(scans, monk
         completer = Completer.from_pretrained()
     assert completer._model is completer.generator
     assert completer.complete(scans[0]["partial"]).missing.shape == (512, 3)
+
+
+def test_a_batch_with_scan_contexts_gives_what_single_calls_give(scans, completer):
+    clouds = [s["partial"].astype(np.float64) for s in scans[:3]]
+    contexts = [{"sensor": s["sensor_position"], "ground": 0.0} for s in scans[:3]]
+    batch = completer.complete_batch(clouds, symmetric=True, contexts=contexts)
+    for cloud, context, result in zip(clouds, contexts, batch, strict=True):
+        single = completer.complete(cloud, symmetric=True, **context)
+        np.testing.assert_allclose(result.missing, single.missing, atol=1e-4)
+        assert result.method == "symmetric" and result.missing[:, 2].min() >= 0.0
+    with pytest.raises(ValueError, match="contexts has 1 entries for 3 clouds"):
+        completer.complete_batch(clouds, contexts=contexts[:1])
