@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import signal
 import sys
 import time
@@ -330,12 +331,29 @@ def _view(args: argparse.Namespace) -> int:
     target = args.target / "recording.rrd" if args.target.is_dir() else args.target
     if not target.is_file():
         return _error(f"no recording at {target}")
+    if target.stat().st_size == 0:
+        return _error(f"{target} is empty: not a recording")
+    # the rerun command installed with rerun-sdk, beside this Python, or on PATH
+    beside = Path(sys.executable).with_name("rerun")
+    rerun = str(beside) if beside.is_file() else shutil.which("rerun")
+    if rerun is None:
+        return _error("the rerun command is missing: pip install rerun-sdk (it comes with occbench)")
     if args.check:
-        done = subprocess.run(["rerun", "rrd", "verify", str(target)], capture_output=True, text=True)
+        done = subprocess.run([rerun, "rrd", "verify", str(target)], capture_output=True, text=True)
         print(done.stdout + done.stderr, end="")
-        return 0 if done.returncode == 0 else 2
+        if done.returncode != 0:
+            return 2
+        listing = subprocess.run([rerun, "rrd", "print", str(target)], capture_output=True, text=True)
+        logged = [
+            line
+            for line in listing.stdout.splitlines()
+            if " - data columns: " in line and " - /__" not in line
+        ]
+        if not logged:  # verify accepts a file that holds nothing but the recording's properties
+            return _error(f"{target} holds no logged data")
+        return 0
     try:
-        return subprocess.call(["rerun", str(target)])
+        return subprocess.call([rerun, str(target)])
     except OSError as error:
         return _error(f"cannot start the Rerun viewer ({error})")
 

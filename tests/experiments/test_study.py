@@ -137,3 +137,21 @@ def test_a_config_that_is_not_utf8_is_named(tmp_path):
     path.write_bytes(b"[study]\nsituations = ['\xff']\n")
     with pytest.raises(ValueError, match=r"study\.toml: not a readable TOML file"):
         load_config(path)
+
+
+def test_view_check_refuses_empty_cut_and_dataless_recordings(run, tmp_path, capsys):
+    import rerun as rr
+
+    empty = tmp_path / "empty.rrd"
+    empty.write_bytes(b"")
+    assert main(["view", str(empty), "--check"]) == 2
+    assert "is empty: not a recording" in capsys.readouterr().err
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes((run / "recording.rrd").read_bytes()[:2000])  # a run interrupted while writing
+    assert main(["view", str(cut), "--check"]) == 2
+    blank = tmp_path / "blank.rrd"
+    stream = rr.RecordingStream("occbench-test")
+    stream.save(str(blank))
+    stream.disconnect()
+    assert main(["view", str(blank), "--check"]) == 2
+    assert "holds no logged data" in capsys.readouterr().err
