@@ -100,6 +100,9 @@ def _non_negative_float(text: str) -> float:
     return value
 
 
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")  # what matplotlib writes from the name
+
+
 def _scene(args: argparse.Namespace) -> int:
     from scene.generate import make_scenario
     from scene.plot import plot_top_view
@@ -108,6 +111,8 @@ def _scene(args: argparse.Namespace) -> int:
     for target in (args.out, args.plot):
         if target is not None and not target.parent.is_dir():
             return _error(f"cannot write {target}: its folder does not exist")
+    if args.plot is not None and args.plot.suffix.lower() not in PLOT_SUFFIXES:
+        return _error(f"--plot {args.plot}: name a picture file ending in one of {', '.join(PLOT_SUFFIXES)}")
     try:
         scenario = make_scenario(args.backend, args.situation, seed=args.seed, duration=args.duration)
     except ValueError as error:

@@ -45,3 +45,10 @@ def test_a_seed_outside_the_simulators_range_is_a_one_line_error(tmp_path, capsy
 def test_a_scene_file_is_readable_like_every_other_output(tmp_path):
     assert main(["scene", "--duration", "1", "--out", str(tmp_path / "s.json")]) == 0
     assert (tmp_path / "s.json").stat().st_mode & 0o777 == 0o644
+
+
+def test_a_plot_name_matplotlib_cannot_write_is_refused_before_the_simulation(tmp_path, capsys):
+    for name in ("x.txt", "plotnoext"):
+        assert main(["scene", "--plot", str(tmp_path / name), "--out", str(tmp_path / "s.json")]) == 2
+        assert "name a picture file ending in one of .png" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
