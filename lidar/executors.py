@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
@@ -82,11 +83,25 @@ def _in_processes(function, jobs, workers: int) -> Iterator[tuple[Any, Any]]:
     pool.shutdown()
 
 
+def _check_reachable(address: str, timeout: float = 3.0) -> None:
+    """ValueError unless something listens at HOST:PORT: Ray itself retries a dead address
+    for minutes, printing warnings."""
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit():
+        raise ValueError(f"Ray address {address!r}: expected HOST:PORT")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as error:
+        raise ValueError(f"no Ray cluster answers at {address} ({error})") from None
+
+
 def _on_ray(function, jobs, workers: int, address: str | None) -> Iterator[tuple[Any, Any]]:
     try:
         import ray
     except ImportError:
         raise ImportError("--executor ray needs Ray: pip install 'occbench[ray]'") from None
+    if address and address not in ("auto", "local") and not address.startswith("ray://"):
+        _check_reachable(address)
     started_here = not ray.is_initialized()
     here = Path.cwd()
     if started_here:

@@ -173,3 +173,12 @@ def test_a_failed_start_leaves_nothing_that_blocks_the_fixed_rerun(tmp_path, cap
     assert "dataset seed must be an integer from 0" in capsys.readouterr().err and not out.exists()
     args = ["dataset", "--samples", "2", "--shard-size", "2", "--points", "256", "--workers", "1"]
     assert main([*args, "--seed", "0", "--out", str(out)]) == 0
+
+
+def test_a_ray_address_where_nothing_listens_is_named_at_once(tmp_path):
+    pytest.importorskip("ray")
+    with pytest.raises(ValueError, match=r"no Ray cluster answers at 127\.0\.0\.1:1"):
+        make_dataset(SMALL, tmp_path / "d", executor="ray", address="127.0.0.1:1")
+    with pytest.raises(ValueError, match="expected HOST:PORT"):
+        make_dataset(SMALL, tmp_path / "d", executor="ray", address="nowhere")
+    assert not (tmp_path / "d").exists()
