@@ -22,6 +22,7 @@ it) also clear the space around it, past the bumpers and above the roof.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,26 +88,48 @@ def _rays(points: np.ndarray, sensor: np.ndarray) -> tuple[np.ndarray, np.ndarra
 def consistent(prediction: np.ndarray, partial: np.ndarray, context: ScanContext) -> np.ndarray:
     """(m,) bool: which predicted points (m, 3) agree with the context (module docstring);
     partial (n, 3), same frame."""
-    keep = np.ones(len(prediction), dtype=bool)
-    if context.ground is not None:
-        keep &= prediction[:, 2] >= context.ground - GROUND_TOLERANCE
-    if context.sensor is None or len(prediction) == 0:
-        return keep
-    rays = partial if context.scan is None else np.concatenate([partial, context.scan])
-    ray_dir, ray_range = _rays(rays, context.sensor)
-    directions, ranges = _rays(prediction, context.sensor)
-    k = min(NEIGHBOUR_RAYS, len(rays))
-    distance, nearest = cKDTree(ray_dir).query(directions, k=k, distance_upper_bound=MAX_ANGLE)
-    found = np.isfinite(distance)
-    beyond = np.zeros(distance.shape, dtype=bool)
-    beyond[found] = (
-        ray_range[nearest[found]] > np.broadcast_to(ranges[:, None], distance.shape)[found] + FREE_MARGIN
-    )
-    # seen through: every ray around the point's direction went on past it
-    keep &= ~(found.all(axis=1) & beyond.all(axis=1))
+    return checker(partial, context)(prediction)
+
+
+def checker(partial: np.ndarray, context: ScanContext) -> Callable[[np.ndarray], np.ndarray]:
+    """`consistent` for one partial and context, its ray tree and known extent built once, for
+    callers that check several sets of points against the same scan."""
+    tree = ray_range = None
+    if context.sensor is not None:
+        rays = partial if context.scan is None else np.concatenate([partial, context.scan])
+        ray_dir, ray_range = _rays(rays, context.sensor)
+        tree = cKDTree(ray_dir)
     lo, hi = known_extent(partial, context)
-    keep &= ((prediction >= lo - EXTENT_MARGIN) & (prediction <= hi + EXTENT_MARGIN)).all(axis=1)
-    return keep
+
+    def check(prediction: np.ndarray) -> np.ndarray:
+        keep = np.ones(len(prediction), dtype=bool)
+        if context.ground is not None:
+            keep &= prediction[:, 2] >= context.ground - GROUND_TOLERANCE
+        if tree is None or len(prediction) == 0:
+            return keep
+        directions, ranges = _rays(prediction, context.sensor)
+        k = min(NEIGHBOUR_RAYS, tree.n)
+        distance, nearest = tree.query(directions, k=k, distance_upper_bound=MAX_ANGLE)
+        distance, nearest = distance.reshape(len(prediction), k), nearest.reshape(len(prediction), k)
+        found = np.isfinite(distance)
+        beyond = np.zeros(distance.shape, dtype=bool)
+        beyond[found] = (
+            ray_range[nearest[found]] > np.broadcast_to(ranges[:, None], distance.shape)[found] + FREE_MARGIN
+        )
+        # seen through: every ray around the point's direction went on past it
+        keep &= ~(found.all(axis=1) & beyond.all(axis=1))
+        keep &= ((prediction >= lo - EXTENT_MARGIN) & (prediction <= hi + EXTENT_MARGIN)).all(axis=1)
+        return keep
+
+    return check
+
+
+def on_ground(points: np.ndarray, context: ScanContext | None) -> np.ndarray:
+    """The points with those just below the context's ground lifted onto it (a copy)."""
+    points = points.copy()
+    if context is not None and context.ground is not None:
+        np.maximum(points[:, 2], context.ground, out=points[:, 2])
+    return points
 
 
 def unoccluded(partial: np.ndarray, context: ScanContext) -> bool:
@@ -150,7 +173,4 @@ def enforce(prediction: np.ndarray, partial: np.ndarray, context: ScanContext | 
     if keep.any() and not keep.all():
         kept = prediction[keep]
         prediction = kept[np.arange(len(prediction)) % len(kept)]
-    if context.ground is not None:
-        prediction = prediction.copy()
-        np.maximum(prediction[:, 2], context.ground, out=prediction[:, 2])
-    return prediction
+    return on_ground(prediction, context)

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from completion.baselines import mirror_plane, new_points
-from completion.consistency import ScanContext, consistent
+from completion.consistency import ScanContext, checker, on_ground
 from completion.sampling import ifps
 
 RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored one are dropped
@@ -45,12 +45,13 @@ def fuse(
     predicted (m, 3) PF-Net's points; count defaults to m."""
     count = len(predicted) if count is None else count
     original = predicted
-    if context is not None:  # what the scan contradicts tells nothing, not even the width
-        predicted = predicted[consistent(predicted, partial, context)]
+    check = checker(partial, context) if context is not None else None
+    if check is not None:  # what the scan contradicts tells nothing, not even the width
+        predicted = predicted[check(predicted)]
     plane = mirror_plane(partial, reference=np.concatenate([partial, predicted]))
     mirrored = new_points(partial * (1, -1, 1) + (0, 2 * plane, 0), partial)
-    if context is not None:
-        mirrored = mirrored[consistent(mirrored, partial, context)]
+    if check is not None:
+        mirrored = mirrored[check(mirrored)]
     if len(mirrored) and len(predicted):
         gap = radius * float(np.linalg.norm(np.ptp(partial, axis=0)))
         distance, _ = cKDTree(mirrored).query(predicted)
@@ -60,9 +61,8 @@ def fuse(
         predicted = predicted[(distance > gap) & (seen > gap) & inside]
     fused = np.concatenate([mirrored, predicted])
     if len(fused) == 0:  # the scan contradicts every candidate: nothing better is known
-        fused = original.copy()
-    if context is not None and context.ground is not None:
-        fused[:, 2] = np.maximum(fused[:, 2], context.ground)
+        fused = original
+    fused = on_ground(fused, context)
     if len(fused) > count:
         return fused[ifps(fused, count)]
     return fused[np.arange(count) % len(fused)]
