@@ -26,7 +26,7 @@ from completion.data import Examples, make_examples, read_dataset
 from completion.inputs import SAMPLERS
 from completion.losses import LAMBDA_A, LAMBDA_C, adversarial_loss, alpha, completion_loss, directed
 from completion.pfnet import Discriminator, Generator, PFNetConfig
-from completion.weights import load_checkpoint, save_checkpoint, save_weights
+from completion.weights import load_checkpoint, load_weights, save_checkpoint, save_weights
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,7 @@ class TrainConfig:
     val_share: float = 0.05
     threads: int | None = None  # torch threads (default: the cores)
     device: str | None = None  # default: cuda when present, else cpu
+    init: Path | None = None  # weights to start the generator from (fine-tuning); same width and unit
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2:
@@ -109,6 +110,14 @@ def _split(config: TrainConfig, model: PFNetConfig, log: Callable[[str], None]) 
     return train, val
 
 
+def _start_from(generator: Generator, init: Path, model: PFNetConfig) -> None:
+    start, _, _ = load_weights(init)
+    if start.config != model:
+        raise ValueError(f"{init} is a model of another config ({start.config.to_json()}); "
+                         f"this run trains {model.to_json()}: pass its --width and --unit")  # fmt: skip
+    generator.load_state_dict(start.state_dict())
+
+
 def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None) -> dict:
     """Trains (or resumes) and returns the training summary stored in the weights."""
     torch.set_num_threads(config.threads or len(os.sched_getaffinity(0)))
@@ -121,6 +130,9 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
                   torch.optim.Adam(discriminator.parameters(), **adam))  # fmt: skip
     step = max(1, round(config.epochs * 40 / 201))
     summary = {"config": config.summary(), "epoch": 0, "history": [], "best": None, "device": str(device)}
+    if config.init is not None:
+        _start_from(generator, config.init, model)
+        log(f"generator starts from {config.init}")
     checkpoint = checkpoint_path(config.out)
     if checkpoint.exists():
         summary = load_checkpoint(checkpoint, generator, discriminator, optimizers)

@@ -210,7 +210,7 @@ def _train(args: argparse.Namespace) -> int:
         config = TrainConfig(
             data=args.data, out=args.out, epochs=args.epochs, width=args.width, unit=args.unit,
             batch_size=args.batch_size, lr=args.lr, sampler=args.sampler, seed=args.seed,
-            val_data=args.val_data, threads=args.threads, device=args.device,
+            val_data=args.val_data, threads=args.threads, device=args.device, init=args.init,
         )  # fmt: skip
         summary = train(
             config,
@@ -230,6 +230,7 @@ def _complete(args: argparse.Namespace) -> int:
 
     from completion import complete
     from completion.cloud_files import read_cloud, write_cloud
+    from scene.pose import yaw_matrix
 
     if not args.out.parent.is_dir():
         return _error(f"cannot write {args.out}: its folder does not exist")
@@ -237,8 +238,7 @@ def _complete(args: argparse.Namespace) -> int:
         return _error(f"--yaw must be a finite angle in radians, got {args.yaw}")
     try:
         points = read_cloud(args.input)
-        c, s = np.cos(args.yaw), np.sin(args.yaw)
-        turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # vehicle axes -> the file's
+        turn = yaw_matrix(args.yaw)  # vehicle axes -> the file's
         sensor = args.sensor
         if sensor is None and args.input.suffix.lower() == ".bin":  # KITTI: the velodyne frame's origin
             sensor = [0.0, 0.0, 0.0]
@@ -530,6 +530,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: cores)")
     train.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
     train.add_argument("--out", type=Path, required=True, help="the weights file (.safetensors)")
+    train.add_argument(
+        "--init", type=Path, default=None,
+        help="start the generator from these weights (fine-tuning; same --width and --unit)",
+    )  # fmt: skip
     train.set_defaults(handler=_train)
 
     from completion.methods import DEFAULT_METHOD, METHODS

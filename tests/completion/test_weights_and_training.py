@@ -119,3 +119,24 @@ def test_training_settings_that_cannot_work_are_refused_before_any_work(tmp_path
     if not torch.cuda.is_available():
         with pytest.raises(ValueError, match="sees no CUDA device"):
             TrainConfig(**base, device="cuda")
+
+
+def test_fine_tuning_starts_from_the_given_weights_and_refuses_another_config(tiny_data, tmp_path):
+    torch.manual_seed(3)
+    start = Generator(PFNetConfig(width=TINY["width"]))
+    init = save_weights(tmp_path / "start.safetensors", start, "cell_ifps", {})
+    out = tmp_path / "tuned.safetensors"
+    lines = []
+    # a vanishing learning rate leaves the parameters where the start put them
+    config = TrainConfig(data=tiny_data, out=out, init=init, lr=1e-12, **{**TINY, "epochs": 1})
+    train(config, log=lines.append)
+    assert any("starts from" in line for line in lines)
+    tuned = dict(load_weights(checkpoint_path(out))[0].named_parameters())
+    for name, value in start.named_parameters():
+        torch.testing.assert_close(tuned[name], value, rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match=r"another config.*--width and --unit"):
+        train(TrainConfig(data=tiny_data, out=tmp_path / "x.safetensors", init=init,
+                          **{**TINY, "width": 0.0625}), log=lambda _: None)  # fmt: skip
+    with pytest.raises(ValueError, match="no such weights file"):
+        train(TrainConfig(data=tiny_data, out=tmp_path / "y.safetensors", init=tmp_path / "none.safetensors",
+                          **TINY), log=lambda _: None)  # fmt: skip
