@@ -16,12 +16,12 @@ vehicle's side, half of which really collide. A cloud is false-safe on a path wh
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from completion.baselines import fitted_box
+from scene.pose import heading_axes
 
 # m, around the true side; no 0: a path that only touches the car is neither case
 PASS_GAPS = tuple(float(g) for g in np.round(np.linspace(-0.6, 0.6, 13), 3) if g != 0)
@@ -50,13 +50,12 @@ def footprint(points_world: np.ndarray) -> Footprint:
 
 
 def true_footprint(x: float, y: float, yaw: float, length: float, width: float) -> Footprint:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return Footprint(np.array([x, y]), np.array([[c, s], [-s, c]]), length, width)
+    return Footprint(np.array([x, y]), heading_axes(yaw), length, width)
 
 
 def lateral_extent(fp: Footprint, origin: np.ndarray, yaw: float) -> tuple[float, float]:
     """The footprint's extent (lo, hi) across the heading `yaw`, measured from `origin` (2,)."""
-    left = np.array([-math.sin(yaw), math.cos(yaw)])
+    left = heading_axes(yaw)[1]
     offsets = (fp.corners() - origin) @ left
     return float(offsets.min()), float(offsets.max())
 

@@ -15,7 +15,6 @@ frame index; the timeline "density" orders a target's densities):
 from __future__ import annotations
 
 import colorsys
-import math
 from pathlib import Path
 
 import numpy as np
@@ -27,11 +26,6 @@ MISS_COLOUR = (40, 40, 40)
 def _colour(i: int) -> tuple[int, int, int]:
     r, g, b = colorsys.hsv_to_rgb((0.13 + 0.61803 * i) % 1.0, 0.75, 0.95)
     return int(255 * r), int(255 * g), int(255 * b)
-
-
-def _world(points: np.ndarray, actor) -> np.ndarray:
-    c, s = math.cos(actor.yaw), math.sin(actor.yaw)
-    return points @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + (actor.x, actor.y, 0.0)
 
 
 def _path(part: str) -> str:
@@ -89,7 +83,7 @@ class Recorder:
             rec.log(
                 f"{root}/vehicles/{_path(a.id)}/mesh",
                 rr.Mesh3D(
-                    vertex_positions=_world(mesh.vertices, a),
+                    vertex_positions=a.to_world(mesh.vertices),
                     triangle_indices=mesh.faces,
                     albedo_factor=(*colours[a.id], 120),
                 ),
@@ -111,20 +105,20 @@ class Recorder:
         rec.set_time("density", sequence=density)
         rec.log(
             f"{root}/partial",
-            rr.Points3D(_world(clouds.partial, actor), colors=[(255, 255, 255)], radii=0.02),
+            rr.Points3D(actor.to_world(clouds.partial), colors=[(255, 255, 255)], radii=0.02),
         )
         rec.log(
             f"{root}/ground_truth",
-            rr.Points3D(_world(clouds.complete, actor), colors=[(90, 200, 90)], radii=0.01),
+            rr.Points3D(actor.to_world(clouds.complete), colors=[(90, 200, 90)], radii=0.01),
         )
         rec.log(
             f"{root}/missing",
-            rr.Points3D(_world(clouds.missing, actor), colors=[(60, 140, 255)], radii=0.015),
+            rr.Points3D(actor.to_world(clouds.missing), colors=[(60, 140, 255)], radii=0.015),
         )
         for i, (method, points) in enumerate(predictions.items()):
             rec.log(
                 f"{root}/predicted/{_path(method)}",
-                rr.Points3D(_world(points, actor), colors=[_colour(i + 7)], radii=0.02),
+                rr.Points3D(actor.to_world(points), colors=[_colour(i + 7)], radii=0.02),
             )
         for row in rows:
             if row["method"] == "ground_truth":

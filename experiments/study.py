@@ -33,6 +33,7 @@ from experiments.clearance import check, true_footprint
 from experiments.config_files import read_table
 from experiments.metrics import Errors, errors
 from experiments.provenance import git_revision, package_versions
+from scene.pose import heading_axes
 
 BASELINE_METHODS = ("mirror", "box", "none")
 
@@ -106,11 +107,6 @@ def load_config(path: str | Path) -> StudyConfig:
     return read_table(path, "study", StudyConfig)
 
 
-def _to_world(points: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return points @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + (x, y, 0.0)
-
-
 def _farthest(frame) -> float:
     """The distance from the ego to its farthest other vehicle, metres."""
     e = frame.ego
@@ -174,13 +170,13 @@ def run_situation(
                 if target not in near:
                     continue
                 truth = true_footprint(target.x, target.y, target.yaw, target.length, target.width)
-                left = np.array([-math.sin(target.yaw), math.cos(target.yaw)])
+                left = heading_axes(target.yaw)[1]
                 ego_offset = float((np.array([ego.x, ego.y]) - truth.centre) @ left)
                 distance = math.hypot(target.x - ego.x, target.y - ego.y)
 
                 def clearance_of(cloud, target=target, truth=truth, ego_offset=ego_offset):
                     """The clearance check of a cloud in the target's vehicle frame."""
-                    world_points = _to_world(cloud, target.x, target.y, target.yaw)
+                    world_points = target.to_world(cloud)
                     return check(world_points, truth, target.yaw, ego_offset, ego.width)
 
                 for density in config.densities:

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lidar.world import GROUND, placed_actors, yaw_matrix
+from lidar.world import GROUND, placed_actors
 from scene.model import Frame
+from scene.pose import yaw_matrix
 
 GROUND_HALF_WIDTH = 5000.0  # m, as lidar.world's ground box
 _BOX_PAD = 1e-3  # m: bounding boxes a little larger, so grazing rays are still tried

@@ -9,8 +9,9 @@ import numpy as np
 
 from lidar.sensors import SensorSpec
 from lidar.windows import angular_window, rays_in_windows
-from lidar.world import GROUND, World, yaw_matrix
+from lidar.world import GROUND, World
 from scene.model import Frame
+from scene.pose import yaw_matrix
 
 MISS = "miss"
 DROPPED = "dropped"
@@ -45,9 +46,7 @@ class Scan:
 
 def sensor_origin(frame: Frame, sensor: SensorSpec) -> np.ndarray:
     ego = frame.ego
-    return np.array([ego.x, ego.y, 0.0]) + yaw_matrix(ego.yaw) @ np.array(
-        [sensor.mount_x, 0.0, sensor.mount_height]
-    )
+    return ego.to_world(np.array([[sensor.mount_x, 0.0, sensor.mount_height]]))[0]
 
 
 def scan(

@@ -29,7 +29,7 @@ import numpy as np
 from lidar.scan import sensor_origin
 from lidar.sensors import SensorSpec
 from lidar.windows import angular_window
-from lidar.world import World, yaw_matrix
+from lidar.world import World
 from scene.model import Actor, Frame
 
 DENSITIES = (2048, 4048, 6048, 8048, 10048)
@@ -70,10 +70,6 @@ class TargetClouds:
         return self.complete[~self.visible]
 
 
-def _to_vehicle(points: np.ndarray, actor: Actor) -> np.ndarray:
-    return (points - np.array([actor.x, actor.y, 0.0])) @ yaw_matrix(actor.yaw)
-
-
 def target_clouds(
     world: World,
     frame: Frame,
@@ -111,7 +107,7 @@ def target_clouds(
     mesh = resolve_mesh(actor.mesh_id)
     samples, _ = trimesh.sample.sample_surface(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False),
                                                gt_samples, seed=int(rng.integers(1 << 31)))  # fmt: skip
-    world_samples = samples @ yaw_matrix(actor.yaw).T + np.array([actor.x, actor.y, 0.0])
+    world_samples = actor.to_world(samples)
     to_sample = world_samples - origin
     distance = np.linalg.norm(to_sample, axis=1)
     short = origin + to_sample * ((distance - 2e-3) / distance)[:, None]  # stop just before the sample
@@ -150,11 +146,11 @@ def target_clouds(
     ranges = fraction[chosen] * sensor.max_range
     if sensor.range_noise > 0:
         ranges = ranges + rng.normal(0.0, sensor.range_noise, len(ranges))
-    partial = _to_vehicle(origin + directions[chosen] * ranges[:, None], actor)
+    partial = actor.to_vehicle(origin + directions[chosen] * ranges[:, None])
 
-    context = _to_vehicle(context_returns(world, origin, actor, sensor, target_bodies), actor)
+    context = actor.to_vehicle(context_returns(world, origin, actor, sensor, target_bodies))
     return TargetClouds(
-        actor_id, partial, samples, visible, occlusion, len(a), _to_vehicle(origin[None], actor)[0], context
+        actor_id, partial, samples, visible, occlusion, len(a), actor.to_vehicle(origin[None])[0], context
     )
 
 

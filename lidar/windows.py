@@ -7,7 +7,6 @@ import math
 import numpy as np
 
 from lidar.sensors import SensorSpec
-from lidar.world import yaw_matrix
 from scene.model import Actor
 
 MARGIN = 0.002  # rad added on every side, so that rays grazing the box are kept
@@ -19,7 +18,7 @@ def angular_window(origin: np.ndarray, actor: Actor, sensor: SensorSpec) -> tupl
     are unwrapped around the direction of the actor's centre, so az_lo < az_hi always."""
     corners = np.array([[sx * actor.length / 2, sy * actor.width / 2, z] for sx in (-1, 1)
                         for sy in (-1, 1) for z in (0.0, actor.height)])  # fmt: skip
-    rel = corners @ yaw_matrix(actor.yaw).T + np.array([actor.x, actor.y, 0.0]) - origin
+    rel = actor.to_world(corners) - origin
     az = np.arctan2(rel[:, 1], rel[:, 0])
     centre = math.atan2(actor.y - origin[1], actor.x - origin[0])
     az = centre + (az - centre + math.pi) % (2 * math.pi) - math.pi

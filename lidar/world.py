@@ -11,7 +11,6 @@ Moving to another frame only changes poses; no mesh is rebuilt.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 
 import numpy as np
@@ -130,8 +129,3 @@ def _pieces(faces: np.ndarray, max_vertices: int) -> list[np.ndarray]:
         pieces.append(faces[start : start + step])
         start += step
     return pieces
-
-
-def yaw_matrix(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 from itertools import pairwise
 
+from scene import pose
+
 
 def _finite(name: str, value: float) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -131,6 +133,14 @@ class Actor:
             object.__setattr__(self, name, _finite(f"actor {self.id!r} {name}", getattr(self, name)))
         for name in ("length", "width", "height"):
             object.__setattr__(self, name, _positive(f"actor {self.id!r} {name}", getattr(self, name)))
+
+    def to_world(self, points):
+        """points (n, 3) in this actor's vehicle frame -> (n, 3) world frame, metres."""
+        return pose.to_world(points, self.x, self.y, self.yaw)
+
+    def to_vehicle(self, points):
+        """points (n, 3) world frame -> (n, 3) in this actor's vehicle frame, metres."""
+        return pose.to_vehicle(points, self.x, self.y, self.yaw)
 
 
 @dataclass(frozen=True)

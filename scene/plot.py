@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
+
+import numpy as np
 
 from scene.model import Scenario
 
@@ -43,12 +44,8 @@ def plot_top_view(scenario: Scenario, path: str | Path, *, frame: int = 0, margi
             color="tab:red" if vid == "ego" else "tab:blue",
         )
     for a in shown.actors:
-        c, s = math.cos(a.yaw), math.sin(a.yaw)
-        corners = [
-            (a.x + c * dx - s * dy, a.y + s * dx + c * dy)
-            for dx, dy in ((a.length / 2, a.width / 2), (-a.length / 2, a.width / 2),
-                           (-a.length / 2, -a.width / 2), (a.length / 2, -a.width / 2))
-        ]  # fmt: skip
+        half = np.array([a.length / 2, a.width / 2, 0.0])
+        corners = a.to_world(half * [[1, 1, 0], [-1, 1, 0], [-1, -1, 0], [1, -1, 0]])[:, :2]
         colour = "tab:red" if a.id == shown.ego.id else "tab:blue"
         ax.add_patch(Polygon(corners, closed=True, facecolor=colour, alpha=0.6, edgecolor="k"))
         ax.annotate(a.id, (a.x, a.y + a.width), ha="center", fontsize=7)

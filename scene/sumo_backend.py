@@ -18,7 +18,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from scene.model import Actor, Frame, RoadParams, Scenario, check_duration
+from scene.pose import to_world
 from scene.road import straight_two_way_road
 
 
@@ -52,7 +55,8 @@ def centre_pose(
     """
     yaw = math.radians(90.0 - angle_deg)
     yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
-    return front_x - 0.5 * length * math.cos(yaw), front_y - 0.5 * length * math.sin(yaw), yaw
+    x, y, _ = to_world(np.array([[-0.5 * length, 0.0, 0.0]]), front_x, front_y, yaw)[0]
+    return float(x), float(y), yaw
 
 
 def netconvert_path() -> Path:

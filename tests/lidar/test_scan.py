@@ -6,8 +6,9 @@ import pytest
 from lidar.raycast import BATCH
 from lidar.scan import scan
 from lidar.sensors import PRESETS, SensorSpec, sensor
-from lidar.world import World, yaw_matrix
+from lidar.world import World
 from scene.model import Actor, Frame
+from scene.pose import yaw_matrix
 from scene.vehicle_types import vehicle_dims
 
 
