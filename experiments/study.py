@@ -124,6 +124,90 @@ def study_tasks(config: StudyConfig) -> int:
     return len(config.situations) * len(config.densities)
 
 
+def study_frame(config: StudyConfig, scenario) -> int:
+    """The frame a situation is studied at: config.frame, else the one whose farthest other
+    vehicle is nearest the ego (so that all of them are targets)."""
+    if config.frame is None:
+        return min(range(len(scenario.frames)), key=lambda i: _farthest(scenario.frames[i]))
+    if not -len(scenario.frames) <= config.frame < len(scenario.frames):
+        raise ValueError(
+            f"frame {config.frame} is out of range: the scenario has {len(scenario.frames)} frames"
+        )
+    return config.frame
+
+
+def _completion(completer: Completer, method: str, clouds):
+    """One method's completion of a target's partial cloud (the scan context for symmetric)."""
+    if method.startswith("pfnet/"):
+        return completer.complete(clouds.partial, sampler=method.split("/")[1])
+    if method == "symmetric":
+        return completer.complete(
+            clouds.partial,
+            sampler="cell_ifps",
+            symmetric=True,
+            sensor=clouds.sensor,
+            ground=0.0,
+            scan=clouds.context,
+        )
+    return complete(clouds.partial, method=method)
+
+
+def _clearance(cloud: np.ndarray, target, ego):
+    """The clearance check of a cloud (n, 3) in the target's vehicle frame, ego passing by."""
+    truth = true_footprint(target.x, target.y, target.yaw, target.length, target.width)
+    ego_offset = float((np.array([ego.x, ego.y]) - truth.centre) @ heading_axes(target.yaw)[1])
+    return check(target.to_world(cloud), truth, target.yaw, ego_offset, ego.width)
+
+
+def target_rows(
+    config: StudyConfig, completer: Completer, clouds, target, ego, base: dict
+) -> tuple[list[dict], dict]:
+    """(rows, predictions) of one target at one density: a row per method (errors, times,
+    clearance) and a ground_truth row; predictions: method -> missing points (m, 3), metres,
+    the target's vehicle frame."""
+    rows, predictions = [], {}
+    for method in _methods(config):
+        result = _completion(completer, method, clouds)
+        predictions[method] = result.missing
+        scores = asdict(errors(result.missing, clouds.missing, clouds.complete))
+        times = {"t1_ms": result.t_sample_ms, "t2_ms": result.t_generate_ms, "t3_ms": result.t_total_ms}
+        clear = asdict(_clearance(result.completed, target, ego))
+        rows.append({**base, "method": method, "sampler": result.sampler or "", **scores, **times, **clear})
+    scores = dict.fromkeys((f.name for f in fields(Errors)), math.nan)
+    times = dict.fromkeys(("t1_ms", "t2_ms", "t3_ms"), math.nan)
+    clear = asdict(_clearance(clouds.complete, target, ego))
+    rows.append({**base, "method": "ground_truth", "sampler": "", **scores, **times, **clear})
+    return rows, predictions
+
+
+def _density_rows(
+    config: StudyConfig, completer: Completer, world, frame, k: int, density: int, recorder, base: dict
+) -> list[dict]:
+    """The rows of the k-th other vehicle of `frame` at one density (none when it cannot be
+    hit `density` times); its clouds and predictions go to the recorder."""
+    from lidar.sensors import sensor as preset
+    from lidar.targets import Unscannable, target_clouds
+
+    target = frame.others[k]
+    try:
+        clouds = target_clouds(
+            world,
+            frame,
+            preset(config.sensor),
+            target.id,
+            density,
+            seed=config.seed + 1000 * k + density,
+            gt_samples=config.gt_samples,
+        )
+    except Unscannable:  # too far or hidden at this density: no target
+        return []
+    base = {**base, "density": density, "occlusion": clouds.occlusion}
+    rows, predictions = target_rows(config, completer, clouds, target, frame.ego, base)
+    if recorder is not None:
+        recorder.target(base["situation"], target, density, clouds, predictions, rows)
+    return rows
+
+
 def run_situation(
     config: StudyConfig,
     situation: str,
@@ -138,22 +222,18 @@ def run_situation(
 
     from lidar.scan import scan
     from lidar.sensors import sensor as preset
-    from lidar.targets import Unscannable, target_clouds
     from lidar.world import open_world
     from scene.generate import make_scenario
 
     scenario = make_scenario(
         config.backend, situation, seed=config.seed, duration=config.duration, density=config.traffic_density
     )
-    if config.frame is not None:
-        index = config.frame
-    else:
-        index = min(range(len(scenario.frames)), key=lambda i: _farthest(scenario.frames[i]))
-    if not -len(scenario.frames) <= index < len(scenario.frames):
-        raise ValueError(f"frame {index} is out of range: the scenario has {len(scenario.frames)} frames")
+    index = study_frame(config, scenario)
     frame = scenario.frames[index]
     spec = preset(config.sensor)
     ego = frame.ego
+    near = [a for a in frame.others if math.hypot(a.x - ego.x, a.y - ego.y) <= config.max_distance]
+    step = 1.0 / max(1, len(near))
     rows = []
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # t2 of one vehicle at a time, as the paper times it
@@ -162,103 +242,28 @@ def run_situation(
             revolution = scan(world, frame, spec, seed=config.seed)
             if recorder is not None:
                 recorder.scene(situation, scenario, index, revolution)
-            near = [a for a in frame.others if math.hypot(a.x - ego.x, a.y - ego.y) <= config.max_distance]
-            step = 1.0 / max(1, len(near))
             if progress and not near:
                 progress(len(config.densities))
             for k, target in enumerate(frame.others):
                 if target not in near:
                     continue
-                truth = true_footprint(target.x, target.y, target.yaw, target.length, target.width)
-                left = heading_axes(target.yaw)[1]
-                ego_offset = float((np.array([ego.x, ego.y]) - truth.centre) @ left)
-                distance = math.hypot(target.x - ego.x, target.y - ego.y)
-
-                def clearance_of(cloud, target=target, truth=truth, ego_offset=ego_offset):
-                    """The clearance check of a cloud in the target's vehicle frame."""
-                    world_points = target.to_world(cloud)
-                    return check(world_points, truth, target.yaw, ego_offset, ego.width)
-
+                base = {
+                    "run": run_id or situation,
+                    "sensor": config.sensor,
+                    "situation": situation,
+                    "backend": config.backend,
+                    "seed": config.seed,
+                    "frame": index,
+                    "time": frame.time,
+                    "vehicle": target.id,
+                    "mesh_id": target.mesh_id,
+                    "length": target.length,
+                    "width": target.width,
+                    "height": target.height,
+                    "distance": math.hypot(target.x - ego.x, target.y - ego.y),
+                }
                 for density in config.densities:
-                    try:
-                        t = target_clouds(
-                            world, frame, spec, target.id, density,
-                            seed=config.seed + 1000 * k + density, gt_samples=config.gt_samples,
-                        )  # fmt: skip
-                    except Unscannable:  # too far or hidden at this density: no target
-                        if progress:
-                            progress(step)
-                        continue
-                    base = {
-                        "run": run_id or situation,
-                        "sensor": config.sensor,
-                        "situation": situation,
-                        "backend": config.backend,
-                        "seed": config.seed,
-                        "frame": index,
-                        "time": frame.time,
-                        "vehicle": target.id,
-                        "mesh_id": target.mesh_id,
-                        "length": target.length,
-                        "width": target.width,
-                        "height": target.height,
-                        "distance": distance,
-                        "density": density,
-                        "occlusion": t.occlusion,
-                    }
-                    predictions = {}
-                    for method in _methods(config):
-                        if method.startswith("pfnet/"):
-                            result = completer.complete(t.partial, sampler=method.split("/")[1])
-                        elif method == "symmetric":
-                            result = completer.complete(
-                                t.partial,
-                                sampler="cell_ifps",
-                                symmetric=True,
-                                sensor=t.sensor,
-                                ground=0.0,
-                                scan=t.context,
-                            )
-                        else:
-                            result = complete(t.partial, method=method)
-                        predictions[method] = result.missing
-                        e = errors(result.missing, t.missing, t.complete)
-                        c = clearance_of(result.completed)
-                        rows.append(
-                            {
-                                **base,
-                                "method": method,
-                                "sampler": result.sampler or "",
-                                **asdict(e),
-                                "t1_ms": result.t_sample_ms,
-                                "t2_ms": result.t_generate_ms,
-                                "t3_ms": result.t_total_ms,
-                                **asdict(c),
-                            }
-                        )
-                    c = clearance_of(t.complete)
-                    nan = dict.fromkeys((f.name for f in fields(Errors)), math.nan)
-                    rows.append(
-                        {
-                            **base,
-                            "method": "ground_truth",
-                            "sampler": "",
-                            **nan,
-                            "t1_ms": math.nan,
-                            "t2_ms": math.nan,
-                            "t3_ms": math.nan,
-                            **asdict(c),
-                        }
-                    )
-                    if recorder is not None:
-                        recorder.target(
-                            situation,
-                            target,
-                            density,
-                            t,
-                            predictions,
-                            rows[-len(predictions) - 1 :],
-                        )
+                    rows += _density_rows(config, completer, world, frame, k, density, recorder, base)
                     if progress:
                         progress(step)
     finally:
