@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
-import shutil
 import signal
 import sys
 import time
@@ -25,6 +25,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if value <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite positive number, got {value}")
     return value
 
 
@@ -330,33 +340,68 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _recording_of(target: Path) -> Path:
+    """The recording a `view` target names: an .rrd file, a run folder's recording.rrd, or
+    the one recording of a recorded sweep; ValueError listing a sweep's runs to pick from."""
+    if not target.is_dir():
+        return target
+    if (target / "recording.rrd").exists() or not (target / "sweep.json").exists():
+        return target / "recording.rrd"
+    runs = sorted((target / "recordings").glob("*.rrd"))
+    if len(runs) == 1:
+        return runs[0]
+    if not runs:
+        raise ValueError(f"{target} is a sweep without recordings: set record = true in its [sweep] table")
+    listing = "\n".join(f"  occbench view {run}" for run in runs)
+    raise ValueError(f"{target} is a sweep of {len(runs)} recorded runs; pick one:\n{listing}")
+
+
+def _check_recording(rerun: str, target: Path) -> int:
+    import subprocess
+
+    done = subprocess.run([rerun, "rrd", "verify", str(target)], capture_output=True, text=True)
+    print(done.stdout + done.stderr, end="")
+    if done.returncode != 0:
+        return 2
+    listing = subprocess.run([rerun, "rrd", "print", str(target)], capture_output=True, text=True)
+    logged = [
+        line for line in listing.stdout.splitlines() if " - data columns: " in line and " - /__" not in line
+    ]
+    if not logged:  # verify accepts a file that holds nothing but the recording's properties
+        return _error(f"{target} holds no logged data")
+    return 0
+
+
 def _view(args: argparse.Namespace) -> int:
     import subprocess
 
-    target = args.target / "recording.rrd" if args.target.is_dir() else args.target
-    if not target.is_file():
-        return _error(f"no recording at {target}")
-    if target.stat().st_size == 0:
-        return _error(f"{target} is empty: not a recording")
-    # the rerun command installed with rerun-sdk, beside this Python, or on PATH
-    beside = Path(sys.executable).with_name("rerun")
-    rerun = str(beside) if beside.is_file() else shutil.which("rerun")
-    if rerun is None:
-        return _error("the rerun command is missing: pip install rerun-sdk (it comes with occbench)")
-    if args.check:
-        done = subprocess.run([rerun, "rrd", "verify", str(target)], capture_output=True, text=True)
-        print(done.stdout + done.stderr, end="")
-        if done.returncode != 0:
-            return 2
-        listing = subprocess.run([rerun, "rrd", "print", str(target)], capture_output=True, text=True)
-        logged = [
-            line
-            for line in listing.stdout.splitlines()
-            if " - data columns: " in line and " - /__" not in line
-        ]
-        if not logged:  # verify accepts a file that holds nothing but the recording's properties
-            return _error(f"{target} holds no logged data")
-        return 0
+    from experiments.viewer import rerun_command, screenshot, serve_web
+
+    try:
+        target = _recording_of(args.target)
+        if not target.is_file():
+            return _error(f"no recording at {target}")
+        if target.stat().st_size == 0:
+            return _error(f"{target} is empty: not a recording")
+        if args.screenshot is not None and not args.screenshot.parent.is_dir():
+            return _error(f"cannot write {args.screenshot}: its folder does not exist")
+        rerun = rerun_command()
+        if args.check:
+            return _check_recording(rerun, target)
+        if args.screenshot is not None:
+            with serve_web(target) as url:
+                path = screenshot(
+                    url, args.screenshot, width=args.size[0], height=args.size[1], wait_s=args.wait
+                )
+            print(f"wrote {path}")
+            return 0
+        if args.web:
+            with serve_web(target, web_port=args.port) as url:
+                print(f"serving {target}: open {url} (Ctrl-C stops)", flush=True)
+                while True:
+                    time.sleep(3600)
+    except ValueError as error:
+        return _error(error)
     try:
         return subprocess.call([rerun, str(target)])
     except OSError as error:
@@ -600,9 +645,32 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("run", type=Path, help="a run folder")
     report.set_defaults(handler=_report)
 
-    view = commands.add_parser("view", help="open a run's recording in the Rerun viewer")
-    view.add_argument("target", type=Path, help="a run folder or an .rrd file")
+    view = commands.add_parser(
+        "view",
+        help="open a run's recording in the Rerun viewer, native or in a browser",
+        description="Opens the recording in the native Rerun viewer; --web serves it to the web "
+        "viewer instead (for machines without a GPU), --screenshot writes a PNG of the web viewer "
+        "rendered by headless Chromium.",
+    )
+    view.add_argument("target", type=Path, help="a run folder, a recorded sweep folder or an .rrd file")
     view.add_argument("--check", action="store_true", help="only verify that the recording loads")
+    view.add_argument("--web", action="store_true", help="serve the web viewer and print its address")
+    view.add_argument("--port", type=_positive_int, default=9090, help="the web viewer's HTTP port (--web)")
+    view.add_argument("--screenshot", type=Path, default=None, help="write a PNG of the web viewer")
+    view.add_argument(
+        "--wait",
+        type=_positive_float,
+        default=90.0,
+        help="seconds to let the recording load before the screenshot",
+    )
+    view.add_argument(
+        "--size",
+        type=_positive_int,
+        nargs=2,
+        default=[1600, 1000],
+        metavar=("W", "H"),
+        help="screenshot pixels",
+    )
     view.set_defaults(handler=_view)
     return parser
 

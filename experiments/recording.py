@@ -1,26 +1,39 @@
-"""Rerun recordings of a study: scenes, scans, and each target's clouds on a frame timeline.
+"""Rerun recordings of a study: scenes, scans, each target's clouds, and the errors against density.
 
-World z up, metres. Entity paths, for situation S (the timeline "frame" is the scenario's
-frame index; the timeline "density" orders a target's densities):
-  S/road                   LineStrips3D: lane centres and road edges
-  S/vehicles               Boxes3D: every actor's box, labelled
+World z up, metres. Entity paths, for situation S (the timeline "density" orders a target's
+densities; "frame" holds the scenario's frame index of the target data):
+  S/road                   LineStrips3D: lane centres (static)
+  S/vehicles               Boxes3D: every actor's box (static)
+  S/vehicles/labels        Points3D: one label per actor, above its roof
   S/vehicles/<id>/mesh     Mesh3D: the actor's mesh at its pose
   S/scan                   Points3D: the ego's revolution, coloured by the actor hit
-  S/targets/<id>/partial   Points3D: the partial cloud (world frame), per density
-  S/targets/<id>/ground_truth, S/targets/<id>/missing: the complete and hidden surfaces
-  S/targets/<id>/predicted/<method>: each method's missing region
+  S/targets/<id>           Transform3D: the target's vehicle frame in the world (static)
+  S/targets/<id>/partial   Points3D: the partial cloud, vehicle frame, per density
+  S/targets/<id>/ground_truth: the complete surface (static); .../missing: the hidden part
+  S/targets/<id>/predicted/<method>: each method's missing region, in the method's colour
   S/metrics/<id>/<method>/pred_gt, .../gt_pred: Scalars (normalised units x 1000)
+Over the whole study, written by results():
+  errors/pred_gt/<method>, errors/gt_pred/<method>: the mean over targets, per density
+  errors/pred_gt/paper_<algorithm>, ...: the paper's Table 2, for comparison
+  report/table2, report/clearance: TextDocument (markdown) of the report's tables
+and the blueprint of experiments.recording_layout, so the viewer opens on a layout made for it.
 """
 
 from __future__ import annotations
 
 import colorsys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-GROUND_GREY = (120, 120, 120)
+from experiments.method_colours import method_rgb
+from experiments.recording_layout import ERRORS, SituationLayout, eye_on, study_blueprint
+
+GROUND_GREY = (95, 95, 95)  # dimmer than the vehicles' returns, which are what a user looks for
 MISS_COLOUR = (40, 40, 40)
+LABEL_CLEARANCE = 0.8  # m above the roof, so that neighbouring labels do not sit on the boxes
+PAPER_GREY = (160, 160, 160)
 
 
 def _colour(i: int) -> tuple[int, int, int]:
@@ -35,7 +48,8 @@ def _path(part: str) -> str:
 
 
 class Recorder:
-    """Writes one .rrd file; call scene() once per situation, then target() for its clouds."""
+    """Writes one .rrd file: scene() once per situation, target() for each target's clouds,
+    results() once with every row, then close()."""
 
     def __init__(self, path: str | Path) -> None:
         import rerun as rr
@@ -46,6 +60,8 @@ class Recorder:
         self.stream.save(str(self.path))
         self.stream.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._frame: dict[str, int] = {}
+        self._layouts: dict[str, SituationLayout] = {}
+        self._methods: list[str] = []
 
     def close(self) -> None:
         self.stream.flush()
@@ -55,13 +71,12 @@ class Recorder:
         rr, rec = self._rr, self.stream
         root = _path(situation)
         self._frame[situation] = frame_index
-        rec.set_time("frame", sequence=frame_index)
+        frame = scenario.frames[frame_index]
         lanes = [
             np.column_stack([np.asarray(lane.centre), np.zeros(len(lane.centre))])
             for lane in scenario.road.lanes
         ]
         rec.log(f"{root}/road", rr.LineStrips3D(lanes, colors=[(200, 200, 200)]), static=True)
-        frame = scenario.frames[frame_index]
         actors = (frame.ego, *frame.others)
         colours = {a.id: _colour(i) for i, a in enumerate(actors)}
         rec.log(
@@ -71,8 +86,19 @@ class Recorder:
                 half_sizes=[(a.length / 2, a.width / 2, a.height / 2) for a in actors],
                 rotation_axis_angles=[rr.RotationAxisAngle(axis=(0, 0, 1), radians=a.yaw) for a in actors],
                 colors=[colours[a.id] for a in actors],
-                labels=[a.id for a in actors],
             ),
+            static=True,
+        )
+        rec.log(
+            f"{root}/vehicles/labels",
+            rr.Points3D(
+                [(a.x, a.y, a.height + LABEL_CLEARANCE) for a in actors],
+                labels=[a.id for a in actors],
+                colors=[colours[a.id] for a in actors],
+                radii=0.05,
+                show_labels=True,
+            ),
+            static=True,
         )
         from scene.vehicles import resolve_mesh
 
@@ -87,6 +113,7 @@ class Recorder:
                     triangle_indices=mesh.faces,
                     albedo_factor=(*colours[a.id], 120),
                 ),
+                static=True,
             )
         hit = np.isfinite(revolution.range)
         labels = revolution.label[hit]
@@ -94,31 +121,51 @@ class Recorder:
             [colours.get(lab, GROUND_GREY if lab == "ground" else MISS_COLOUR) for lab in labels],
             dtype=np.uint8,
         )
-        rec.log(f"{root}/scan", rr.Points3D(revolution.points_world[hit], colors=scan_colours, radii=0.02))
+        rec.log(
+            f"{root}/scan",
+            rr.Points3D(revolution.points_world[hit], colors=scan_colours, radii=0.02),
+            static=True,
+        )
+        eye, look = eye_on(frame)
+        title = f"{situation}: frame {frame_index} (t = {frame.time:.1f} s)"
+        self._layouts[situation] = SituationLayout(root, title, eye, look, ())
 
     def target(
         self, situation: str, actor, density: int, clouds, predictions: dict, rows: list[dict]
     ) -> None:
+        """One target at one density: its clouds (vehicle frame, metres) and its errors."""
         rr, rec = self._rr, self.stream
         root = f"{_path(situation)}/targets/{_path(actor.id)}"
+        layout = self._layouts[situation]
+        first = root not in dict(layout.targets)
+        if first:
+            rec.log(
+                root,
+                rr.Transform3D(
+                    translation=(actor.x, actor.y, 0.0),
+                    rotation=rr.RotationAxisAngle(axis=(0, 0, 1), radians=actor.yaw),
+                ),
+                static=True,
+            )
+            targets = (*layout.targets, (root, f"{situation}/{actor.id}"))
+            self._layouts[situation] = replace(layout, targets=targets)
         rec.set_time("frame", sequence=self._frame[situation])
         rec.set_time("density", sequence=density)
-        rec.log(
-            f"{root}/partial",
-            rr.Points3D(actor.to_world(clouds.partial), colors=[(255, 255, 255)], radii=0.02),
-        )
-        rec.log(
-            f"{root}/ground_truth",
-            rr.Points3D(actor.to_world(clouds.complete), colors=[(90, 200, 90)], radii=0.01),
-        )
-        rec.log(
-            f"{root}/missing",
-            rr.Points3D(actor.to_world(clouds.missing), colors=[(60, 140, 255)], radii=0.015),
-        )
-        for i, (method, points) in enumerate(predictions.items()):
+        rec.log(f"{root}/partial", rr.Points3D(clouds.partial, colors=[(255, 255, 255)], radii=0.02))
+        if first:  # the complete surface is the same at every density: logged once
+            rec.log(
+                f"{root}/ground_truth",
+                rr.Points3D(clouds.complete, colors=[(90, 200, 90)], radii=0.01),
+                static=True,
+            )
+        # the true hidden part faint and thin, so that a prediction drawn over it stays visible
+        rec.log(f"{root}/missing", rr.Points3D(clouds.missing, colors=[(60, 140, 255, 110)], radii=0.01))
+        for method, points in predictions.items():
+            if method not in self._methods:
+                self._methods.append(method)
             rec.log(
                 f"{root}/predicted/{_path(method)}",
-                rr.Points3D(actor.to_world(points), colors=[_colour(i + 7)], radii=0.02),
+                rr.Points3D(points, colors=[method_rgb(method)], radii=0.03),
             )
         for row in rows:
             if row["method"] == "ground_truth":
@@ -126,3 +173,43 @@ class Recorder:
             base = f"{_path(situation)}/metrics/{_path(actor.id)}/{_path(row['method'])}"
             rec.log(f"{base}/pred_gt", rr.Scalars(1e3 * row["pred_gt"]))
             rec.log(f"{base}/gt_pred", rr.Scalars(1e3 * row["gt_pred"]))
+
+    def results(self, rows: list[dict]) -> None:
+        """The study's errors against density, its tables as text, and the blueprint."""
+        import pandas as pd
+
+        from experiments.paper_figures import TABLE2
+        from experiments.report import clearance_table, markdown_table, table2
+
+        rr, rec = self._rr, self.stream
+        rec.reset_time()
+        if rows:
+            frame = pd.DataFrame(rows)
+            frame["target"] = frame["situation"] + "/" + frame["vehicle"]
+            scored = frame[frame["method"] != "ground_truth"]
+            for key, _ in ERRORS:
+                for method, group in scored.groupby("method", sort=True):
+                    self._series(f"errors/{key}/{_path(method)}", method, method_rgb(method))
+                    for density, values in group.groupby("density", sort=True):
+                        rec.set_time("density", sequence=int(density))
+                        rec.log(f"errors/{key}/{_path(method)}", rr.Scalars(1e3 * values[key].mean()))
+                for algorithm in ("original", "improved"):
+                    path = f"errors/{key}/paper_{algorithm}"
+                    self._series(path, f"paper {algorithm}", PAPER_GREY)
+                    for density, paper in TABLE2.items():
+                        rec.set_time("density", sequence=int(density))
+                        rec.log(path, rr.Scalars(paper[algorithm][0 if key == "pred_gt" else 1]))
+            texts = {
+                "report/table2": "## Table 2: Pred->GT / GT->Pred (normalised units x 1000)\n\n"
+                + markdown_table(table2(frame)),
+                "report/clearance": "## Collision clearance by density\n\n"
+                + markdown_table(clearance_table(frame)),
+            }
+            for path, text in texts.items():
+                rec.log(path, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+        rec.send_blueprint(study_blueprint(list(self._layouts.values()), self._methods))
+
+    def _series(self, path: str, name: str, colour: tuple[int, int, int]) -> None:
+        rr = self._rr
+        self.stream.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[2.0]), static=True)
+        self.stream.log(path, rr.SeriesPoints(colors=[colour], names=[name], marker_sizes=[4.0]), static=True)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.method_colours import method_colour
 from experiments.paper_figures import TABLE2, TABLE3, paper_speedup
 
 ORIGINAL, IMPROVED = "pfnet/ifps_reference", "pfnet/cell_ifps"
@@ -37,7 +38,7 @@ def _load(run: Path):
     return frame
 
 
-def _markdown(table, floatfmt: str = "{:.3f}") -> str:
+def markdown_table(table, floatfmt: str = "{:.3f}") -> str:
     header = "| " + " | ".join(str(c) for c in table.columns) + " |"
     lines = [header, "|" + "---|" * len(table.columns)]
     for row in table.itertuples(index=False):
@@ -147,7 +148,7 @@ def _figures(frame, run: Path) -> list[Path]:
                 1e3 * scored[(scored.method == method) & (scored.density == d)][column].mean()
                 for d in densities
             ]
-            ax.plot(densities, means, marker="o", label=method)
+            ax.plot(densities, means, marker="o", label=method, color=method_colour(method))
         key = 0 if column == "pred_gt" else 1
         for algo, style in (("original", "k--"), ("improved", "k:")):
             ax.plot(list(TABLE2), [TABLE2[d][algo][key] for d in TABLE2], style, label=f"paper {algo}")
@@ -173,6 +174,7 @@ def _figures(frame, run: Path) -> list[Path]:
                     ],
                     marker="o",
                     label=method,
+                    color=method_colour(method),
                 )
                 algo = "original" if method == ORIGINAL else "improved"
                 ax.plot(list(TABLE3), [TABLE3[d][algo][index] for d in TABLE3], "--", label=f"paper {algo}")
@@ -233,15 +235,15 @@ def build_report(run: str | Path) -> Path:
         "",
         "## Table 2: Pred->GT / GT->Pred (normalised units x 1000)",
         "",
-        _markdown(t2),
+        markdown_table(t2),
         "",
         "## Table 3: t1 / t2 / t3 (ms; t2 on one torch thread)",
         "",
-        _markdown(t3),
+        markdown_table(t3),
         "",
         "## Fig. 9: speedups of Cell-IFPS over PF-Net's original sampler",
         "",
-        _markdown(sp, "{:.1f}") if not sp.empty else "(needs both samplers)",
+        markdown_table(sp, "{:.1f}") if not sp.empty else "(needs both samplers)",
         "",
         "## Collision clearance (the paper's Fig. 1)",
         "",
@@ -249,11 +251,11 @@ def build_report(run: str | Path) -> Path:
         "alone; passing paths 0.1 to 0.6 m inside and outside the true side, both sides. The "
         "false-safe rate is the share of truly colliding paths that the cloud calls clear.",
         "",
-        _markdown(clear),
+        markdown_table(clear),
         "",
         "### By occlusion",
         "",
-        _markdown(by_occlusion),
+        markdown_table(by_occlusion),
         "",
         "## Figures",
         "",

@@ -304,6 +304,8 @@ def run_study(config: StudyConfig, out: str | Path, progress: Callable[[float], 
     try:
         for situation in config.situations:
             rows += run_situation(config, situation, completer, recorder, progress)
+        if recorder is not None:
+            recorder.results(rows)
     finally:
         if recorder is not None:
             recorder.close()

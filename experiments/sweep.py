@@ -7,7 +7,8 @@ cores) or as Ray tasks (`--executor ray`, on the cluster at `--address`, a local
 default). Each finished run's rows land in parts/<run>.parquet (whole or not at all) and
 results.parquet is rebuilt from all parts, in grid order; a sweep started again on the same
 folder runs only the runs without a part, so a kill loses no row and repeats none. Rows get
-an `occlusion_level` column from the `occlusion_levels` bin edges.
+an `occlusion_level` column from the `occlusion_levels` bin edges. With `record = true`
+each run also writes its Rerun recording, recordings/<run>.rrd (`occbench view` lists them).
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ class SweepConfig:
     gt_samples: int = 16384
     max_distance: float = 120.0  # m: vehicles farther from the ego are not targets
     workers: int | None = None
+    record: bool = False  # a Rerun recording per run, recordings/<run>.rrd (about 8 MB each)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -53,6 +55,8 @@ class SweepConfig:
             values = getattr(self, name)
             if len(set(values)) != len(values):
                 raise ValueError(f"sweep {name} repeats a value: {list(values)}")
+        if not isinstance(self.record, bool):
+            raise ValueError(f"sweep record must be true or false, got {self.record!r}")
         edges = self.occlusion_levels
         if len(edges) < 2 or any(b <= a for a, b in itertools.pairwise(edges)):
             raise ValueError(f"sweep occlusion_levels must be increasing bin edges, got {list(edges)}")
@@ -88,15 +92,34 @@ def load_sweep(path: str | Path) -> SweepConfig:
     return read_table(path, "sweep", SweepConfig)
 
 
-def execute_point(run_id: str, study: StudyConfig, situation: str) -> list[dict]:
-    """The rows of one run; a plain function, so that processes and Ray tasks can run it."""
+def execute_point(
+    run_id: str, study: StudyConfig, situation: str, recording: str | None = None
+) -> list[dict]:
+    """The rows of one run, and its Rerun recording at `recording` (a path) if given; a plain
+    function, so that processes and Ray tasks can run it."""
     import torch
 
     from completion import Completer
+    from experiments.recording import Recorder
     from experiments.study import run_situation
 
     torch.set_num_threads(1)
-    return run_situation(study, situation, Completer.from_pretrained(study.weights), run_id=run_id)
+    completer = Completer.from_pretrained(study.weights)
+    if recording is None:
+        return run_situation(study, situation, completer, run_id=run_id)
+    with written_whole(Path(recording), suffix=".rrd") as tmp:  # a killed run leaves no cut recording
+        recorder = Recorder(tmp)
+        try:
+            rows = run_situation(study, situation, completer, recorder, run_id=run_id)
+            recorder.results(rows)
+        finally:
+            recorder.close()
+    return rows
+
+
+def recording_path(out: Path, run_id: str) -> Path:
+    """Where a recorded sweep keeps the recording of run `run_id`."""
+    return Path(out) / "recordings" / f"{run_id}.rrd"
 
 
 def _level(occlusion: float, edges: tuple[float, ...]) -> str:
@@ -143,12 +166,14 @@ def run_sweep(
     manifest = out / "sweep.json"
     mine = json.loads(json.dumps(asdict(config)))  # as the manifest holds it: tuples become lists
     if manifest.exists():
-        theirs = json.loads(manifest.read_text())["config"]
+        # a setting added since that sweep started is as it was then: its default
+        defaults = {f.name: getattr(SweepConfig, f.name, None) for f in fields(SweepConfig)}
+        theirs = {**json.loads(json.dumps(defaults)), **json.loads(manifest.read_text())["config"]}
         if mine != theirs:
             differ = sorted(k for k in mine if mine[k] != theirs.get(k))
             raise ValueError(f"{out} holds another sweep (its {', '.join(differ)} differ)")
     write_json({"config": mine}, manifest)
-    for stale in (out / "parts").glob(".*"):
+    for stale in [*(out / "parts").glob(".*"), *(out / "recordings").glob(".*")]:  # a killed run's
         stale.unlink(missing_ok=True)
     todo = [p for p in config.points() if not _part(out, p[0]).exists()]
     if progress:
@@ -156,7 +181,9 @@ def run_sweep(
     if not todo:
         _rebuild(out, config)
         return 0
-    jobs = [(point[0], point) for point in todo]
+    if config.record:
+        recording_path(out, "x").parent.mkdir(exist_ok=True)
+    jobs = [(p[0], (*p, str(recording_path(out, p[0])) if config.record else None)) for p in todo]
     for run, rows in completed(
         execute_point, jobs, workers=config.workers, executor=executor, address=address
     ):

@@ -93,3 +93,38 @@ def test_grids_that_would_name_one_run_twice_are_refused():
         SweepConfig(situations=("random",), seeds=(1, 1))
     with pytest.raises(ValueError, match="name run random-seed0-hdl64-traffic10 twice"):
         SweepConfig(situations=("random",), traffic_densities=(10.0, 10.000001))
+
+
+def test_a_recorded_sweep_writes_one_recording_per_run_and_view_names_them(straight, tmp_path, capsys):
+    from experiments.cli import main
+
+    toml = TOML.replace('situations = ["following", "oncoming_behind_lead"]', 'situations = ["following"]')
+    (tmp_path / "grid.toml").write_text(toml + "record = true\n")
+    out = tmp_path / "out"
+    assert run_sweep(load_sweep(tmp_path / "grid.toml"), out) == 2
+    recordings = sorted(p.name for p in (out / "recordings").iterdir())
+    assert recordings == ["following-seed0-hdl64.rrd", "following-seed1-hdl64.rrd"]  # no temporary left
+    assert main(["view", str(out / "recordings" / recordings[0]), "--check"]) == 0
+    capsys.readouterr()
+    assert main(["view", str(out), "--check"]) == 2
+    err = capsys.readouterr().err
+    assert (
+        "sweep of 2 recorded runs; pick one" in err
+        and f"occbench view {out / 'recordings' / recordings[1]}" in err
+    )
+    (out / "recordings" / recordings[1]).unlink()
+    assert main(["view", str(out), "--check"]) == 0  # the one recording left is the one to open
+    assert main(["view", str(straight / "out"), "--check"]) == 2
+    assert "a sweep without recordings: set record = true" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="sweep record must be true or false"):
+        SweepConfig(record="yes")
+
+
+def test_a_sweep_started_before_a_setting_existed_resumes_with_its_default(straight):
+    import json
+
+    manifest = straight / "out" / "sweep.json"
+    stored = json.loads(manifest.read_text())
+    del stored["config"]["record"]  # as an occbench without sweep recordings wrote it
+    manifest.write_text(json.dumps(stored))
+    assert run_sweep(load_sweep(straight / "grid.toml"), straight / "out") == 0
