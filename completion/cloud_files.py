@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from completion.atomic import written_whole
+from storage.atomic import written_whole
 
 SUFFIXES = (".npy", ".ply", ".pcd", ".bin")
 _PCD_TYPES = {(t, size): f"<{t.lower()}{size}" for t in "IU" for size in (1, 2, 4, 8)}

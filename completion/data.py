@@ -11,7 +11,6 @@ down to `secondary` and `primary`, as the paper obtains Y'_gt and Y''_gt.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,8 +20,7 @@ import torch
 from completion.inputs import Normalisation, input_scales
 from completion.pfnet import PFNetConfig
 from completion.sampling import ifps
-
-DATASET_FORMAT = "occbench-dataset-1"
+from storage.dataset_layout import read_manifest, shard_path
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,19 +50,12 @@ def read_dataset(folder: str | Path) -> dict[str, np.ndarray]:
     """All samples of a dataset folder, concatenated: partial (N, n, 3), complete (N, m, 3),
     visible (N, m), occlusion (N,), mesh_id (N,)... ValueError naming the problem."""
     folder = Path(folder)
-    manifest = folder / "manifest.json"
-    try:
-        data = json.loads(manifest.read_text())
-        shards = [int(s) for s in data["shards"]]
-    except (OSError, KeyError, TypeError, ValueError) as error:
-        raise ValueError(f"{folder}: not an occbench dataset ({manifest.name}: {error})") from None
-    if data.get("format") != DATASET_FORMAT:
-        raise ValueError(f"{folder}: dataset format {data.get('format')!r}, expected {DATASET_FORMAT!r}")
+    _, shards = read_manifest(folder)
     if not shards:
         raise ValueError(f"{folder}: the dataset has no finished shards")
     parts = []
     for s in shards:
-        path = folder / f"shard-{s:05d}.npz"
+        path = shard_path(folder, s)
         try:
             with np.load(path, allow_pickle=False) as f:
                 parts.append({k: f[k] for k in ("partial", "complete", "visible", "occlusion", "mesh_id")})

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import torch
 
-from completion.atomic import written_whole
 from completion.pfnet import Discriminator, Generator, PFNetConfig
+from storage.atomic import written_whole
 
 FORMAT = "occbench-pfnet-1"
 

@@ -431,8 +431,8 @@ def build_parser() -> argparse.ArgumentParser:
     sampling.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
     sampling.set_defaults(handler=_bench_sampling)
 
+    from lidar.casters import CASTERS
     from lidar.sensors import PRESETS
-    from lidar.world import CASTERS
 
     lidar = benches.add_parser(
         "lidar",

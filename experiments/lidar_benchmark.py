@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lidar.casters import CASTERS, open_world
 from lidar.scan import Scan, scan
 from lidar.sensors import sensor as preset
-from lidar.world import CASTERS, open_world
 from scene.generate import make_scenario
 from scene.situations import SITUATIONS
 

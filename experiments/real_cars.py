@@ -68,9 +68,9 @@ class View:
 
 def make_view(mesh_id: str, view: str, density: int, index: int, *, caster: str = "embree") -> View:
     """View `index` of one mesh (module docstring): the same view for the same arguments."""
+    from lidar.casters import open_world
     from lidar.sensors import PRESETS
     from lidar.targets import Unscannable, target_clouds
-    from lidar.world import open_world
     from scene.model import Actor, Frame
     from scene.vehicle_types import BODY_TYPES, vehicle_dims
     from scene.vehicles import resolve_mesh

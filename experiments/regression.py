@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from completion.atomic import written_whole
+from storage.atomic import written_whole
 
 DEFAULT_BASELINE = Path(__file__).parent / "baselines" / "regress_default.json"
 FORMAT = "occbench-regress-1"

@@ -20,11 +20,11 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from completion.atomic import written_whole
 from completion.sampling import cell_ifps, fps_kernel, ifps, ifps_reference
 from experiments.benchmark_clouds import SHAPES, SIZES
 from experiments.pinning import one_core
 from experiments.provenance import package_versions
+from storage.atomic import written_whole
 
 STAGES = (1024, 512)
 

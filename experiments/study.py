@@ -18,7 +18,6 @@ and a Rerun recording (experiments.recording).
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable
@@ -28,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from completion import Completer, complete
-from completion.atomic import written_whole
 from experiments.clearance import check, true_footprint
 from experiments.config_files import read_table
 from experiments.metrics import Errors, errors
 from experiments.provenance import git_revision, package_versions
+from experiments.result_files import write_json, write_table
 from scene.pose import heading_axes
 
 BASELINE_METHODS = ("mirror", "box", "none")
@@ -62,8 +61,8 @@ class StudyConfig:
 
     def __post_init__(self) -> None:
         from completion.inputs import SAMPLERS
+        from lidar.casters import CASTERS
         from lidar.sensors import PRESETS
-        from lidar.world import CASTERS
         from scene.generate import BACKENDS
         from scene.situations import SITUATIONS
 
@@ -220,9 +219,9 @@ def run_situation(
     hit `density` times is left out at that density (the paper's situations have none)."""
     import torch
 
+    from lidar.casters import open_world
     from lidar.scan import scan
     from lidar.sensors import sensor as preset
-    from lidar.world import open_world
     from scene.generate import make_scenario
 
     scenario = make_scenario(
@@ -269,22 +268,6 @@ def run_situation(
     finally:
         torch.set_num_threads(threads)
     return rows
-
-
-def write_table(rows: list[dict], path: Path) -> Path:
-    """rows as Parquet, whole or not at all."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    with written_whole(path) as tmp:
-        pq.write_table(pa.Table.from_pylist(rows), tmp)
-    return path
-
-
-def write_json(data: dict, path: Path) -> Path:
-    with written_whole(path) as tmp:
-        tmp.write_text(json.dumps(data, indent=1, sort_keys=True, default=str) + "\n")
-    return path
 
 
 def run_study(config: StudyConfig, out: str | Path, progress: Callable[[float], None] | None = None) -> Path:

@@ -19,10 +19,11 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
-from completion.atomic import written_whole
 from experiments.config_files import read_table
-from experiments.study import StudyConfig, write_json, write_table
+from experiments.result_files import write_json, write_table
+from experiments.study import StudyConfig
 from lidar.executors import EXECUTORS, completed
+from storage.atomic import written_whole
 
 TIMING_COLUMNS = ("t1_ms", "t2_ms", "t3_ms")  # the only columns that differ from run to run
 

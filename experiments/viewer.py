@@ -24,7 +24,7 @@ import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
 
-from completion.atomic import written_whole
+from storage.atomic import written_whole
 
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 SERVER_START_S = 30.0  # a web viewer that does not answer by then is reported, not waited on

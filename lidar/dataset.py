@@ -25,7 +25,6 @@ matches and makes only the shards that are missing.
 
 from __future__ import annotations
 
-import json
 import math
 import shutil
 from collections.abc import Callable
@@ -34,16 +33,17 @@ from pathlib import Path
 
 import numpy as np
 
+from lidar.casters import CASTERS, open_world
 from lidar.executors import EXECUTORS, completed
-from lidar.scan_file import save_arrays, written_whole
+from lidar.scan_file import save_arrays
 from lidar.sensors import PRESETS
 from lidar.targets import MAX_DENSITY, Unscannable, target_clouds
-from lidar.world import CASTERS, open_world
 from scene.model import Actor, Frame
 from scene.vehicle_types import BODY_TYPES, vehicle_dims
+from storage.atomic import written_whole
+from storage.dataset_layout import MANIFEST, manifest_text, shard_path
+from storage.dataset_layout import read_manifest as read_layout
 
-FORMAT = "occbench-dataset-1"
-MANIFEST = "manifest.json"
 VEHICLE_SETS = ("procedural", "builtin")
 MAX_TRIES = 20  # draws per sample before giving up (never reached in practice)
 MAX_GT_POINTS = 1_000_000
@@ -176,10 +176,6 @@ def make_sample(config: DatasetConfig, index: int) -> dict:
     raise RuntimeError(f"sample {index}: no draw of {MAX_TRIES} hit its target {config.points} times")
 
 
-def shard_path(out: Path, shard: int) -> Path:
-    return out / f"shard-{shard:05d}.npz"
-
-
 def _make_shard(config: DatasetConfig, out: Path, shard: int) -> int:
 
     lo = shard * config.shard_size
@@ -191,27 +187,20 @@ def _make_shard(config: DatasetConfig, out: Path, shard: int) -> int:
 
 
 def _write_manifest(out: Path, config: DatasetConfig, done: list[int]) -> None:
-    text = json.dumps({"format": FORMAT, "config": config.to_json(), "shards": sorted(done)}, indent=1)
     with written_whole(out / MANIFEST) as tmp:
-        tmp.write_text(text + "\n")
+        tmp.write_text(manifest_text(config.to_json(), done))
 
 
 def read_manifest(out: Path) -> tuple[DatasetConfig, list[int]]:
     """The config and finished shards of the dataset in `out`; ValueError for a corrupt one."""
-    path = Path(out) / MANIFEST
+    raw, shards = read_layout(out)
     try:
-        data = json.loads(path.read_text())
-        if data.get("format") != FORMAT:
-            raise ValueError(f"format {data.get('format')!r}, expected {FORMAT!r}")
-        raw = data["config"]
         known = {f.name for f in fields(DatasetConfig)}
         if set(raw) - known:
             raise ValueError(f"unknown config keys {sorted(set(raw) - known)}")
-        config = DatasetConfig(**{**raw, "sensors": tuple(raw["sensors"])})
-        shards = [int(s) for s in data["shards"]]
-    except (OSError, KeyError, TypeError, json.JSONDecodeError, ValueError) as error:
-        raise ValueError(f"{path}: not a readable dataset manifest ({error})") from None
-    return config, shards
+        return DatasetConfig(**{**raw, "sensors": tuple(raw["sensors"])}), shards
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{Path(out) / MANIFEST}: not a readable dataset manifest ({error})") from None
 
 
 def make_dataset(

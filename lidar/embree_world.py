@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lidar.world import GROUND, placed_actors
+from lidar.casters import GROUND, placed_actors
 from scene.model import Frame
 from scene.pose import yaw_matrix
 
@@ -29,7 +29,7 @@ class _Body:
 
 
 class EmbreeWorld:
-    """`labels[body_id]` is the actor id (0 is "ground"); see lidar.world for the interface."""
+    """`labels[body_id]` is the actor id (0 is "ground"); the interface is lidar.casters.Caster."""
 
     def __init__(self) -> None:
         try:

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lidar.casters import GROUND, Caster
 from lidar.sensors import SensorSpec
 from lidar.windows import angular_window, rays_in_windows
-from lidar.world import GROUND, World
 from scene.model import Frame
 from scene.pose import yaw_matrix
 
@@ -50,7 +50,7 @@ def sensor_origin(frame: Frame, sensor: SensorSpec) -> np.ndarray:
 
 
 def scan(
-    world: World, frame: Frame, sensor: SensorSpec, *, seed: int = 0, targets: Sequence[str] | None = None
+    world: Caster, frame: Frame, sensor: SensorSpec, *, seed: int = 0, targets: Sequence[str] | None = None
 ) -> Scan:
     """Casts one revolution of `sensor` from the ego of `frame` (placed in `world` first).
 

@@ -11,20 +11,18 @@ frame, metres. Everything loads with numpy.load(path, allow_pickle=False).
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from lidar.casters import open_world
 from lidar.scan import scan
 from lidar.sensors import sensor as preset
 from lidar.targets import Unscannable, target_clouds
-from lidar.world import open_world
 from scene.model import Scenario
+from storage.atomic import written_whole
 
 
 def scan_frame(
@@ -32,7 +30,7 @@ def scan_frame(
     caster: str = "pybullet", targets: Sequence[str] | None = None, max_distance: float | None = None,
 ) -> dict:  # fmt: skip
     """The arrays of the module docstring for frame `frame_index` of `scenario`, cast on
-    `caster` ("pybullet" or "embree", lidar.world.open_world). Every other car is a target
+    `caster` ("pybullet" or "embree", lidar.casters.open_world). Every other car is a target
     (or only `targets`, by id); a car farther than `max_distance` metres from the ego, or one
     the sensor cannot hit `density` times, is skipped with its reason, unless it was asked for
     by name: then, or when no car is left, ValueError says why."""
@@ -88,23 +86,6 @@ def scan_frame(
     arrays["skipped"] = np.array(skipped, dtype=str)
     arrays["skipped_reason"] = np.array(reasons, dtype=str)
     return arrays
-
-
-@contextlib.contextmanager
-def written_whole(path: str | Path, suffix: str = "") -> Iterator[Path]:
-    """A temporary path beside `path` (ending in `suffix`) to write to; it replaces `path`
-    (mode 0644) when the block ends without an error, and is removed otherwise. The twin of
-    completion.atomic.written_whole, which lidar may not import (design.md section 1)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def save_arrays(arrays: dict, path: str | Path) -> Path:

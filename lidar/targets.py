@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lidar.casters import Caster
 from lidar.scan import sensor_origin
 from lidar.sensors import SensorSpec
 from lidar.windows import angular_window
-from lidar.world import World
 from scene.model import Actor, Frame
 
 DENSITIES = (2048, 4048, 6048, 8048, 10048)
@@ -71,7 +71,7 @@ class TargetClouds:
 
 
 def target_clouds(
-    world: World,
+    world: Caster,
     frame: Frame,
     sensor: SensorSpec,
     actor_id: str,
@@ -155,7 +155,7 @@ def target_clouds(
 
 
 def context_returns(
-    world: World, origin: np.ndarray, actor: Actor, sensor: SensorSpec, target_bodies: set[int]
+    world: Caster, origin: np.ndarray, actor: Actor, sensor: SensorSpec, target_bodies: set[int]
 ) -> np.ndarray:
     """(c, 3) world points: the returns of the sensor's own ray grid in the actor's window
     widened by CONTEXT_MARGIN that are not on the target (module docstring)."""

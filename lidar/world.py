@@ -1,50 +1,21 @@
 """A ray-casting world of a scenario frame: the ground and every actor's mesh, exactly.
 
-Two casters share one interface (`labels`, `set_frame`, `cast`, `close`, context manager):
-- `World`, the default, on pybullet: each actor's mesh (scene.vehicles.resolve_mesh) becomes
-  a static concave triangle mesh (GEOM_FORCE_CONCAVE_TRIMESH; without it pybullet would use
-  the convex hull), split into pieces below pybullet's limit of 131072 vertices per shape;
-- `lidar.embree_world.EmbreeWorld`, on trimesh + embreex (the `embree` extra), several times
-  faster, held against pybullet in the tests.
-Moving to another frame only changes poses; no mesh is rebuilt.
+`World`, the default caster (lidar.casters.Caster), on pybullet: each actor's mesh
+(scene.vehicles.resolve_mesh) becomes a static concave triangle mesh
+(GEOM_FORCE_CONCAVE_TRIMESH; without it pybullet would use the convex hull), split into pieces
+below pybullet's limit of 131072 vertices per shape. Moving to another frame only changes
+poses; no mesh is rebuilt.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 
+from lidar.casters import GROUND, placed_actors
 from lidar.raycast import cast_rays, pybullet_module
 from scene.model import Actor, Frame
 
 MAX_VERTICES = 131072  # pybullet's limit for one mesh shape
-GROUND = "ground"
-CASTERS = ("pybullet", "embree")
-
-
-def open_world(caster: str = "pybullet"):
-    """A new empty world on `caster` ("pybullet" or "embree")."""
-    if caster == "pybullet":
-        return World()
-    if caster == "embree":
-        from lidar.embree_world import EmbreeWorld
-
-        return EmbreeWorld()
-    raise ValueError(f"unknown ray caster {caster!r}; choose from {CASTERS}")
-
-
-def placed_actors(frame: Frame, exclude: tuple[str, ...], meshes: dict[str, str]) -> Iterator[Actor]:
-    """The actors of `frame` to place, checking that each has a mesh and kept the one it had
-    (`meshes`: actor id -> mesh id already in the world)."""
-    for actor in frame.actors:
-        if actor.id in exclude:
-            continue
-        if not actor.mesh_id:
-            raise ValueError(f"actor {actor.id!r} has no mesh id, so it cannot be scanned")
-        if actor.id in meshes and meshes[actor.id] != actor.mesh_id:
-            raise ValueError(f"actor {actor.id!r} changed its mesh during the scenario")
-        yield actor
 
 
 class World:

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
 from scene.model import Actor, Frame, Lane, Road, RoadParams, Scenario
+from storage.atomic import written_whole
 
 FORMAT = "occbench-scenario/1"
 
@@ -97,15 +97,8 @@ def save_scenario(scenario: Scenario, path: str | os.PathLike) -> Path:
     """Writes the scenario as JSON; the file appears whole or not at all. Returns the path."""
     path = Path(path)
     text = json.dumps(scenario_to_dict(scenario), indent=1)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp makes it 0600; a scenario is as readable as every other output
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with written_whole(path, suffix=".tmp") as tmp:
+        tmp.write_text(text)
     return path
 
 

@@ -6,9 +6,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from lidar.casters import open_world
 from lidar.scan import scan
 from lidar.sensors import sensor
-from lidar.world import open_world
 from scene.generate import make_scenario
 
 pytest.importorskip("embreex")
@@ -77,3 +77,18 @@ def test_pybullet_s_build_banner_stays_out_of_the_output():
     code = "from lidar.world import World\nwith World() as w: print('ready')"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd="/")
     assert done.stdout.strip() == "ready" and "pybullet build time" not in done.stderr
+
+
+def test_both_casters_are_casters_and_neither_module_imports_the_other():
+    import ast
+    from pathlib import Path
+
+    from lidar.casters import Caster
+
+    for name in ("pybullet", "embree"):
+        with open_world(name) as world:
+            assert isinstance(world, Caster)
+    for module, other in (("world", "lidar.embree_world"), ("embree_world", "lidar.world")):
+        tree = ast.parse(Path(__file__).resolve().parents[2].joinpath("lidar", f"{module}.py").read_text())
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        assert other not in imported, module

@@ -1,4 +1,4 @@
-"""Files that appear whole or not at all."""
+"""Files that appear whole or not at all: written to a temporary beside them, then renamed."""
 
 from __future__ import annotations
 
