@@ -22,6 +22,7 @@ and the blueprint of experiments.recording_layout, so the viewer opens on a layo
 from __future__ import annotations
 
 import colorsys
+import functools
 from dataclasses import replace
 from pathlib import Path
 
@@ -62,10 +63,24 @@ class Recorder:
         self._frame: dict[str, int] = {}
         self._layouts: dict[str, SituationLayout] = {}
         self._methods: list[str] = []
+        # the targets' clouds and errors, held until results() has written the study's errors
+        # and tables: a viewer streams a file in order, and the plots should not come last
+        self._pending: list[tuple[int, int, str, object]] = []
 
     def close(self) -> None:
+        self._write_pending()
         self.stream.flush()
         self.stream.disconnect()
+
+    def _later(self, situation: str, density: int, path: str, archetype) -> None:
+        self._pending.append((self._frame[situation], density, path, archetype))
+
+    def _write_pending(self) -> None:
+        for frame, density, path, archetype in self._pending:
+            self.stream.set_time("frame", sequence=frame)
+            self.stream.set_time("density", sequence=density)
+            self.stream.log(path, archetype)
+        self._pending.clear()
 
     def scene(self, situation: str, scenario, frame_index: int, revolution) -> None:
         rr, rec = self._rr, self.stream
@@ -149,9 +164,8 @@ class Recorder:
             )
             targets = (*layout.targets, (root, f"{situation}/{actor.id}"))
             self._layouts[situation] = replace(layout, targets=targets)
-        rec.set_time("frame", sequence=self._frame[situation])
-        rec.set_time("density", sequence=density)
-        rec.log(f"{root}/partial", rr.Points3D(clouds.partial, colors=[(255, 255, 255)], radii=0.02))
+        later = functools.partial(self._later, situation, density)
+        later(f"{root}/partial", rr.Points3D(clouds.partial, colors=[(255, 255, 255)], radii=0.02))
         if first:  # the complete surface is the same at every density: logged once
             rec.log(
                 f"{root}/ground_truth",
@@ -159,11 +173,11 @@ class Recorder:
                 static=True,
             )
         # the true hidden part faint and thin, so that a prediction drawn over it stays visible
-        rec.log(f"{root}/missing", rr.Points3D(clouds.missing, colors=[(60, 140, 255, 110)], radii=0.01))
+        later(f"{root}/missing", rr.Points3D(clouds.missing, colors=[(60, 140, 255, 110)], radii=0.01))
         for method, points in predictions.items():
             if method not in self._methods:
                 self._methods.append(method)
-            rec.log(
+            later(
                 f"{root}/predicted/{_path(method)}",
                 rr.Points3D(points, colors=[method_rgb(method)], radii=0.03),
             )
@@ -171,8 +185,8 @@ class Recorder:
             if row["method"] == "ground_truth":
                 continue
             base = f"{_path(situation)}/metrics/{_path(actor.id)}/{_path(row['method'])}"
-            rec.log(f"{base}/pred_gt", rr.Scalars(1e3 * row["pred_gt"]))
-            rec.log(f"{base}/gt_pred", rr.Scalars(1e3 * row["gt_pred"]))
+            later(f"{base}/pred_gt", rr.Scalars(1e3 * row["pred_gt"]))
+            later(f"{base}/gt_pred", rr.Scalars(1e3 * row["gt_pred"]))
 
     def results(self, rows: list[dict]) -> None:
         """The study's errors against density, its tables as text, and the blueprint."""
@@ -207,7 +221,10 @@ class Recorder:
             }
             for path, text in texts.items():
                 rec.log(path, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
-        rec.send_blueprint(study_blueprint(list(self._layouts.values()), self._methods))
+        densities = sorted({int(row["density"]) for row in rows})
+        rec.send_blueprint(study_blueprint(list(self._layouts.values()), self._methods, densities))
+        rec.reset_time()
+        self._write_pending()
 
     def _series(self, path: str, name: str, colour: tuple[int, int, int]) -> None:
         rr = self._rr

@@ -42,9 +42,18 @@ def eye_on(frame, reach: float = 80.0) -> tuple[tuple, tuple]:
     return tuple(float(v) for v in eye), tuple(float(v) for v in look)
 
 
-def study_blueprint(situations: list[SituationLayout], methods: list[str]):
-    """The rerun.blueprint.Blueprint of a study recording (module docstring)."""
+def study_blueprint(situations: list[SituationLayout], methods: list[str], densities: list[int]):
+    """The rerun.blueprint.Blueprint of a study recording (module docstring); the error plots
+    span `densities` (the viewer would otherwise frame only the first points it receives)."""
     import rerun.blueprint as rrb
+
+    margin = max(500, (max(densities) - min(densities)) // 20) if densities else 500
+    span = rrb.TimeAxis(
+        view_range=rrb.TimeRange(
+            start=rrb.TimeRangeBoundary.absolute(seq=min(densities, default=0) - margin),
+            end=rrb.TimeRangeBoundary.absolute(seq=max(densities, default=0) + margin),
+        )
+    )
 
     scenes = [
         rrb.Spatial3DView(
@@ -58,7 +67,10 @@ def study_blueprint(situations: list[SituationLayout], methods: list[str]):
     ]
     errors = [
         rrb.TimeSeriesView(
-            origin=f"errors/{key}", name=f"{title} x1000 against density", plot_legend=rrb.Corner2D.RightTop
+            origin=f"errors/{key}",
+            name=f"{title} x1000 against density",
+            plot_legend=rrb.Corner2D.RightTop,
+            axis_x=span,
         )
         for key, title in ERRORS
     ]
