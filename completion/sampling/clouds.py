@@ -99,12 +99,21 @@ def check_k_fits(batch: Batch, k: int) -> None:
             raise ValueError(f"k={k} is larger than {where} ({c.shape[0]} points)")
 
 
+MAX_THREADS_PER_CORE = 4
+
+
 def thread_count(threads: int | None, batch: Batch) -> int:
-    """Threads for a batch: as asked, else one per cloud up to the machine's cores."""
+    """Threads for a batch: as asked (no more than the clouds: each is one thread's work),
+    else one per cloud up to the machine's cores. More than MAX_THREADS_PER_CORE per core is
+    refused: it only slows the call down, and enough of them exhaust the machine."""
+    cores = os.cpu_count() or 1
     if threads is None:
-        return max(1, min(len(batch.clouds), os.cpu_count() or 1))
+        return max(1, min(len(batch.clouds), cores))
     threads = check_count(threads, "threads")
-    return threads
+    limit = MAX_THREADS_PER_CORE * cores
+    if threads > limit:
+        raise ValueError(f"threads must lie in 1..{limit} on this machine's {cores} cores, got {threads}")
+    return max(1, min(threads, len(batch.clouds)))
 
 
 def shape_result(batch: Batch, results: list[np.ndarray]) -> np.ndarray | list[np.ndarray]:

@@ -112,6 +112,12 @@ def test_start_seed_fill_representative_threads():
         cell_sample(GOOD, 0.1, representative="center")
     with pytest.raises(ValueError, match="threads must be positive"):
         ifps(GOOD, 3, threads=0)
+    for sample in (lambda t: ifps(GOOD, 3, threads=t), lambda t: cell_ifps(GOOD, 3, threads=t)):
+        with pytest.raises(
+            ValueError, match=r"threads must lie in 1\.\.\d+ on this machine's \d+ cores, got 10+"
+        ):
+            sample(10**12)
+    np.testing.assert_array_equal(ifps([GOOD, GOOD], 3, threads=8), ifps([GOOD, GOOD], 3, threads=1))
     with pytest.raises(ValueError, match=r"takes one cloud of shape \(n, 3\)"):
         cell_ifps_details(np.stack([GOOD, GOOD]), 3)
 
