@@ -92,7 +92,10 @@ def make_examples(
         if not hidden.any():
             continue
         partial = samples["partial"][i].astype(np.float64)
-        norm = Normalisation.of(partial, config.unit)
+        try:
+            norm = Normalisation.of(partial, config.unit)
+        except ValueError as error:
+            raise ValueError(f"sample {i} of the dataset: {error}") from None
         for j, s in enumerate(input_scales(norm.to_model(partial), config.scales, sampler, rng)):
             scales[j].append(s)
         for j, g in enumerate(missing_targets(norm.to_model(samples["complete"][i][hidden]), config)):

@@ -76,7 +76,12 @@ class Normalisation:
         if unit > 0:
             return cls(centre, float(unit))
         offset = points - centre
-        return cls(centre, float(np.sqrt(np.einsum("ij,ij->i", offset, offset).max())))
+        radius = float(np.sqrt(np.einsum("ij,ij->i", offset, offset).max()))
+        if radius == 0:
+            raise ValueError(
+                f"all {len(points)} points of the partial cloud coincide: there is no size to scale by"
+            )
+        return cls(centre, radius)
 
     def to_model(self, points: np.ndarray) -> np.ndarray:
         return ((points - self.centre) / self.scale).astype(np.float32)

@@ -54,6 +54,9 @@ def sample_bytes(config: DatasetConfig) -> int:
     return 12 * config.points + 13 * config.gt_points + 256
 
 
+MIN_POINTS = 16  # fewer can all lie on one ring of a scan, or at one place
+
+
 @dataclass(frozen=True)
 class DatasetConfig:
     """What a dataset is made of; two runs with equal configs make identical files."""
@@ -78,6 +81,9 @@ class DatasetConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"dataset {name} must be a positive integer, got {value!r}")
+        if self.points < MIN_POINTS:
+            raise ValueError(f"dataset points must be at least {MIN_POINTS}: a partial of {self.points} "
+                             "point(s) has no extent for the model to be trained on")  # fmt: skip
         if self.points > MAX_DENSITY:
             raise ValueError(
                 f"dataset points must be at most {MAX_DENSITY} (a window scan's limit), got {self.points}"

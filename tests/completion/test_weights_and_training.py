@@ -140,3 +140,22 @@ def test_fine_tuning_starts_from_the_given_weights_and_refuses_another_config(ti
     with pytest.raises(ValueError, match="no such weights file"):
         train(TrainConfig(data=tiny_data, out=tmp_path / "y.safetensors", init=tmp_path / "none.safetensors",
                           **TINY), log=lambda _: None)  # fmt: skip
+
+
+def test_a_partial_without_extent_is_named_not_turned_into_infinities():
+    from completion.inputs import Normalisation
+    from lidar.dataset import DatasetConfig
+
+    with pytest.raises(ValueError, match="all 5 points of the partial cloud coincide"):
+        Normalisation.of(np.ones((5, 3)))
+    samples = {
+        "partial": np.ones((1, 8, 3), np.float32),
+        "complete": np.zeros((1, 4, 3), np.float32),
+        "visible": np.zeros((1, 4), bool),
+        "occlusion": np.ones(1, np.float32),
+        "mesh_id": np.array(["m"]),
+    }
+    with pytest.raises(ValueError, match="sample 0 of the dataset: all 8 points"):
+        make_examples(samples, PFNetConfig(width=0.03125), "cell_ifps")
+    with pytest.raises(ValueError, match="dataset points must be at least 16"):
+        DatasetConfig(samples=4, points=1)
