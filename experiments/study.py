@@ -19,6 +19,7 @@ and a Rerun recording (experiments.recording).
 from __future__ import annotations
 
 import math
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
@@ -272,14 +273,28 @@ def run_situation(
 
 def run_study(config: StudyConfig, out: str | Path, progress: Callable[[float], None] | None = None) -> Path:
     """Runs the study into the folder `out` (made; an existing run there is refused) and
-    returns the report's path."""
-    from experiments.recording import Recorder
-    from experiments.report import build_report
-
+    returns the report's path. A study that fails or finds no target leaves nothing behind
+    (a folder it made is removed), so the corrected command can use the same `out`."""
     out = Path(out)
     if (out / "results.parquet").exists():
         raise ValueError(f"{out} already holds a run; choose another --out")
+    made = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
+    try:
+        return _study_into(config, out, progress)
+    except BaseException:
+        if made:
+            shutil.rmtree(out, ignore_errors=True)
+        else:
+            for name in ("recording.rrd", "results.parquet", "manifest.json"):
+                (out / name).unlink(missing_ok=True)
+        raise
+
+
+def _study_into(config: StudyConfig, out: Path, progress: Callable[[float], None] | None) -> Path:
+    from experiments.recording import Recorder
+    from experiments.report import build_report
+
     started = time.time()
     completer = Completer.from_pretrained(config.weights)
     recorder = Recorder(out / "recording.rrd") if config.record else None
@@ -287,6 +302,11 @@ def run_study(config: StudyConfig, out: str | Path, progress: Callable[[float], 
     try:
         for situation in config.situations:
             rows += run_situation(config, situation, completer, recorder, progress)
+        if not rows:
+            raise ValueError(
+                f"the study found no target: no vehicle within max_distance = {config.max_distance:g} m of "
+                f"the ego could be scanned at {list(config.densities)} points in {list(config.situations)}"
+            )
         if recorder is not None:
             recorder.results(rows)
     finally:

@@ -155,3 +155,17 @@ def test_view_check_refuses_empty_cut_and_dataless_recordings(run, tmp_path, cap
     stream.disconnect()
     assert main(["view", str(blank), "--check"]) == 2
     assert "holds no logged data" in capsys.readouterr().err
+
+
+def test_a_study_without_targets_is_named_and_leaves_nothing_behind(tmp_path):
+    far = StudyConfig(situations=("following",), densities=(2048,), samplers=(), baselines=("none",),
+                      duration=3.0, max_distance=1.0)  # fmt: skip
+    with pytest.raises(ValueError, match=r"found no target: no vehicle within max_distance = 1 m"):
+        run_study(far, tmp_path / "new")
+    assert not (tmp_path / "new").exists()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("kept")
+    with pytest.raises(ValueError, match="found no target"):
+        run_study(far, mine)
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]  # the user's folder and file stay
