@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import shutil
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -163,6 +164,23 @@ def run_sweep(
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; choose from {EXECUTORS}")
     out = Path(out).resolve()  # Ray's workers start in another folder
+    if config.weights is not None:  # every run loads them: a bad file is named before any work
+        from completion.weights import load_weights
+
+        load_weights(Path(config.weights))
+    made = not out.exists()
+    try:
+        return _sweep_into(config, out, executor, address, progress)
+    except BaseException:
+        # a sweep that failed before finishing any run leaves nothing to block the fixed rerun
+        if made and not any((out / "parts").glob("*.parquet")):
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def _sweep_into(
+    config: SweepConfig, out: Path, executor: str, address: str | None, progress: Callable[[int], None] | None
+) -> int:
     (out / "parts").mkdir(parents=True, exist_ok=True)
     manifest = out / "sweep.json"
     mine = json.loads(json.dumps(asdict(config)))  # as the manifest holds it: tuples become lists

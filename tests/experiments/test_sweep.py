@@ -128,3 +128,14 @@ def test_a_sweep_started_before_a_setting_existed_resumes_with_its_default(strai
     del stored["config"]["record"]  # as an occbench without sweep recordings wrote it
     manifest.write_text(json.dumps(stored))
     assert run_sweep(load_sweep(straight / "grid.toml"), straight / "out") == 0
+
+
+def test_a_sweep_that_cannot_run_leaves_no_folder_behind(tmp_path):
+    broken = tmp_path / "broken.safetensors"
+    broken.write_bytes(b"not weights")
+    config = SweepConfig(
+        situations=("following",), densities=(2048,), duration=3.0, workers=1, weights=str(broken)
+    )
+    with pytest.raises(ValueError, match=r"broken\.safetensors: not a readable safetensors file"):
+        run_sweep(config, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
