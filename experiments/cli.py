@@ -396,10 +396,14 @@ def _view(args: argparse.Namespace) -> int:
             print(f"wrote {path}")
             return 0
         if args.web:
-            with serve_web(target, web_port=args.port) as url:
-                print(f"serving {target}: open {url} (Ctrl-C stops)", flush=True)
-                while True:
-                    time.sleep(3600)
+            try:
+                with serve_web(target, web_port=args.port) as url:
+                    print(f"serving {target}: open {url} (Ctrl-C stops)", flush=True)
+                    while True:
+                        time.sleep(3600)
+            except KeyboardInterrupt:  # the way to stop serving, not an interruption
+                print("stopped serving", file=sys.stderr)
+                return 0
     except ValueError as error:
         return _error(error)
     try:
@@ -603,7 +607,9 @@ def build_parser() -> argparse.ArgumentParser:
     complete.add_argument(
         "--ground", type=float, default=None, help="the ground's height in the file's frame, metres"
     )
-    complete.add_argument("--sampler", choices=SAMPLERS, default="cell_ifps")
+    complete.add_argument(
+        "--sampler", choices=SAMPLERS, default=None, help="default: the one the weights were trained with"
+    )
     complete.add_argument(
         "--weights", type=Path, default=None, help="weights file (default: the shipped ones)"
     )
@@ -695,6 +701,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         # end the process would also end it when a worker or multiprocessing's tracker dies.)
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except ValueError as error:  # a user's mistake that a handler did not word itself
+        return _error(error)
+    except OSError as error:  # a file that cannot be written or read: read-only, full, a folder
+        return _error(f"{error.filename}: {error.strerror}" if error.filename else error)
     finally:
         signal.signal(signal.SIGTERM, previous)
 

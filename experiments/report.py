@@ -180,7 +180,8 @@ def _figures(frame, run: Path) -> list[Path]:
                 ax.plot(list(TABLE3), [TABLE3[d][algo][index] for d in TABLE3], "--", label=f"paper {algo}")
             ax.set(xlabel="points", ylabel=f"{column[:2]} ms", yscale="log", title=panel)
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
+            if timed:  # a study without PF-Net has no times to plot
+                ax.legend(fontsize=7)
         written.append(_save(fig, run / name))
 
     table = speedups(frame)

@@ -96,6 +96,12 @@ def serve_web(recording: Path, web_port: int | None = None, grpc_port: int | Non
         try:
             server.wait(10)
         except subprocess.TimeoutExpired:
+            pass
+        # the wrapper may exit before the binary it started lets go of the ports
+        deadline = time.monotonic() + 5.0
+        while (_answers(web_port) or _answers(grpc_port)) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(server.pid, signal.SIGKILL)
 
 

@@ -49,3 +49,21 @@ def test_the_command_line_loads_nothing_heavy_before_a_command_needs_it():
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd="/")
     assert done.stdout.strip() == "[]", done.stderr
+
+
+def test_an_output_that_cannot_be_written_is_one_line_naming_it(tmp_path, capsys):
+    from experiments.study import StudyConfig, run_study
+
+    run = tmp_path / "run"
+    run_study(StudyConfig(situations=("following",), densities=(2048,), samplers=(), baselines=("none",),
+                          symmetric=False, duration=3.0, record=False), run)  # fmt: skip
+    (run / "table2.csv").unlink()
+    (run / "table2.csv").mkdir()  # as a read-only or full disk would, the write fails
+    assert main(["report", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "occbench: error:" in err and "table2.csv" in err
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["vehicles", "--out", str(blocker / "cars"), "--count", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "file" in err
