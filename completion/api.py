@@ -208,7 +208,7 @@ def complete(
     points,
     *,
     method: str = DEFAULT_METHOD,
-    sampler: str = "cell_ifps",
+    sampler: str | None = None,
     weights: str | Path | None = None,
     sensor=None,
     ground: float | None = None,
@@ -216,7 +216,8 @@ def complete(
 ) -> CompletionResult:
     """Completes one partial cloud with the symmetry-aware PF-Net (the default), PF-Net alone
     (the shipped weights, or `weights`) or a baseline ("none", "mirror", "box"); sensor (3,),
-    ground (z) and scan (m, 3): what is known of the scan (module docstring), same frame."""
+    ground (z) and scan (m, 3): what is known of the scan (module docstring), same frame.
+    `sampler` defaults to the one the weights were trained with, as in Completer.complete."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
     if method in ("symmetric", "pfnet"):

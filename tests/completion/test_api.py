@@ -153,3 +153,17 @@ def test_a_batch_with_scan_contexts_gives_what_single_calls_give(scans, complete
         assert result.method == "symmetric" and result.missing[:, 2].min() >= 0.0
     with pytest.raises(ValueError, match="contexts has 1 entries for 3 clouds"):
         completer.complete_batch(clouds, contexts=contexts[:1])
+
+
+def test_complete_and_the_completer_take_the_weights_own_sampler_by_default(scans, tmp_path):
+    from completion.weights import load_weights, save_weights
+
+    generator, _, training = load_weights(completion.api.DEFAULT_WEIGHTS)
+    path = save_weights(tmp_path / "ifps.safetensors", generator, "ifps", training)
+    partial = scans[0]["partial"].astype(np.float64)
+    for result in (
+        complete(partial, method="pfnet", weights=path),
+        Completer.from_pretrained(path).complete(partial),
+    ):
+        assert result.sampler == "ifps"
+    assert complete(partial, method="pfnet", weights=path, sampler="cell_ifps").sampler == "cell_ifps"
