@@ -26,7 +26,7 @@ import torch
 
 from completion import baselines
 from completion.consistency import ScanContext, enforce
-from completion.inputs import SAMPLERS, Normalisation, check_cloud, input_scales
+from completion.inputs import Normalisation, check_cloud, check_sampler, input_scales
 from completion.methods import DEFAULT_METHOD, METHODS
 from completion.pfnet import Generator, fused_for_inference
 from completion.symmetric import fuse
@@ -51,18 +51,12 @@ class CompletionResult:
         return self.t_sample_ms + self.t_generate_ms
 
 
-def _check_sampler(sampler: str) -> str:
-    if sampler not in SAMPLERS:
-        raise ValueError(f"unknown sampler {sampler!r}; choose from {SAMPLERS}")
-    return sampler
-
-
 class Completer:
     """A loaded PF-Net generator; load once, complete many clouds."""
 
     def __init__(self, generator: Generator, sampler: str, training: dict, path: Path | None = None) -> None:
         self.generator = fused_for_inference(generator.eval())
-        self.sampler = _check_sampler(sampler)
+        self.sampler = check_sampler(sampler)
         self.training = training
         self.path = path
         self.device = next(generator.parameters()).device
@@ -132,7 +126,7 @@ class Completer:
         weights were trained with; `seed` draws the largest scale's subset; `symmetric`
         fuses the prediction with the mirror image; sensor (3,), ground (z) and scan (m, 3)
         are what the caller knows of the scan, in the points' frame."""
-        sampler = _check_sampler(sampler or self.sampler)
+        sampler = check_sampler(sampler or self.sampler)
         context = ScanContext.of(sensor, ground, scan)
         start = time.perf_counter()
         cloud, norm, scales = self._prepare(points, sampler, seed)
@@ -166,7 +160,7 @@ class Completer:
         """complete() of every cloud (each its own n), with one forward pass for all of them;
         each result carries the batch's times divided evenly. contexts: one dict of
         complete()'s sensor/ground/scan per cloud, or None."""
-        sampler = _check_sampler(sampler or self.sampler)
+        sampler = check_sampler(sampler or self.sampler)
         if contexts is not None and len(contexts) != len(clouds):
             raise ValueError(f"contexts has {len(contexts)} entries for {len(clouds)} clouds")
         known = [ScanContext.of(**c) for c in contexts] if contexts is not None else [None] * len(clouds)

@@ -26,7 +26,22 @@ from completion.sampling import cell_ifps, ifps, ifps_reference
 
 MIN_POINTS = 32  # below this a partial cloud holds too little of a vehicle to complete
 MAX_COORDINATE = 1e9  # m: farther than any map frame puts a car (UTM northings are below 1e7)
-SAMPLERS = ("cell_ifps", "ifps", "ifps_reference")
+
+# Each sampler takes (points, k, first) and returns k indices; `first` marks the n -> 1024
+# stage, where PF-Net's own sampler starts from index 0 (RAN=True) rather than 1.
+_SAMPLER_FUNCTIONS = {
+    "cell_ifps": lambda points, k, first: cell_ifps(points, k),
+    "ifps": lambda points, k, first: ifps(points, k, start=0 if first else 1),
+    "ifps_reference": lambda points, k, first: ifps_reference(points, k, ran=first),
+}
+SAMPLERS = tuple(_SAMPLER_FUNCTIONS)
+
+
+def check_sampler(sampler: str) -> str:
+    """The sampler's name if it is one of SAMPLERS, else a ValueError listing them."""
+    if sampler not in _SAMPLER_FUNCTIONS:
+        raise ValueError(f"unknown sampler {sampler!r}; choose from {SAMPLERS}")
+    return sampler
 
 
 def bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -98,21 +113,14 @@ def _fill(points: np.ndarray, count: int) -> np.ndarray:
 def sample(points: np.ndarray, k: int, sampler: str, *, first: bool) -> np.ndarray:
     """k of the points by `sampler` (SAMPLERS); `first` marks the n -> 1024 stage, where PF-Net's
     own sampler starts from index 0 (RAN=True) rather than 1."""
-    if sampler == "cell_ifps":
-        return points[cell_ifps(points, k)]
-    if sampler == "ifps":
-        return points[ifps(points, k, start=0 if first else 1)]
-    if sampler == "ifps_reference":
-        return points[ifps_reference(points, k, ran=first)]
-    raise ValueError(f"unknown sampler {sampler!r}; choose from {SAMPLERS}")
+    return points[_SAMPLER_FUNCTIONS[check_sampler(sampler)](points, k, first)]
 
 
 def input_scales(
     points: np.ndarray, scales: tuple[int, int, int], sampler: str, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The three scales (scales[i], 3) of a normalised float32 cloud (module docstring)."""
-    if sampler not in SAMPLERS:
-        raise ValueError(f"unknown sampler {sampler!r}; choose from {SAMPLERS}")
+    check_sampler(sampler)
     n = len(points)
     if n > scales[0]:
         largest = points[np.sort(rng.choice(n, scales[0], replace=False))]

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from completion.data import Examples, make_examples, read_dataset
-from completion.inputs import SAMPLERS
+from completion.inputs import check_sampler
 from completion.losses import LAMBDA_A, LAMBDA_C, adversarial_loss, alpha, completion_loss, directed
 from completion.pfnet import Discriminator, Generator, PFNetConfig
 from completion.weights import load_checkpoint, load_weights, save_checkpoint, save_weights
@@ -50,8 +50,7 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2:
             raise ValueError(f"need epochs >= 1 and batch_size >= 2, got {self.epochs} and {self.batch_size}")
-        if self.sampler not in SAMPLERS:
-            raise ValueError(f"unknown sampler {self.sampler!r}; choose from {SAMPLERS}")
+        check_sampler(self.sampler)
         if not 0 < self.val_share < 1:
             raise ValueError(f"val_share must lie in (0, 1), got {self.val_share}")
         if not (math.isfinite(self.lr) and self.lr > 0):
