@@ -135,8 +135,14 @@ class Completer:
             detail = self._forward(tuple(torch.from_numpy(s)[None].to(self.device) for s in scales))
         missing = self._finish(cloud, norm.to_caller(detail[0].cpu().numpy()), context, symmetric)
         done = time.perf_counter()
-        return CompletionResult(missing, np.concatenate([cloud, missing]), 1e3 * (sampled - start),
-                                1e3 * (done - sampled), _method(symmetric), sampler)  # fmt: skip
+        return CompletionResult(
+            missing,
+            np.concatenate([cloud, missing]),
+            1e3 * (sampled - start),
+            1e3 * (done - sampled),
+            _method(symmetric),
+            sampler,
+        )
 
     def _finish(self, cloud: np.ndarray, predicted: np.ndarray, context: ScanContext | None, symmetric: bool):
         """The generator's points (caller's frame) fused with the mirror image or held to the

@@ -86,8 +86,10 @@ def fitted_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 
     def closeness(angles: np.ndarray) -> np.ndarray:
         along, across = projections(angles)
-        d = np.minimum(np.minimum(along - along.min(axis=0), along.max(axis=0) - along),
-                       np.minimum(across - across.min(axis=0), across.max(axis=0) - across))  # fmt: skip
+        d = np.minimum(
+            np.minimum(along - along.min(axis=0), along.max(axis=0) - along),
+            np.minimum(across - across.min(axis=0), across.max(axis=0) - across),
+        )
         return (1.0 / np.maximum(d, floor)).sum(axis=0)
 
     def area(angles: np.ndarray) -> np.ndarray:
@@ -116,8 +118,9 @@ def box(points: np.ndarray, count: int = COUNT, seed: int = 0) -> np.ndarray:
     centre, axes, (length, width), z_lo, z_hi = fitted_box(points)
     height = max(z_hi - z_lo, 1e-6)
     rng = np.random.default_rng(seed)
-    faces = np.array([width * height, width * height, length * height, length * height, length * width,
-                      length * width])  # fmt: skip
+    faces = np.array(
+        [width * height, width * height, length * height, length * height, length * width, length * width]
+    )
     which = rng.choice(6, size=8 * count, p=faces / faces.sum())
     u, v = rng.random(len(which)), rng.random(len(which))
     local = np.empty((len(which), 3))

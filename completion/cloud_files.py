@@ -43,8 +43,11 @@ def _read_pcd(path: Path) -> np.ndarray:
     sizes = [int(v) for v in header.get("SIZE", [])]
     types = header.get("TYPE", [])
     counts = [int(v) for v in header.get("COUNT", ["1"] * len(fields))]
-    points = int(header.get("POINTS", [0])[0]) if "POINTS" in header else (
-        int(header["WIDTH"][0]) * int(header.get("HEIGHT", ["1"])[0]))  # fmt: skip
+    points = (
+        int(header.get("POINTS", [0])[0])
+        if "POINTS" in header
+        else (int(header["WIDTH"][0]) * int(header.get("HEIGHT", ["1"])[0]))
+    )
     if points <= 0:
         raise ValueError(f"its header says {points} points")
     data = header["DATA"][0].lower()
@@ -57,8 +60,9 @@ def _read_pcd(path: Path) -> np.ndarray:
     if data != "binary":
         raise ValueError(f"DATA {data} is not supported (save it as ascii or binary)")
     try:
-        dtype = np.dtype([(f, _PCD_TYPES[(t, s)], (c,)) for f, t, s, c in zip(fields, types, sizes, counts,
-                                                                              strict=True)])  # fmt: skip
+        dtype = np.dtype(
+            [(f, _PCD_TYPES[(t, s)], (c,)) for f, t, s, c in zip(fields, types, sizes, counts, strict=True)]
+        )
     except (KeyError, ValueError) as error:
         raise ValueError(f"unsupported SIZE/TYPE/COUNT ({error})") from None
     if len(raw) - offset < points * dtype.itemsize:

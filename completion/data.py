@@ -41,9 +41,14 @@ class Examples:
     def subset(self, index) -> Examples:
         index = np.asarray(index)
         t = torch.from_numpy(index)
-        return Examples(tuple(s[t] for s in self.scales), tuple(g[t] for g in self.truth),
-                        self.centre[index], self.scale[index], self.occlusion[index],
-                        self.mesh_id[index])  # fmt: skip
+        return Examples(
+            tuple(s[t] for s in self.scales),
+            tuple(g[t] for g in self.truth),
+            self.centre[index],
+            self.scale[index],
+            self.occlusion[index],
+            self.mesh_id[index],
+        )
 
 
 def read_dataset(folder: str | Path) -> dict[str, np.ndarray]:
@@ -107,5 +112,11 @@ def make_examples(
         raise ValueError("no sample has a hidden region to learn from")
     kept = np.array(kept)
     stack = lambda xs: torch.from_numpy(np.stack(xs).astype(np.float32))  # noqa: E731
-    return Examples(tuple(stack(s) for s in scales), tuple(stack(t) for t in truth), np.array(centres),
-                    np.array(sizes), samples["occlusion"][kept], samples["mesh_id"][kept])  # fmt: skip
+    return Examples(
+        tuple(stack(s) for s in scales),
+        tuple(stack(t) for t in truth),
+        np.array(centres),
+        np.array(sizes),
+        samples["occlusion"][kept],
+        samples["mesh_id"][kept],
+    )

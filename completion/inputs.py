@@ -67,8 +67,10 @@ def check_cloud(points, name: str = "points") -> np.ndarray:
         raise ValueError(f"{name} has NaN or infinite coordinates (point {int(np.flatnonzero(bad)[0])})")
     lo, hi = bounds(array)
     if max(abs(lo).max(), abs(hi).max()) > MAX_COORDINATE:
-        raise ValueError(f"{name} has coordinates up to {max(abs(lo).max(), abs(hi).max()):.3g}: more than "
-                         f"{MAX_COORDINATE:.0e} m from the origin is not a vehicle in metres")  # fmt: skip
+        raise ValueError(
+            f"{name} has coordinates up to {max(abs(lo).max(), abs(hi).max()):.3g}: more than "
+            f"{MAX_COORDINATE:.0e} m from the origin is not a vehicle in metres"
+        )
     if (hi - lo).max() == 0:
         raise ValueError(f"{name}: all {len(array)} points coincide")
     return array

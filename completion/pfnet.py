@@ -44,11 +44,15 @@ class PFNetConfig:
         if len(self.scales) != 3 or not (self.scales[0] >= self.scales[1] >= self.scales[2] >= 1):
             raise ValueError(f"scales must be three decreasing point counts, got {self.scales}")
         if not (0 < self.primary <= self.secondary <= self.detail):
-            raise ValueError(f"need 0 < primary <= secondary <= detail, got "
-                             f"{self.primary}, {self.secondary}, {self.detail}")  # fmt: skip
+            raise ValueError(
+                f"need 0 < primary <= secondary <= detail, got "
+                f"{self.primary}, {self.secondary}, {self.detail}"
+            )
         if self.secondary % self.primary or self.detail % self.secondary:
-            raise ValueError(f"secondary must be a multiple of primary and detail of secondary, got "
-                             f"{self.primary}, {self.secondary}, {self.detail}")  # fmt: skip
+            raise ValueError(
+                f"secondary must be a multiple of primary and detail of secondary, got "
+                f"{self.primary}, {self.secondary}, {self.detail}"
+            )
 
     def channels(self, full: int) -> int:
         """The authors' channel count `full`, times the width (at least 4)."""
@@ -107,9 +111,12 @@ class Generator(nn.Module):
         self.secondary_offsets = nn.Conv1d(ch(128), self.per_primary * 3, 1)
         self.detail_features = nn.Sequential(nn.Linear(ch(1024), ch(512) * config.secondary), nn.ReLU())
         self.detail_offsets = nn.Sequential(
-            nn.Conv1d(ch(512), ch(512), 1), nn.ReLU(), nn.Conv1d(ch(512), ch(256), 1), nn.ReLU(),
+            nn.Conv1d(ch(512), ch(512), 1),
+            nn.ReLU(),
+            nn.Conv1d(ch(512), ch(256), 1),
+            nn.ReLU(),
             nn.Conv1d(ch(256), self.per_secondary * 3, 1),
-        )  # fmt: skip
+        )
 
     def forward(self, scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor]):
         b = scales[0].shape[0]
@@ -142,10 +149,17 @@ class Discriminator(nn.Module):
         c = [3, ch(64), ch(64), ch(128), ch(256)]
         self.layers = nn.ModuleList(_conv_bn(a, b) for a, b in itertools.pairwise(c))
         self.head = nn.Sequential(
-            nn.Linear(sum(c[2:]), ch(256)), nn.BatchNorm1d(ch(256)), nn.ReLU(),
-            nn.Linear(ch(256), ch(128)), nn.BatchNorm1d(ch(128)), nn.ReLU(),
-            nn.Linear(ch(128), 16), nn.BatchNorm1d(16), nn.ReLU(), nn.Linear(16, 1),
-        )  # fmt: skip
+            nn.Linear(sum(c[2:]), ch(256)),
+            nn.BatchNorm1d(ch(256)),
+            nn.ReLU(),
+            nn.Linear(ch(256), ch(128)),
+            nn.BatchNorm1d(ch(128)),
+            nn.ReLU(),
+            nn.Linear(ch(128), 16),
+            nn.BatchNorm1d(16),
+            nn.ReLU(),
+            nn.Linear(16, 1),
+        )
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         x, pooled = points.transpose(1, 2), []

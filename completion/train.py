@@ -112,8 +112,10 @@ def _split(config: TrainConfig, model: PFNetConfig, log: Callable[[str], None]) 
 def _start_from(generator: Generator, init: Path, model: PFNetConfig) -> None:
     start, _, _ = load_weights(init)
     if start.config != model:
-        raise ValueError(f"{init} is a model of another config ({start.config.to_json()}); "
-                         f"this run trains {model.to_json()}: pass its --width and --unit")  # fmt: skip
+        raise ValueError(
+            f"{init} is a model of another config ({start.config.to_json()}); "
+            f"this run trains {model.to_json()}: pass its --width and --unit"
+        )
     generator.load_state_dict(start.state_dict())
 
 
@@ -125,8 +127,10 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
     model = PFNetConfig(width=config.width, unit=config.unit)
     generator, discriminator = Generator(model).to(device), Discriminator(model).to(device)
     adam = dict(lr=config.lr, betas=(0.9, 0.999), weight_decay=config.weight_decay)
-    optimizers = (torch.optim.Adam(generator.parameters(), **adam),
-                  torch.optim.Adam(discriminator.parameters(), **adam))  # fmt: skip
+    optimizers = (
+        torch.optim.Adam(generator.parameters(), **adam),
+        torch.optim.Adam(discriminator.parameters(), **adam),
+    )
     step = max(1, round(config.epochs * 40 / 201))
     summary = {"config": config.summary(), "epoch": 0, "history": [], "best": None, "device": str(device)}
     if config.init is not None:
@@ -136,8 +140,10 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
     if checkpoint.exists():
         summary = load_checkpoint(checkpoint, generator, discriminator, optimizers)
         if summary["config"] != config.summary():
-            raise ValueError(f"{checkpoint} belongs to another training run ({summary['config']}); "
-                             "remove it or train with the same settings")  # fmt: skip
+            raise ValueError(
+                f"{checkpoint} belongs to another training run ({summary['config']}); "
+                "remove it or train with the same settings"
+            )
         log(f"resuming after epoch {summary['epoch']} from {checkpoint}")
     train_set, val_set = _split(config, model, log)
     for epoch in range(summary["epoch"], config.epochs):
@@ -175,8 +181,10 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
         record = {"epoch": epoch + 1, "loss": float(np.mean(losses)), "seconds": seconds, "lr": lr, **scores}
         summary["history"].append(record)
         summary["epoch"] = epoch + 1
-        log(f"epoch {epoch + 1}: loss {record['loss']:.5f}  val Pred->GT {scores['pred_gt']:.5f}  "
-            f"GT->Pred {scores['gt_pred']:.5f}  ({record['seconds']:.0f} s)")  # fmt: skip
+        log(
+            f"epoch {epoch + 1}: loss {record['loss']:.5f}  val Pred->GT {scores['pred_gt']:.5f}  "
+            f"GT->Pred {scores['gt_pred']:.5f}  ({record['seconds']:.0f} s)"
+        )
         if summary["best"] is None or scores["chamfer"] < summary["best"]["chamfer"]:
             summary["best"] = record
             summary["train_examples"], summary["val_examples"] = len(train_set), len(val_set)

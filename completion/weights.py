@@ -42,8 +42,9 @@ def _read(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, str]]:
     except (SafetensorError, OSError, ValueError) as error:
         raise ValueError(f"{path}: not a readable safetensors file ({error})") from None
     if metadata.get("format") != FORMAT:
-        raise ValueError(f"{path}: not occbench PF-Net weights (format {metadata.get('format')!r}, "
-                         f"expected {FORMAT!r})")  # fmt: skip
+        raise ValueError(
+            f"{path}: not occbench PF-Net weights (format {metadata.get('format')!r}, expected {FORMAT!r})"
+        )
     return tensors, metadata
 
 
@@ -56,11 +57,18 @@ def _load_module(module: torch.nn.Module, state: dict[str, torch.Tensor], path: 
     missing, extra = sorted(set(own) - set(state)), sorted(set(state) - set(own))
     wrong = [k for k in own if k in state and own[k].shape != state[k].shape]
     if missing or extra or wrong:
-        detail = "; ".join(p for p in (
-            f"missing {missing[:3]}" if missing else "", f"unexpected {extra[:3]}" if extra else "",
-            f"shape of {wrong[0]} is {tuple(state[wrong[0]].shape)}, the config needs "
-            f"{tuple(own[wrong[0]].shape)}" if wrong else "",
-        ) if p)  # fmt: skip
+        detail = "; ".join(
+            p
+            for p in (
+                f"missing {missing[:3]}" if missing else "",
+                f"unexpected {extra[:3]}" if extra else "",
+                f"shape of {wrong[0]} is {tuple(state[wrong[0]].shape)}, the config needs "
+                f"{tuple(own[wrong[0]].shape)}"
+                if wrong
+                else "",
+            )
+            if p
+        )
         raise ValueError(f"{path}: the {what} tensors do not match its config ({detail})")
     module.load_state_dict(state)
 
@@ -68,8 +76,12 @@ def _load_module(module: torch.nn.Module, state: dict[str, torch.Tensor], path: 
 def save_weights(path: Path, generator: Generator, sampler: str, training: dict) -> Path:
     """Writes the generator as a weights file (module docstring); whole or not at all."""
     tensors = {f"generator.{k}": v for k, v in generator.state_dict().items()}
-    metadata = {"format": FORMAT, "config": generator.config.to_json(), "sampler": sampler,
-                "training": json.dumps(training, sort_keys=True)}  # fmt: skip
+    metadata = {
+        "format": FORMAT,
+        "config": generator.config.to_json(),
+        "sampler": sampler,
+        "training": json.dumps(training, sort_keys=True),
+    }
     return _save(tensors, metadata, path)
 
 
@@ -104,9 +116,14 @@ def _optimizer_state(tensors: dict[str, torch.Tensor], prefix: str, groups: str)
     return {"state": state, "param_groups": json.loads(groups)}
 
 
-def save_checkpoint(path: Path, generator: Generator, discriminator: Discriminator,
-                    optimizers: tuple[torch.optim.Optimizer, torch.optim.Optimizer], sampler: str,
-                    training: dict) -> Path:  # fmt: skip
+def save_checkpoint(
+    path: Path,
+    generator: Generator,
+    discriminator: Discriminator,
+    optimizers: tuple[torch.optim.Optimizer, torch.optim.Optimizer],
+    sampler: str,
+    training: dict,
+) -> Path:
     """Everything needed to resume training after `training["epoch"]` epochs."""
     tensors = {f"generator.{k}": v for k, v in generator.state_dict().items()}
     tensors.update({f"discriminator.{k}": v for k, v in discriminator.state_dict().items()})
@@ -114,14 +131,23 @@ def save_checkpoint(path: Path, generator: Generator, discriminator: Discriminat
     d_tensors, d_groups = _optimizer_tensors(optimizers[1], "optimizer_d.")
     tensors.update(g_tensors)
     tensors.update(d_tensors)
-    metadata = {"format": FORMAT, "config": generator.config.to_json(), "sampler": sampler,
-                "training": json.dumps(training, sort_keys=True), "groups_g": g_groups,
-                "groups_d": d_groups}  # fmt: skip
+    metadata = {
+        "format": FORMAT,
+        "config": generator.config.to_json(),
+        "sampler": sampler,
+        "training": json.dumps(training, sort_keys=True),
+        "groups_g": g_groups,
+        "groups_d": d_groups,
+    }
     return _save(tensors, metadata, path)
 
 
-def load_checkpoint(path: Path, generator: Generator, discriminator: Discriminator,
-                    optimizers: tuple[torch.optim.Optimizer, torch.optim.Optimizer]) -> dict:  # fmt: skip
+def load_checkpoint(
+    path: Path,
+    generator: Generator,
+    discriminator: Discriminator,
+    optimizers: tuple[torch.optim.Optimizer, torch.optim.Optimizer],
+) -> dict:
     """Restores a checkpoint into the given modules and optimizers; returns its training dict."""
     tensors, metadata = _read(path)
     if metadata.get("config") != generator.config.to_json():

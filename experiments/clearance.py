@@ -82,8 +82,9 @@ class ClearanceResult:
     paths_colliding: int
 
 
-def check(points_world: np.ndarray, truth: Footprint, target_yaw: float, ego_offset: float,
-          ego_width: float) -> ClearanceResult:  # fmt: skip
+def check(
+    points_world: np.ndarray, truth: Footprint, target_yaw: float, ego_offset: float, ego_width: float
+) -> ClearanceResult:
     """The clearance check of one cloud against the true footprint (module docstring);
     ego_offset: the ego's centre line across the target's heading, from the target's centre."""
     estimate = footprint(points_world)
@@ -96,6 +97,11 @@ def check(points_world: np.ndarray, truth: Footprint, target_yaw: float, ego_off
     est_gap = np.array([clearance(estimate, origin, target_yaw, o, ego_width) for o in offsets])
     colliding = true_gap[1:] < -TOUCH
     false_safe = float(((est_gap[1:] > TOUCH) & colliding).sum() / max(1, colliding.sum()))
-    return ClearanceResult(estimate.length - truth.length, estimate.width - truth.width,
-                           float(est_gap[0] - true_gap[0]), float(np.abs(est_gap[1:] - true_gap[1:]).mean()),
-                           false_safe, int(colliding.sum()))  # fmt: skip
+    return ClearanceResult(
+        estimate.length - truth.length,
+        estimate.width - truth.width,
+        float(est_gap[0] - true_gap[0]),
+        float(np.abs(est_gap[1:] - true_gap[1:]).mean()),
+        false_safe,
+        int(colliding.sum()),
+    )

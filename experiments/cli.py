@@ -65,9 +65,11 @@ def _bench_lidar(args: argparse.Namespace) -> int:
 
     try:
         rows = bench.run_lidar_benchmark(
-            sensor_name=args.sensor, casters=args.casters, repeats=args.repeats,
+            sensor_name=args.sensor,
+            casters=args.casters,
+            repeats=args.repeats,
             progress=lambda what: print(f"timing {what} ...", file=sys.stderr, flush=True),
-        )  # fmt: skip
+        )
     except (ValueError, ImportError) as error:
         return _error(error)
     print(bench.format_report(rows, args.sensor))
@@ -79,10 +81,15 @@ def _bench_completion(args: argparse.Namespace) -> int:
 
     try:
         rows, real, lat = bench.run_completion_benchmark(
-            weights=args.weights, count=args.count, sumo_count=args.sumo_count, densities=args.densities,
-            repeats=args.repeats, real_densities=args.real_densities, real_per_mesh=args.real_per_mesh,
+            weights=args.weights,
+            count=args.count,
+            sumo_count=args.sumo_count,
+            densities=args.densities,
+            repeats=args.repeats,
+            real_densities=args.real_densities,
+            real_per_mesh=args.real_per_mesh,
             progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
-        )  # fmt: skip
+        )
     except ValueError as error:
         return _error(error)
     print(bench.format_report(rows, lat, real))
@@ -128,8 +135,10 @@ def _scene(args: argparse.Namespace) -> int:
     except ValueError as error:
         return _error(error)
     first = scenario.frames[0]
-    print(f"{scenario.backend} {args.situation} seed {scenario.seed}: {len(scenario.frames)} frames, "
-          f"{scenario.frames[-1].time:.2f} s")  # fmt: skip
+    print(
+        f"{scenario.backend} {args.situation} seed {scenario.seed}: {len(scenario.frames)} frames, "
+        f"{scenario.frames[-1].time:.2f} s"
+    )
     for a in first.actors:
         print(
             f"  {a.id:<14} {a.kind:<4} x {a.x:8.2f} m  y {a.y:6.2f} m  yaw {a.yaw:+.3f} rad  "
@@ -193,19 +202,33 @@ def _dataset(args: argparse.Namespace) -> int:
     from lidar.dataset import DatasetConfig, make_dataset
 
     try:
-        config = DatasetConfig(samples=args.samples, seed=args.seed, shard_size=args.shard_size,
-                               points=args.points, vehicles=args.vehicles, caster=args.caster)  # fmt: skip
+        config = DatasetConfig(
+            samples=args.samples,
+            seed=args.seed,
+            shard_size=args.shard_size,
+            points=args.points,
+            vehicles=args.vehicles,
+            caster=args.caster,
+        )
         start = time.perf_counter()
         with tqdm(total=args.samples, unit="sample", desc="dataset", file=sys.stderr) as bar:
-            made = make_dataset(config, args.out, workers=args.workers, executor=args.executor,
-                                address=args.address, progress=bar.update)  # fmt: skip
+            made = make_dataset(
+                config,
+                args.out,
+                workers=args.workers,
+                executor=args.executor,
+                address=args.address,
+                progress=bar.update,
+            )
         seconds = time.perf_counter() - start
     except (ValueError, ImportError) as error:
         return _error(error)
     except OSError as error:
         return _error(f"cannot write the dataset: {error}")
-    print(f"{args.out}: {args.samples} samples in {config.shards} shards; made {made} of them now "
-          f"in {seconds:.1f} s ({made / max(seconds, 1e-9):.1f} samples/s)")  # fmt: skip
+    print(
+        f"{args.out}: {args.samples} samples in {config.shards} shards; made {made} of them now "
+        f"in {seconds:.1f} s ({made / max(seconds, 1e-9):.1f} samples/s)"
+    )
     return 0
 
 
@@ -218,10 +241,20 @@ def _train(args: argparse.Namespace) -> int:
         return _error(f"cannot write {args.out}: its folder does not exist")
     try:
         config = TrainConfig(
-            data=args.data, out=args.out, epochs=args.epochs, width=args.width, unit=args.unit,
-            batch_size=args.batch_size, lr=args.lr, sampler=args.sampler, seed=args.seed,
-            val_data=args.val_data, threads=args.threads, device=args.device, init=args.init,
-        )  # fmt: skip
+            data=args.data,
+            out=args.out,
+            epochs=args.epochs,
+            width=args.width,
+            unit=args.unit,
+            batch_size=args.batch_size,
+            lr=args.lr,
+            sampler=args.sampler,
+            seed=args.seed,
+            val_data=args.val_data,
+            threads=args.threads,
+            device=args.device,
+            init=args.init,
+        )
         summary = train(
             config,
             log=lambda text: tqdm.write(text, file=sys.stderr),
@@ -230,8 +263,10 @@ def _train(args: argparse.Namespace) -> int:
     except ValueError as error:
         return _error(error)
     best = summary["best"]
-    print(f"wrote {args.out}: best epoch {best['epoch']}, validation Pred->GT {best['pred_gt']:.5f}, "
-          f"GT->Pred {best['gt_pred']:.5f} (normalised units)")  # fmt: skip
+    print(
+        f"wrote {args.out}: best epoch {best['epoch']}, validation Pred->GT {best['pred_gt']:.5f}, "
+        f"GT->Pred {best['gt_pred']:.5f} (normalised units)"
+    )
     return 0
 
 
@@ -253,17 +288,25 @@ def _complete(args: argparse.Namespace) -> int:
         if sensor is None and args.input.suffix.lower() == ".bin":  # KITTI: the velodyne frame's origin
             sensor = [0.0, 0.0, 0.0]
         sensor = None if sensor is None else np.asarray(sensor, dtype=np.float64) @ turn
-        result = complete(points @ turn, method=args.method, sampler=args.sampler, weights=args.weights,
-                          sensor=sensor, ground=args.ground)  # fmt: skip
+        result = complete(
+            points @ turn,
+            method=args.method,
+            sampler=args.sampler,
+            weights=args.weights,
+            sensor=sensor,
+            ground=args.ground,
+        )
         completed = np.concatenate([points, result.missing @ turn.T])
         write_cloud(args.out, completed)
     except ValueError as error:
         return _error(error)
     except OSError as error:
         return _error(f"cannot write the output: {error}")
-    print(f"{args.input}: {len(points)} points + {len(result.missing)} predicted ({args.method}"
-          f"{', ' + result.sampler if result.sampler else ''}; t1 {result.t_sample_ms:.1f} ms, "
-          f"t2 {result.t_generate_ms:.1f} ms)\nwrote {args.out}")  # fmt: skip
+    print(
+        f"{args.input}: {len(points)} points + {len(result.missing)} predicted ({args.method}"
+        f"{', ' + result.sampler if result.sampler else ''}; t1 {result.t_sample_ms:.1f} ms, "
+        f"t2 {result.t_generate_ms:.1f} ms)\nwrote {args.out}"
+    )
     return 0
 
 
@@ -445,8 +488,13 @@ def build_parser() -> argparse.ArgumentParser:
         "revolution, and only the rays that point at a target; checks the targets' returns agree.",
     )
     lidar.add_argument("--sensor", choices=sorted(PRESETS), default="hdl64")
-    lidar.add_argument("--casters", nargs="+", choices=CASTERS, default=None,
-                       help="ray casters to time (default: all installed)")  # fmt: skip
+    lidar.add_argument(
+        "--casters",
+        nargs="+",
+        choices=CASTERS,
+        default=None,
+        help="ray casters to time (default: all installed)",
+    )
     lidar.add_argument("--repeats", type=_positive_int, default=7, help="timed runs per scan (median)")
     lidar.set_defaults(handler=_bench_lidar)
 
@@ -524,9 +572,11 @@ def build_parser() -> argparse.ArgumentParser:
     scan.add_argument("--caster", choices=CASTERS, default="pybullet", help="ray caster (embree: the extra)")
     scan.add_argument("--targets", nargs="+", default=None, help="car ids to scan (default: every other car)")
     scan.add_argument(
-        "--max-distance", type=_non_negative_float, default=120.0,
+        "--max-distance",
+        type=_non_negative_float,
+        default=120.0,
         help="metres: farther cars are skipped (default 120, the HDL-64E's range)",
-    )  # fmt: skip
+    )
     scan.set_defaults(handler=_scan)
 
     from lidar.dataset import VEHICLE_SETS
@@ -543,14 +593,20 @@ def build_parser() -> argparse.ArgumentParser:
     dataset.add_argument("--seed", type=int, default=0)
     dataset.add_argument("--shard-size", type=_positive_int, default=256, help="samples per shard")
     dataset.add_argument("--points", type=_positive_int, default=2048, help="partial points per sample")
-    dataset.add_argument("--vehicles", choices=VEHICLE_SETS, default="procedural",
-                         help="generated cars, or the sumo-data meshes (a held-out set)")  # fmt: skip
+    dataset.add_argument(
+        "--vehicles",
+        choices=VEHICLE_SETS,
+        default="procedural",
+        help="generated cars, or the sumo-data meshes (a held-out set)",
+    )
     dataset.add_argument("--caster", choices=CASTERS, default="pybullet")
     dataset.add_argument("--workers", type=_positive_int, default=None, help="processes (default: cores)")
     dataset.add_argument(
-        "--executor", choices=EXECUTORS, default="local",
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
         help="local processes, or Ray tasks (pip install 'occbench[ray]'); the folder must be shared",
-    )  # fmt: skip
+    )
     dataset.add_argument("--address", default=None, help="a Ray cluster's address (default: a local one)")
     dataset.set_defaults(handler=_dataset)
 
@@ -569,9 +625,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--epochs", type=_positive_int, default=20)
     train.add_argument("--width", type=float, default=0.125, help="channel multiplier (1.0: the authors')")
     train.add_argument(
-        "--unit", type=float, default=0.0,
+        "--unit",
+        type=float,
+        default=0.0,
         help="metres per model unit (0: each partial scaled by its own radius, the paper's way)",
-    )  # fmt: skip
+    )
     train.add_argument("--batch-size", type=_positive_int, default=32)
     train.add_argument("--lr", type=float, default=1e-3)
     train.add_argument("--sampler", choices=SAMPLERS, default="cell_ifps")
@@ -580,9 +638,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
     train.add_argument("--out", type=Path, required=True, help="the weights file (.safetensors)")
     train.add_argument(
-        "--init", type=Path, default=None,
+        "--init",
+        type=Path,
+        default=None,
         help="start the generator from these weights (fine-tuning; same --width and --unit)",
-    )  # fmt: skip
+    )
     train.set_defaults(handler=_train)
 
     from completion.methods import DEFAULT_METHOD, METHODS
@@ -600,10 +660,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     complete.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD)
     complete.add_argument(
-        "--sensor", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+        "--sensor",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("X", "Y", "Z"),
         help="the sensor's position in the file's frame, metres (default: the origin for a KITTI .bin, "
         "else unknown); no predicted point then lies where the scan saw through",
-    )  # fmt: skip
+    )
     complete.add_argument(
         "--ground", type=float, default=None, help="the ground's height in the file's frame, metres"
     )
@@ -693,8 +757,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.handler(args)
     except KeyboardInterrupt:
-        print("occbench: stopped; what was finished is kept, and the same command goes on from there",
-              file=sys.stderr)  # fmt: skip
+        print(
+            "occbench: stopped; what was finished is kept, and the same command goes on from there",
+            file=sys.stderr,
+        )
         return 130
     except BrokenPipeError:
         # `occbench ... | head` ends quietly, as other command-line tools do. (Letting SIGPIPE

@@ -82,11 +82,18 @@ def run_lidar_benchmark(
                     if i:
                         full_ms.append(1e3 * (t1 - t0))
                         window_ms.append(1e3 * (t2 - t1))
-            rows.append(Row(
-                situation, caster, len(targets), len(full.ray), len(window.ray),
-                int(np.isin(window.label, targets).sum()), statistics.median(full_ms),
-                statistics.median(window_ms),
-            ))  # fmt: skip
+            rows.append(
+                Row(
+                    situation,
+                    caster,
+                    len(targets),
+                    len(full.ray),
+                    len(window.ray),
+                    int(np.isin(window.label, targets).sum()),
+                    statistics.median(full_ms),
+                    statistics.median(window_ms),
+                )
+            )
     return rows
 
 
@@ -105,6 +112,9 @@ def format_report(rows: Sequence[Row], sensor_name: str = "hdl64") -> str:
         )
     worst = max(r.ms_window for r in rows if r.caster == "pybullet") if rows else float("nan")
     verdict = "met" if worst <= TARGET_MS else "MISSED"
-    lines += ["", f"slowest frame's targets on pybullet (the default): {worst:.1f} ms; "
-              f"target <= {TARGET_MS:.0f} ms: {verdict}"]  # fmt: skip
+    lines += [
+        "",
+        f"slowest frame's targets on pybullet (the default): {worst:.1f} ms; "
+        f"target <= {TARGET_MS:.0f} ms: {verdict}",
+    ]
     return "\n".join(lines)

@@ -59,8 +59,15 @@ def measure(config: RegressConfig, weights: str | Path | None = None) -> list[Bi
     for lo, hi in itertools.pairwise(edges):
         inside = [x for x in scored if lo < x[0] <= hi or (lo == 0.0 and x[0] == 0.0)]
         if inside:
-            bins.append(Bin(lo, hi, len(inside), float(np.mean([x[1] for x in inside])),
-                            float(np.mean([x[2] for x in inside]))))  # fmt: skip
+            bins.append(
+                Bin(
+                    lo,
+                    hi,
+                    len(inside),
+                    float(np.mean([x[1] for x in inside])),
+                    float(np.mean([x[2] for x in inside])),
+                )
+            )
     return bins
 
 
@@ -70,8 +77,12 @@ def _digest(path: Path) -> str:
 
 def write_baseline(path: Path, config: RegressConfig, bins: list[Bin], weights: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = {"format": FORMAT, "config": asdict(config), "weights_sha256": _digest(weights),
-            "bins": [asdict(b) for b in bins]}  # fmt: skip
+    data = {
+        "format": FORMAT,
+        "config": asdict(config),
+        "weights_sha256": _digest(weights),
+        "bins": [asdict(b) for b in bins],
+    }
     with written_whole(path) as tmp:
         tmp.write_text(json.dumps(data, indent=1) + "\n")
     return path
@@ -106,8 +117,10 @@ def read_baseline(path: Path) -> tuple[RegressConfig, list[Bin], str]:
 def compare(baseline: list[Bin], current: list[Bin], tolerance: float) -> tuple[bool, str]:
     """(passed, a Markdown table of every bin with its verdict)."""
     now = {(b.lo, b.hi): b for b in current}
-    lines = ["| occlusion | vehicles | Pred->GT base | now | GT->Pred base | now | verdict |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "| occlusion | vehicles | Pred->GT base | now | GT->Pred base | now | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
     passed = True
     for b in baseline:
         c = now.get((b.lo, b.hi))
@@ -121,8 +134,10 @@ def compare(baseline: list[Bin], current: list[Bin], tolerance: float) -> tuple[
         worse = [name for name, old, new in pairs if new > old * (1 + tolerance)]
         passed &= not worse
         verdict = "ok" if not worse else "WORSE: " + ", ".join(worse)
-        lines.append(f"| {b.lo:g}-{b.hi:g} | {c.count} | {1e3 * b.pred_gt:.3f} | {1e3 * c.pred_gt:.3f} | "
-                     f"{1e3 * b.gt_pred:.3f} | {1e3 * c.gt_pred:.3f} | {verdict} |")  # fmt: skip
+        lines.append(
+            f"| {b.lo:g}-{b.hi:g} | {c.count} | {1e3 * b.pred_gt:.3f} | {1e3 * c.pred_gt:.3f} | "
+            f"{1e3 * b.gt_pred:.3f} | {1e3 * c.gt_pred:.3f} | {verdict} |"
+        )
     return passed, "\n".join(lines)
 
 
@@ -130,6 +145,8 @@ def regress(baseline: Path = DEFAULT_BASELINE, weights: str | Path | None = None
     """Runs the baseline's study with `weights` (default: the shipped ones) and compares."""
     config, bins, _ = read_baseline(baseline)
     passed, table = compare(bins, measure(config, weights), config.tolerance)
-    header = (f"errors x 1000 (normalised units) per occlusion bin, {config.count} held-out vehicles at "
-              f"{config.density} points, {config.sampler}; tolerance {config.tolerance:.0%}")  # fmt: skip
+    header = (
+        f"errors x 1000 (normalised units) per occlusion bin, {config.count} held-out vehicles at "
+        f"{config.density} points, {config.sampler}; tolerance {config.tolerance:.0%}"
+    )
     return passed, header + "\n\n" + table

@@ -71,20 +71,32 @@ class SweepConfig:
             self.situations, self.seeds, self.sensors, self.traffic_densities
         ):
             study = StudyConfig(
-                situations=(situation,), backend=self.backend, seed=seed, duration=self.duration,
-                sensor=sensor, densities=self.densities, samplers=self.samplers, baselines=self.baselines,
+                situations=(situation,),
+                backend=self.backend,
+                seed=seed,
+                duration=self.duration,
+                sensor=sensor,
+                densities=self.densities,
+                samplers=self.samplers,
+                baselines=self.baselines,
                 symmetric=self.symmetric,
-                weights=self.weights, caster=self.caster, gt_samples=self.gt_samples, record=False,
-                traffic_density=traffic, max_distance=self.max_distance,
-            )  # fmt: skip
+                weights=self.weights,
+                caster=self.caster,
+                gt_samples=self.gt_samples,
+                record=False,
+                traffic_density=traffic,
+                max_distance=self.max_distance,
+            )
             run_id = f"{situation}-seed{seed}-{sensor}" + (
                 f"-traffic{traffic:g}" if situation == "random" else ""
             )
             if any(p[0] == run_id for p in out):
                 if situation != "random":
                     continue  # traffic density only changes random traffic
-                raise ValueError(f"sweep traffic_densities {list(self.traffic_densities)} name run {run_id} "
-                                 "twice: make them differ in their first six digits")  # fmt: skip
+                raise ValueError(
+                    f"sweep traffic_densities {list(self.traffic_densities)} name run {run_id} "
+                    "twice: make them differ in their first six digits"
+                )
             out.append((run_id, study, situation))
         return out
 

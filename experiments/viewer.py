@@ -71,8 +71,15 @@ def serve_web(recording: Path, web_port: int | None = None, grpc_port: int | Non
     for port in {web_port, grpc_port}:
         if _answers(port):
             raise ValueError(f"port {port} is already in use; pick another")
-    command = [rerun_command(), "--serve-web", "--web-viewer-port", str(web_port), "--port", str(grpc_port),
-               str(recording)]  # fmt: skip
+    command = [
+        rerun_command(),
+        "--serve-web",
+        "--web-viewer-port",
+        str(web_port),
+        "--port",
+        str(grpc_port),
+        str(recording),
+    ]
     # its own process group: the rerun on PATH may be a Python wrapper around the real binary,
     # and both must stop with the block
     server = subprocess.Popen(

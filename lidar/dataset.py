@@ -82,8 +82,10 @@ class DatasetConfig:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"dataset {name} must be a positive integer, got {value!r}")
         if self.points < MIN_POINTS:
-            raise ValueError(f"dataset points must be at least {MIN_POINTS}: a partial of {self.points} "
-                             "point(s) has no extent for the model to be trained on")  # fmt: skip
+            raise ValueError(
+                f"dataset points must be at least {MIN_POINTS}: a partial of {self.points} "
+                "point(s) has no extent for the model to be trained on"
+            )
         if self.points > MAX_DENSITY:
             raise ValueError(
                 f"dataset points must be at most {MAX_DENSITY} (a window scan's limit), got {self.points}"
@@ -91,8 +93,10 @@ class DatasetConfig:
         if self.gt_points > MAX_GT_POINTS:
             raise ValueError(f"dataset gt_points must be at most {MAX_GT_POINTS}, got {self.gt_points}")
         if not 0 < self.min_distance <= self.max_distance:
-            raise ValueError(f"dataset distances must satisfy 0 < min <= max, got "
-                             f"{self.min_distance} and {self.max_distance}")  # fmt: skip
+            raise ValueError(
+                f"dataset distances must satisfy 0 < min <= max, got "
+                f"{self.min_distance} and {self.max_distance}"
+            )
         if not 0 < self.max_occlusion <= 1:
             raise ValueError(f"dataset max_occlusion must lie in (0, 1], got {self.max_occlusion}")
         if self.max_occluders < 0:
@@ -145,8 +149,10 @@ def _draw_scene(rng: np.random.Generator, config: DatasetConfig) -> tuple[Frame,
             oy = along * sy + side * math.cos(bearing)
             yaw = float(target.yaw + rng.choice([0.0, math.pi]) + rng.normal(0, 0.1))
             occluder = _vehicle(rng, f"occluder_{k}", config.vehicles, ox, oy, yaw)
-            clear = all(math.hypot(ox - a.x, oy - a.y) > (a.length + occluder.length) / 2 + 0.3
-                        for a in [*others, ego])  # fmt: skip
+            clear = all(
+                math.hypot(ox - a.x, oy - a.y) > (a.length + occluder.length) / 2 + 0.3
+                for a in [*others, ego]
+            )
             if clear:
                 others.append(occluder)
                 break
@@ -162,23 +168,37 @@ def make_sample(config: DatasetConfig, index: int) -> dict:
         frame, sensor_name = _draw_scene(rng, config)
         spec = PRESETS[sensor_name]
         # the preset's range noise from half to twice its published figure: sensors age and differ
-        spec = replace(spec, mount_height=spec.mount_height + float(rng.uniform(-0.15, 0.15)),
-                       range_noise=spec.range_noise * float(rng.uniform(0.5, 2.0)))  # fmt: skip
+        spec = replace(
+            spec,
+            mount_height=spec.mount_height + float(rng.uniform(-0.15, 0.15)),
+            range_noise=spec.range_noise * float(rng.uniform(0.5, 2.0)),
+        )
         try:
             with open_world(config.caster) as world:  # a fresh one: no vehicle is seen twice
-                t = target_clouds(world, frame, spec, "target", config.points,
-                                  seed=int(rng.integers(1 << 31)), gt_samples=config.gt_points,
-                                  max_occlusion=config.max_occlusion)  # fmt: skip
+                t = target_clouds(
+                    world,
+                    frame,
+                    spec,
+                    "target",
+                    config.points,
+                    seed=int(rng.integers(1 << 31)),
+                    gt_samples=config.gt_points,
+                    max_occlusion=config.max_occlusion,
+                )
         except Unscannable:  # too hidden, too few hits or out of view: draw again
             continue
         target = frame.others[0]
         return {
-            "partial": t.partial.astype(np.float32), "complete": t.complete.astype(np.float32),
-            "visible": t.visible, "occlusion": np.float32(t.occlusion),
+            "partial": t.partial.astype(np.float32),
+            "complete": t.complete.astype(np.float32),
+            "visible": t.visible,
+            "occlusion": np.float32(t.occlusion),
             "sensor_position": t.sensor.astype(np.float32),
             "dims": np.array([target.length, target.width, target.height], dtype=np.float32),
-            "mesh_id": target.mesh_id, "sensor": sensor_name, "index": np.int64(index),
-        }  # fmt: skip
+            "mesh_id": target.mesh_id,
+            "sensor": sensor_name,
+            "index": np.int64(index),
+        }
     raise RuntimeError(f"sample {index}: no draw of {MAX_TRIES} hit its target {config.points} times")
 
 
@@ -230,8 +250,9 @@ def make_dataset(
     need = config.samples * sample_bytes(config)
     free = shutil.disk_usage(next(p for p in (out, *out.parents) if p.exists())).free
     if need > free:
-        raise ValueError(f"{config.samples} samples need about {need / 1e9:.3g} GB; "
-                         f"{out} has {free / 1e9:.3g} GB free")  # fmt: skip
+        raise ValueError(
+            f"{config.samples} samples need about {need / 1e9:.3g} GB; {out} has {free / 1e9:.3g} GB free"
+        )
     out.mkdir(parents=True, exist_ok=True)
     done: set[int] = set()
     if (out / MANIFEST).exists():
@@ -241,8 +262,10 @@ def make_dataset(
             differ = ", ".join(
                 f"{k} {mine[k]!r} here, {theirs[k]!r} there" for k in mine if mine[k] != theirs[k]
             )
-            raise ValueError(f"{out} holds another dataset ({differ}); "
-                             "choose another folder, or the same settings to resume")  # fmt: skip
+            raise ValueError(
+                f"{out} holds another dataset ({differ}); "
+                "choose another folder, or the same settings to resume"
+            )
         done = {s for s in shards if shard_path(out, s).exists()}
     for stale in out.glob(".shard-*.npz*"):  # temporary files of an interrupted write
         stale.unlink(missing_ok=True)

@@ -66,9 +66,11 @@ class EmbreeWorld:
                 body_id = len(self.labels)
                 self.labels[body_id] = actor.id
                 self._bodies[actor.id] = _Body(
-                    body_id, RayMeshIntersector(tri), mesh.vertices.min(axis=0) - _BOX_PAD,
+                    body_id,
+                    RayMeshIntersector(tri),
+                    mesh.vertices.min(axis=0) - _BOX_PAD,
                     mesh.vertices.max(axis=0) + _BOX_PAD,
-                )  # fmt: skip
+                )
                 self._meshes[actor.id] = actor.mesh_id
             self._poses[actor.id] = (actor.x, actor.y, actor.yaw)
 

@@ -26,9 +26,16 @@ from storage.atomic import written_whole
 
 
 def scan_frame(
-    scenario: Scenario, frame_index: int, sensor_name: str, density: int, *, seed: int = 0,
-    caster: str = "pybullet", targets: Sequence[str] | None = None, max_distance: float | None = None,
-) -> dict:  # fmt: skip
+    scenario: Scenario,
+    frame_index: int,
+    sensor_name: str,
+    density: int,
+    *,
+    seed: int = 0,
+    caster: str = "pybullet",
+    targets: Sequence[str] | None = None,
+    max_distance: float | None = None,
+) -> dict:
     """The arrays of the module docstring for frame `frame_index` of `scenario`, cast on
     `caster` ("pybullet" or "embree", lidar.casters.open_world). Every other car is a target
     (or only `targets`, by id); a car farther than `max_distance` metres from the ego, or one
@@ -48,11 +55,16 @@ def scan_frame(
     scanned, skipped, reasons = [], [], []
     with open_world(caster) as world:
         s = scan(world, frame, spec, seed=seed)
-        arrays.update({
-            "scan/points_world": s.points_world, "scan/points_sensor": s.points_sensor,
-            "scan/label": s.label.astype(str), "scan/ring": s.ring, "scan/range": s.range,
-            "scan/origin": s.origin,
-        })  # fmt: skip
+        arrays.update(
+            {
+                "scan/points_world": s.points_world,
+                "scan/points_sensor": s.points_sensor,
+                "scan/label": s.label.astype(str),
+                "scan/ring": s.ring,
+                "scan/range": s.range,
+                "scan/origin": s.origin,
+            }
+        )
         for i, actor in enumerate(frame.others):
             vid = actor.id
             if targets is not None and vid not in targets:
@@ -71,11 +83,17 @@ def scan_frame(
                 reasons.append(f"{distance:.0f} m away: {error}")
                 continue
             scanned.append(vid)
-            arrays.update({
-                f"{vid}/partial": t.partial, f"{vid}/complete": t.complete, f"{vid}/visible": t.visible,
-                f"{vid}/missing": t.missing, f"{vid}/occlusion": np.float64(t.occlusion),
-                f"{vid}/sensor": t.sensor, f"{vid}/context": t.context,
-            })  # fmt: skip
+            arrays.update(
+                {
+                    f"{vid}/partial": t.partial,
+                    f"{vid}/complete": t.complete,
+                    f"{vid}/visible": t.visible,
+                    f"{vid}/missing": t.missing,
+                    f"{vid}/occlusion": np.float64(t.occlusion),
+                    f"{vid}/sensor": t.sensor,
+                    f"{vid}/context": t.context,
+                }
+            )
     if not scanned:
         why = (
             "; ".join(f"{v}: {r}" for v, r in zip(skipped, reasons, strict=True))

@@ -98,15 +98,18 @@ def target_clouds(
     if isinstance(density, bool) or not isinstance(density, (int, np.integer)) or density < 1:
         raise ValueError(f"density must be a positive integer, got {density!r}")
     if density > MAX_DENSITY:
-        raise ValueError(f"density {density} is more than a window scan can give (at most {MAX_DENSITY} "
-                         f"points: it stops at {MAX_WINDOW_RAYS} rays)")  # fmt: skip
+        raise ValueError(
+            f"density {density} is more than a window scan can give (at most {MAX_DENSITY} "
+            f"points: it stops at {MAX_WINDOW_RAYS} rays)"
+        )
     actor = targets[actor_id]
     world.set_frame(frame, exclude=(frame.ego.id,))
     origin = sensor_origin(frame, sensor)
     rng = np.random.default_rng(seed)
     mesh = resolve_mesh(actor.mesh_id)
-    samples, _ = trimesh.sample.sample_surface(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False),
-                                               gt_samples, seed=int(rng.integers(1 << 31)))  # fmt: skip
+    samples, _ = trimesh.sample.sample_surface(
+        trimesh.Trimesh(mesh.vertices, mesh.faces, process=False), gt_samples, seed=int(rng.integers(1 << 31))
+    )
     world_samples = actor.to_world(samples)
     to_sample = world_samples - origin
     distance = np.linalg.norm(to_sample, axis=1)

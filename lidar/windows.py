@@ -16,8 +16,14 @@ def angular_window(origin: np.ndarray, actor: Actor, sensor: SensorSpec) -> tupl
     """(az_lo, az_hi, el_lo, el_hi), radians, world frame: the bounds of the actor's box seen
     from `origin` ((3,) metres), elevations clipped to the sensor's field of view. The azimuths
     are unwrapped around the direction of the actor's centre, so az_lo < az_hi always."""
-    corners = np.array([[sx * actor.length / 2, sy * actor.width / 2, z] for sx in (-1, 1)
-                        for sy in (-1, 1) for z in (0.0, actor.height)])  # fmt: skip
+    corners = np.array(
+        [
+            [sx * actor.length / 2, sy * actor.width / 2, z]
+            for sx in (-1, 1)
+            for sy in (-1, 1)
+            for z in (0.0, actor.height)
+        ]
+    )
     rel = actor.to_world(corners) - origin
     az = np.arctan2(rel[:, 1], rel[:, 0])
     centre = math.atan2(actor.y - origin[1], actor.x - origin[0])

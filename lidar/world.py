@@ -59,9 +59,12 @@ class World:
         for faces in _pieces(mesh.faces, MAX_VERTICES):
             used, local = np.unique(faces, return_inverse=True)
             shape = p.createCollisionShape(
-                p.GEOM_MESH, vertices=mesh.vertices[used].tolist(), indices=local.ravel().tolist(),
-                flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=self.client,
-            )  # fmt: skip
+                p.GEOM_MESH,
+                vertices=mesh.vertices[used].tolist(),
+                indices=local.ravel().tolist(),
+                flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
+                physicsClientId=self.client,
+            )
             body = p.createMultiBody(0, shape, physicsClientId=self.client)
             self.labels[body] = actor.id
             bodies.append(body)

@@ -38,10 +38,17 @@ def _actor(vehicle, vid: str, kind: str, mesh: tuple[str, float]) -> Actor:
     x, y_env = (float(c) for c in vehicle.position)
     yaw = (-float(vehicle.heading) + math.pi) % (2 * math.pi) - math.pi
     return Actor(
-        id=vid, kind=kind, x=x, y=-y_env + _Y_SHIFT, yaw=yaw,
-        length=float(vehicle.LENGTH), width=float(vehicle.WIDTH), height=mesh[1],
-        speed=float(vehicle.speed), mesh_id=mesh[0],
-    )  # fmt: skip
+        id=vid,
+        kind=kind,
+        x=x,
+        y=-y_env + _Y_SHIFT,
+        yaw=yaw,
+        length=float(vehicle.LENGTH),
+        width=float(vehicle.WIDTH),
+        height=mesh[1],
+        speed=float(vehicle.speed),
+        mesh_id=mesh[0],
+    )
 
 
 _LANES = {"east_0": ("a", "b", 1), "west_0": ("b", "a", 0)}  # ours -> highway-env's
@@ -57,9 +64,13 @@ def _place(world, vehicles: Sequence[VehicleSpec], ego_id: str, idm_class) -> tu
             )
         lane = world.road.network.get_lane(_LANES[spec.lane])
         v = idm_class(
-            world.road, lane.position(spec.position, 0.0), lane.heading_at(spec.position), spec.speed,
-            target_lane_index=_LANES[spec.lane], target_speed=spec.max_speed or spec.speed,
-        )  # fmt: skip
+            world.road,
+            lane.position(spec.position, 0.0),
+            lane.heading_at(spec.position),
+            spec.speed,
+            target_lane_index=_LANES[spec.lane],
+            target_speed=spec.max_speed or spec.speed,
+        )
         v.LENGTH, v.WIDTH = spec.length, spec.width  # the env's collision checks read these
         placed.append(v)
         names[id(v)] = spec.id
@@ -117,8 +128,13 @@ def run_highway(
                 _actor(v, names[id(v)], "ego" if v is ego_vehicle else "car", meshes[id(v)])
                 for v in world.road.vehicles
             ]
-            frames.append(Frame(time=i / frequency, ego=actors[[a.id for a in actors].index(ego)],
-                                others=tuple(a for a in actors if a.id != ego)))  # fmt: skip
+            frames.append(
+                Frame(
+                    time=i / frequency,
+                    ego=actors[[a.id for a in actors].index(ego)],
+                    others=tuple(a for a in actors if a.id != ego),
+                )
+            )
             world.road.act()
             world.road.step(1 / frequency)
     finally:

@@ -18,8 +18,9 @@ from scene.vehicle_types import BODY_TYPES, VehicleDims, vehicle_dims
 
 
 def _spec(vid: str, d: VehicleDims, lane: str, position: float, speed: float, **kw) -> VehicleSpec:
-    return VehicleSpec(vid, lane, position, speed, length=d.length, width=d.width, height=d.height,
-                       mesh_id=d.mesh_id, **kw)  # fmt: skip
+    return VehicleSpec(
+        vid, lane, position, speed, length=d.length, width=d.width, height=d.height, mesh_id=d.mesh_id, **kw
+    )
 
 
 def _car(vid: str, body: str, seed: int, lane: str, position: float, speed: float, **kw) -> VehicleSpec:
@@ -107,8 +108,10 @@ def random_traffic(
             dims = vehicle_dims(body, int(rng.integers(1 << 31)))
             speed = float(np.clip(rng.normal(mean_speed, speed_spread), 1.0, road.speed_limit))
             if behind is not None:
-                position = max(position, behind.position + (behind.length + dims.length) / 2
-                               + _insertion_gap(behind.speed, speed))  # fmt: skip
+                position = max(
+                    position,
+                    behind.position + (behind.length + dims.length) / 2 + _insertion_gap(behind.speed, speed),
+                )
             position = max(position, dims.length / 2)
             if position + dims.length / 2 > road.length:
                 break

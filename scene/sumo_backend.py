@@ -85,12 +85,17 @@ def build_network(params: RoadParams, folder: Path) -> Path:
 
     command = [
         str(netconvert_path()),
-        "--node-files", str(folder / "road.nod.xml"),
-        "--edge-files", str(folder / "road.edg.xml"),
-        "--output-file", str(net),
-        "--no-turnarounds", "true",
-        "--opposites.guess", "true",
-    ]  # fmt: skip
+        "--node-files",
+        str(folder / "road.nod.xml"),
+        "--edge-files",
+        str(folder / "road.edg.xml"),
+        "--output-file",
+        str(net),
+        "--no-turnarounds",
+        "true",
+        "--opposites.guess",
+        "true",
+    ]
     done = subprocess.run(
         command, capture_output=True, text=True, env={**os.environ, "SUMO_HOME": sumo.SUMO_HOME}
     )
@@ -150,9 +155,22 @@ def run_sumo(
     with tempfile.TemporaryDirectory(prefix="occbench-sumo-") as tmp:
         net = build_network(params, Path(tmp))
         libsumo.start(
-            ["sumo", "-n", str(net), "--step-length", repr(float(step)), "--seed", str(int(seed)),
-             "--no-step-log", "true", "--no-warnings", "true", "--collision.action", "warn"]
-        )  # fmt: skip
+            [
+                "sumo",
+                "-n",
+                str(net),
+                "--step-length",
+                repr(float(step)),
+                "--seed",
+                str(int(seed)),
+                "--no-step-log",
+                "true",
+                "--no-warnings",
+                "true",
+                "--collision.action",
+                "warn",
+            ]
+        )
         try:
             for direction in ("east", "west"):
                 libsumo.route.add(f"route_{direction}", [direction])
@@ -166,9 +184,14 @@ def run_sumo(
                     libsumo.vehicletype.setMaxSpeed(f"type_{v.id}", v.max_speed)
                 edge, index = v.lane.split("_")
                 libsumo.vehicle.add(
-                    v.id, f"route_{edge}", typeID=f"type_{v.id}", depart="now", departLane=index,
-                    departPos=repr(v.position + v.length / 2), departSpeed=repr(float(v.speed)),
-                )  # fmt: skip
+                    v.id,
+                    f"route_{edge}",
+                    typeID=f"type_{v.id}",
+                    depart="now",
+                    departLane=index,
+                    departPos=repr(v.position + v.length / 2),
+                    departSpeed=repr(float(v.speed)),
+                )
             steps = math.floor(duration / step + 1e-9)
             for i in range(steps + 1):
                 libsumo.simulationStep()
@@ -186,10 +209,17 @@ def run_sumo(
                     fx, fy = libsumo.vehicle.getPosition(vid)
                     x, y, yaw = centre_pose(fx, fy, libsumo.vehicle.getAngle(vid), spec.length)
                     actors[vid] = Actor(
-                        id=vid, kind="ego" if vid == ego else spec.kind, x=x, y=y, yaw=yaw,
-                        length=spec.length, width=spec.width, height=spec.height,
-                        speed=libsumo.vehicle.getSpeed(vid), mesh_id=spec.mesh_id,
-                    )  # fmt: skip
+                        id=vid,
+                        kind="ego" if vid == ego else spec.kind,
+                        x=x,
+                        y=y,
+                        yaw=yaw,
+                        length=spec.length,
+                        width=spec.width,
+                        height=spec.height,
+                        speed=libsumo.vehicle.getSpeed(vid),
+                        mesh_id=spec.mesh_id,
+                    )
                 others = tuple(a for vid, a in actors.items() if vid != ego)
                 frames.append(Frame(time=round(i * step, 9), ego=actors[ego], others=others))
         finally:

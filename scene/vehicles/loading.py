@@ -44,8 +44,10 @@ class VehicleMesh:
     def __post_init__(self) -> None:
         v, f = self.vertices, self.faces
         if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
-            raise ValueError(f"mesh {self.mesh_id!r}: needs (v, 3) vertices and (f > 0, 3) faces, "
-                             f"got {v.shape} and {f.shape}")  # fmt: skip
+            raise ValueError(
+                f"mesh {self.mesh_id!r}: needs (v, 3) vertices and (f > 0, 3) faces, "
+                f"got {v.shape} and {f.shape}"
+            )
         if f.min() < 0 or f.max() >= len(v):
             raise ValueError(f"mesh {self.mesh_id!r}: a face refers to a vertex that does not exist")
         if not np.isfinite(v).all():

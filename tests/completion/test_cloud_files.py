@@ -19,8 +19,10 @@ def test_kitti_bin_and_binary_pcd_with_extra_fields(tmp_path):
     records = np.column_stack([POINTS, np.linspace(0, 1, len(POINTS))]).astype("<f4")
     records.tofile(tmp_path / "000000.bin")
     np.testing.assert_allclose(read_cloud(tmp_path / "000000.bin"), POINTS, atol=1e-6)
-    header = ("VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n"
-              f"WIDTH {len(POINTS)}\nHEIGHT 1\nPOINTS {len(POINTS)}\nDATA binary\n")  # fmt: skip
+    header = (
+        "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n"
+        f"WIDTH {len(POINTS)}\nHEIGHT 1\nPOINTS {len(POINTS)}\nDATA binary\n"
+    )
     (tmp_path / "b.pcd").write_bytes(header.encode() + records.tobytes())
     np.testing.assert_allclose(read_cloud(tmp_path / "b.pcd"), POINTS, atol=1e-6)
     np.save(tmp_path / "wide.npy", records)  # (n, 4): the first three columns are x, y, z

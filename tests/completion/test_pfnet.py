@@ -23,11 +23,15 @@ def test_generator_and_discriminator_shapes_follow_the_config():
     assert 1.0e6 < full < 1.5e6  # the shipped variant: a few MB of float32
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    ({"width": 0}, "width"), ({"scales": (512, 1024, 256)}, "decreasing"),
-    ({"primary": 64, "secondary": 100}, "multiple"),
-    ({"primary": 128, "secondary": 64}, "primary <= secondary"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"width": 0}, "width"),
+        ({"scales": (512, 1024, 256)}, "decreasing"),
+        ({"primary": 64, "secondary": 100}, "multiple"),
+        ({"primary": 128, "secondary": 64}, "primary <= secondary"),
+    ],
+)
 def test_bad_configs_are_named(kwargs, match):
     with pytest.raises(ValueError, match=match):
         PFNetConfig(**kwargs)

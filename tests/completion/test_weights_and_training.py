@@ -135,11 +135,19 @@ def test_fine_tuning_starts_from_the_given_weights_and_refuses_another_config(ti
     for name, value in start.named_parameters():
         torch.testing.assert_close(tuned[name], value, rtol=0, atol=1e-6)
     with pytest.raises(ValueError, match=r"another config.*--width and --unit"):
-        train(TrainConfig(data=tiny_data, out=tmp_path / "x.safetensors", init=init,
-                          **{**TINY, "width": 0.0625}), log=lambda _: None)  # fmt: skip
+        train(
+            TrainConfig(
+                data=tiny_data, out=tmp_path / "x.safetensors", init=init, **{**TINY, "width": 0.0625}
+            ),
+            log=lambda _: None,
+        )
     with pytest.raises(ValueError, match="no such weights file"):
-        train(TrainConfig(data=tiny_data, out=tmp_path / "y.safetensors", init=tmp_path / "none.safetensors",
-                          **TINY), log=lambda _: None)  # fmt: skip
+        train(
+            TrainConfig(
+                data=tiny_data, out=tmp_path / "y.safetensors", init=tmp_path / "none.safetensors", **TINY
+            ),
+            log=lambda _: None,
+        )
 
 
 def test_a_partial_without_extent_is_named_not_turned_into_infinities():

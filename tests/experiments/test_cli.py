@@ -10,9 +10,22 @@ from experiments.cli import main
 def test_bench_sampling_prints_the_table_and_writes_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
     code = main(
-        ["bench", "sampling", "--sizes", "2048", "--shapes", "car_scan", "--methods", "cell_ifps", "ifps",
-         "--repeats", "1", "--json", str(out)]
-    )  # fmt: skip
+        [
+            "bench",
+            "sampling",
+            "--sizes",
+            "2048",
+            "--shapes",
+            "car_scan",
+            "--methods",
+            "cell_ifps",
+            "ifps",
+            "--repeats",
+            "1",
+            "--json",
+            str(out),
+        ]
+    )
     assert code == 0
     printed = capsys.readouterr().out
     assert "car_scan, n = 2048" in printed and "cell_ifps" in printed and f"wrote {out}" in printed
@@ -55,8 +68,18 @@ def test_an_output_that_cannot_be_written_is_one_line_naming_it(tmp_path, capsys
     from experiments.study import StudyConfig, run_study
 
     run = tmp_path / "run"
-    run_study(StudyConfig(situations=("following",), densities=(2048,), samplers=(), baselines=("none",),
-                          symmetric=False, duration=3.0, record=False), run)  # fmt: skip
+    run_study(
+        StudyConfig(
+            situations=("following",),
+            densities=(2048,),
+            samplers=(),
+            baselines=("none",),
+            symmetric=False,
+            duration=3.0,
+            record=False,
+        ),
+        run,
+    )
     (run / "table2.csv").unlink()
     (run / "table2.csv").mkdir()  # as a read-only or full disk would, the write fails
     assert main(["report", str(run)]) == 2

@@ -9,8 +9,13 @@ import pytest
 from experiments.cli import main
 from experiments.study import StudyConfig, load_config, run_study
 
-SMALL = StudyConfig(situations=("following",), densities=(2048,), samplers=("cell_ifps", "ifps"),
-                    baselines=("mirror", "none"), duration=4.0)  # fmt: skip
+SMALL = StudyConfig(
+    situations=("following",),
+    densities=(2048,),
+    samplers=("cell_ifps", "ifps"),
+    baselines=("mirror", "none"),
+    duration=4.0,
+)
 
 
 @pytest.fixture(scope="module")
@@ -107,8 +112,10 @@ def test_an_existing_run_is_not_overwritten(run):
 
 def test_run_command_prints_where_the_report_is(tmp_path, capsys):
     config = tmp_path / "study.toml"
-    config.write_text('[study]\nsituations = ["following"]\ndensities = [2048]\nsamplers = ["cell_ifps"]\n'
-                      'baselines = ["none"]\nduration = 3.0\nrecord = false\n')  # fmt: skip
+    config.write_text(
+        '[study]\nsituations = ["following"]\ndensities = [2048]\nsamplers = ["cell_ifps"]\n'
+        'baselines = ["none"]\nduration = 3.0\nrecord = false\n'
+    )
     assert main(["run", "--config", str(config), "--out", str(tmp_path / "run")]) == 0
     out = capsys.readouterr().out
     assert f"report: {tmp_path / 'run' / 'report.md'}" in out and "recording:" not in out
@@ -160,8 +167,14 @@ def test_view_check_refuses_empty_cut_and_dataless_recordings(run, tmp_path, cap
 
 
 def test_a_study_without_targets_is_named_and_leaves_nothing_behind(tmp_path):
-    far = StudyConfig(situations=("following",), densities=(2048,), samplers=(), baselines=("none",),
-                      duration=3.0, max_distance=1.0)  # fmt: skip
+    far = StudyConfig(
+        situations=("following",),
+        densities=(2048,),
+        samplers=(),
+        baselines=("none",),
+        duration=3.0,
+        max_distance=1.0,
+    )
     with pytest.raises(ValueError, match=r"found no target: no vehicle within max_distance = 1 m"):
         run_study(far, tmp_path / "new")
     assert not (tmp_path / "new").exists()

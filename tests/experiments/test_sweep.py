@@ -50,8 +50,9 @@ def test_a_killed_sweep_resumes_with_no_row_lost_or_repeated(straight, tmp_path)
         "--out",
         str(out),
     ]
-    process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL, cwd=tmp_path)  # fmt: skip
+    process = subprocess.Popen(
+        command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path
+    )
     deadline = time.time() + 300
     while time.time() < deadline and not list((out / "parts").glob("*.parquet")):
         time.sleep(0.2)
@@ -82,8 +83,17 @@ def test_sweep_configs_name_their_mistakes(straight, tmp_path):
     with pytest.raises(ValueError, match="occlusion_levels must be increasing"):
         SweepConfig(occlusion_levels=(0.5, 0.2))
     with pytest.raises(ValueError, match=r"holds another sweep \(its seeds, situations differ\)"):
-        run_sweep(SweepConfig(situations=("following",), seeds=(5,), densities=(2048,), baselines=("mirror",),
-                              duration=3.0, workers=1), straight / "out")  # fmt: skip
+        run_sweep(
+            SweepConfig(
+                situations=("following",),
+                seeds=(5,),
+                densities=(2048,),
+                baselines=("mirror",),
+                duration=3.0,
+                workers=1,
+            ),
+            straight / "out",
+        )
     with pytest.raises(ValueError, match="unknown executor 'dask'"):
         run_sweep(load_sweep(straight / "grid.toml"), tmp_path / "x", executor="dask")
 

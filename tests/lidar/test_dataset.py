@@ -131,8 +131,20 @@ def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(t
     import subprocess
     import time
 
-    command = [shutil.which("occbench") or "occbench", "dataset", "--samples", "400", "--shard-size", "4",
-               "--points", "256", "--workers", "2", "--out", str(tmp_path / "d")]  # fmt: skip
+    command = [
+        shutil.which("occbench") or "occbench",
+        "dataset",
+        "--samples",
+        "400",
+        "--shard-size",
+        "4",
+        "--points",
+        "256",
+        "--workers",
+        "2",
+        "--out",
+        str(tmp_path / "d"),
+    ]
     process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -154,8 +166,9 @@ def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(t
     with pytest.raises(ProcessLookupError):
         os.killpg(process.pid, 0)
     _, shards = read_manifest(tmp_path / "d")
-    assert sorted(p.name for p in (tmp_path / "d").glob("shard-*.npz")) == [shard_path(tmp_path / "d", s).name
-                                                                          for s in shards]  # fmt: skip
+    assert sorted(p.name for p in (tmp_path / "d").glob("shard-*.npz")) == [
+        shard_path(tmp_path / "d", s).name for s in shards
+    ]
     assert 0 < len(shards) < 100
 
 

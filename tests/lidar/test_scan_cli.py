@@ -16,8 +16,24 @@ def scene_file(tmp_path_factory):
 
 def test_scan_writes_plain_arrays(scene_file, tmp_path, capsys):
     out = tmp_path / "scan.npz"
-    assert main(["scan", "--scene", str(scene_file), "--frame", "3", "--sensor", "vlp16", "--density", "500",
-                 "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "scan",
+                "--scene",
+                str(scene_file),
+                "--frame",
+                "3",
+                "--sensor",
+                "vlp16",
+                "--density",
+                "500",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     data = np.load(out, allow_pickle=False)
     targets = list(data["targets"])
     assert targets == ["car_ahead", "car_beyond", "oncoming"]

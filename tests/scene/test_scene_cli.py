@@ -9,8 +9,24 @@ from scene.scenario_file import load_scenario
 
 def test_scene_writes_json_and_a_top_view(tmp_path, capsys):
     out, png = tmp_path / "scene.json", tmp_path / "scene.png"
-    assert main(["scene", "--situation", "following", "--seed", "3", "--duration", "2", "--out", str(out),
-                 "--plot", str(png)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "scene",
+                "--situation",
+                "following",
+                "--seed",
+                "3",
+                "--duration",
+                "2",
+                "--out",
+                str(out),
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "ego" in printed and "car_ahead" in printed and "procedural:suv:13" in printed
     s = load_scenario(out)

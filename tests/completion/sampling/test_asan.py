@@ -102,9 +102,15 @@ def test_native_code_is_clean_under_address_sanitizer(tmp_path):
     )
     build = tmp_path / "build"
     configure = [
-        cmake, "-S", str(ROOT), "-B", str(build), "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
-        "-DOCCBENCH_SANITIZE=address", f"-DPython_EXECUTABLE={sys.executable}",
-    ]  # fmt: skip
+        cmake,
+        "-S",
+        str(ROOT),
+        "-B",
+        str(build),
+        "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
+        "-DOCCBENCH_SANITIZE=address",
+        f"-DPython_EXECUTABLE={sys.executable}",
+    ]
     for command in (configure, [cmake, "--build", str(build), "-j", "2"]):
         done = subprocess.run(command, capture_output=True, text=True)
         assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
