@@ -46,6 +46,7 @@ class TrainConfig:
     threads: int | None = None  # torch threads (default: the cores)
     device: str | None = None  # default: cuda when present, else cpu
     init: Path | None = None  # weights to start the generator from (fine-tuning); same width and unit
+    keep_epochs: bool = False  # also write every epoch's weights, <out stem>.epoch<N>.safetensors
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2:
@@ -79,6 +80,11 @@ MAX_THREADS_PER_CORE = 4
 
 def checkpoint_path(out: Path) -> Path:
     return Path(out).with_name(Path(out).stem + ".ckpt.safetensors")
+
+
+def epoch_path(out: Path, epoch: int) -> Path:
+    """Where keep_epochs puts the weights after `epoch` (1-based)."""
+    return Path(out).with_name(f"{Path(out).stem}.epoch{epoch}.safetensors")
 
 
 def evaluate(generator: Generator, examples: Examples, device: torch.device, batch: int = 64) -> dict:
@@ -189,5 +195,7 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
             summary["best"] = record
             summary["train_examples"], summary["val_examples"] = len(train_set), len(val_set)
             save_weights(config.out, generator, config.sampler, summary)
+        if config.keep_epochs:  # the best by validation need not be the best elsewhere
+            save_weights(epoch_path(config.out, epoch + 1), generator, config.sampler, summary)
         save_checkpoint(checkpoint, generator, discriminator, optimizers, config.sampler, summary)
     return summary

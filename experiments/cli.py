@@ -254,6 +254,7 @@ def _train(args: argparse.Namespace) -> int:
             threads=args.threads,
             device=args.device,
             init=args.init,
+            keep_epochs=args.keep_epochs,
         )
         summary = train(
             config,
@@ -642,6 +643,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         default=None,
         help="start the generator from these weights (fine-tuning; same --width and --unit)",
+    )
+    train.add_argument(
+        "--keep-epochs",
+        action="store_true",
+        help="also write each epoch's weights (<out>.epochN.safetensors)",
     )
     train.set_defaults(handler=_train)
 

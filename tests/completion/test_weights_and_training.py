@@ -167,3 +167,13 @@ def test_a_partial_without_extent_is_named_not_turned_into_infinities():
         make_examples(samples, PFNetConfig(width=0.03125), "cell_ifps")
     with pytest.raises(ValueError, match="dataset points must be at least 16"):
         DatasetConfig(samples=4, points=1)
+
+
+def test_keep_epochs_writes_each_epochs_weights(tiny_data, tmp_path):
+    from completion.train import epoch_path
+
+    out = tmp_path / "kept.safetensors"
+    summary = train(TrainConfig(data=tiny_data, out=out, keep_epochs=True, **TINY), log=lambda _: None)
+    for epoch in (1, 2):
+        _, _, stored = load_weights(epoch_path(out, epoch))
+        assert stored["epoch"] == epoch and stored["history"][-1] == summary["history"][epoch - 1]
