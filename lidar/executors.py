@@ -14,6 +14,7 @@ through it.
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import socket
@@ -109,7 +110,15 @@ def _on_ray(function, jobs, workers: int, address: str | None) -> Iterator[tuple
         # checkout they would import its unbuilt packages instead of the installed ones
         os.chdir(Path.home())
         cpus = {} if address else {"num_cpus": workers}  # a running cluster has its own
-        ray.init(address=address, include_dashboard=False, log_to_driver=False, **cpus)
+        # WARNING: Ray's INFO lines ("Started a local Ray instance", ...) would land inside
+        # the caller's progress bar
+        ray.init(
+            address=address,
+            include_dashboard=False,
+            log_to_driver=False,
+            logging_level=logging.WARNING,
+            **cpus,
+        )
     try:
         task = ray.remote(num_cpus=1)(function)
         pending = {task.remote(*args): key for key, args in jobs}
