@@ -88,10 +88,29 @@ def target_clouds(
     view (both Unscannable, a ValueError), and TooOccluded (an Unscannable) before
     any window scan when more than `max_occlusion` of its surface is hidden.
     """
-    import trimesh
+    actor = _requested_target(frame, actor_id, density)
+    world.set_frame(frame, exclude=(frame.ego.id,))
+    origin = sensor_origin(frame, sensor)
+    rng = np.random.default_rng(seed)
+    samples, visible = ground_truth(world, actor, origin, gt_samples, int(rng.integers(1 << 31)))
+    occlusion = float(1.0 - visible.mean())
+    if max_occlusion is not None and occlusion > max_occlusion:
+        raise TooOccluded(f"target {actor_id!r} is {occlusion:.1%} occluded, more than {max_occlusion:.1%}")
+    target_bodies = {b for b, label in world.labels.items() if label == actor_id}
+    directions, fraction, on_target = window_scan(world, actor, origin, sensor, density, target_bodies)
+    chosen = np.sort(rng.choice(np.flatnonzero(on_target), density, replace=False))
+    ranges = fraction[chosen] * sensor.max_range
+    if sensor.range_noise > 0:
+        ranges = ranges + rng.normal(0.0, sensor.range_noise, len(ranges))
+    partial = actor.to_vehicle(origin + directions[chosen] * ranges[:, None])
+    context = actor.to_vehicle(context_returns(world, origin, actor, sensor, target_bodies))
+    sensor_position = actor.to_vehicle(origin[None])[0]
+    return TargetClouds(
+        actor_id, partial, samples, visible, occlusion, len(directions), sensor_position, context
+    )
 
-    from scene.vehicles import resolve_mesh
 
+def _requested_target(frame: Frame, actor_id: str, density: int) -> Actor:
     targets = {a.id: a for a in frame.others}
     if actor_id not in targets:
         raise ValueError(f"no target {actor_id!r} in the frame; its other actors are {sorted(targets)}")
@@ -102,29 +121,41 @@ def target_clouds(
             f"density {density} is more than a window scan can give (at most {MAX_DENSITY} "
             f"points: it stops at {MAX_WINDOW_RAYS} rays)"
         )
-    actor = targets[actor_id]
-    world.set_frame(frame, exclude=(frame.ego.id,))
-    origin = sensor_origin(frame, sensor)
-    rng = np.random.default_rng(seed)
+    return targets[actor_id]
+
+
+def ground_truth(
+    world: Caster, actor: Actor, origin: np.ndarray, count: int, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(samples (count, 3), area-uniform on the actor's mesh, its vehicle frame, metres;
+    visible (count,): the sensor at `origin` (world frame) sees the sample, nothing between)."""
+    import trimesh
+
+    from scene.vehicles import resolve_mesh
+
     mesh = resolve_mesh(actor.mesh_id)
     samples, _ = trimesh.sample.sample_surface(
-        trimesh.Trimesh(mesh.vertices, mesh.faces, process=False), gt_samples, seed=int(rng.integers(1 << 31))
+        trimesh.Trimesh(mesh.vertices, mesh.faces, process=False), count, seed=seed
     )
-    world_samples = actor.to_world(samples)
-    to_sample = world_samples - origin
+    to_sample = actor.to_world(samples) - origin
     distance = np.linalg.norm(to_sample, axis=1)
     short = origin + to_sample * ((distance - 2e-3) / distance)[:, None]  # stop just before the sample
     blocker, _ = world.cast(np.broadcast_to(origin, short.shape), short)
-    visible = blocker < 0
-    occlusion = float(1.0 - visible.mean())
-    if max_occlusion is not None and occlusion > max_occlusion:
-        raise TooOccluded(f"target {actor_id!r} is {occlusion:.1%} occluded, more than {max_occlusion:.1%}")
+    return samples, blocker < 0
+
+
+def window_scan(
+    world: Caster, actor: Actor, origin: np.ndarray, sensor: SensorSpec, density: int, target_bodies: set[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A ray grid over the actor's angular window, refined until at least `density` rays hit
+    it: (directions (r, 3) unit, world frame; fraction (r,) of sensor.max_range to the first
+    hit; on_target (r,) bool). Unscannable when the window is outside the vertical field of
+    view or even MAX_WINDOW_RAYS rays hit it fewer than `density` times."""
     az_lo, az_hi, el_lo, el_hi = angular_window(origin, actor, sensor)
     if el_hi <= el_lo:
-        raise Unscannable(f"target {actor_id!r} lies outside the sensor's vertical field of view")
+        raise Unscannable(f"target {actor.id!r} lies outside the sensor's vertical field of view")
     ring_gap = (max(sensor.elevations) - min(sensor.elevations)) / max(1, len(sensor.elevations) - 1)
     aspect = max(1.0, ring_gap / sensor.azimuth_step)  # rings this many times farther apart than columns
-    target_bodies = {b for b, label in world.labels.items() if label == actor_id}
     rays = max(4 * density, 4096)
     while True:
         area = (az_hi - az_lo) * (el_hi - el_lo)
@@ -133,28 +164,19 @@ def target_clouds(
         el = np.arange(el_lo, el_hi, step_az * aspect)
         a, e = (g.ravel() for g in np.meshgrid(az, el))
         directions = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=1)
-        starts = np.broadcast_to(origin, directions.shape)
-        body, fraction = world.cast(starts, origin + directions * sensor.max_range)
+        body, fraction = world.cast(
+            np.broadcast_to(origin, directions.shape), origin + directions * sensor.max_range
+        )
         on_target = np.isin(body, list(target_bodies))
         hits = int(on_target.sum())
         if hits >= density:
-            break
+            return directions, fraction, on_target
         if len(a) >= MAX_WINDOW_RAYS or (hits == 0 and len(a) >= NO_HIT_RAYS):
             raise Unscannable(
-                f"target {actor_id!r}: only {hits} rays hit it (of {len(a)} cast at its window), "
+                f"target {actor.id!r}: only {hits} rays hit it (of {len(a)} cast at its window), "
                 f"fewer than the density {density}"
             )
         rays = min(MAX_WINDOW_RAYS, int(len(a) * 2.5 * density / max(hits, density / 50)))
-    chosen = np.sort(rng.choice(np.flatnonzero(on_target), density, replace=False))
-    ranges = fraction[chosen] * sensor.max_range
-    if sensor.range_noise > 0:
-        ranges = ranges + rng.normal(0.0, sensor.range_noise, len(ranges))
-    partial = actor.to_vehicle(origin + directions[chosen] * ranges[:, None])
-
-    context = actor.to_vehicle(context_returns(world, origin, actor, sensor, target_bodies))
-    return TargetClouds(
-        actor_id, partial, samples, visible, occlusion, len(a), actor.to_vehicle(origin[None])[0], context
-    )
 
 
 def context_returns(
