@@ -12,70 +12,19 @@ same settings resumes after the last finished epoch.
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from completion.data import Examples, make_examples, read_dataset
-from completion.inputs import check_sampler
 from completion.losses import LAMBDA_A, LAMBDA_C, adversarial_loss, alpha, completion_loss, directed
 from completion.pfnet import Discriminator, Generator, PFNetConfig
+from completion.train_config import TrainConfig
 from completion.weights import load_checkpoint, load_weights, save_checkpoint, save_weights
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    data: Path
-    out: Path  # the weights file (.safetensors); the checkpoint goes beside it
-    epochs: int = 20
-    width: float = 0.125  # PF-Net's channels times this; 1.0 is the authors' model
-    unit: float = 0.0  # metres per model unit; 0: each partial's own radius (the paper's)
-    batch_size: int = 32
-    lr: float = 1e-3  # the authors' 1e-4 suits 201 epochs; a short run needs larger steps
-    weight_decay: float = 1e-3  # the authors'
-    sampler: str = "cell_ifps"
-    seed: int = 0
-    val_data: Path | None = None  # another dataset folder; else val_share of data is held out
-    val_share: float = 0.05
-    threads: int | None = None  # torch threads (default: the cores)
-    device: str | None = None  # default: cuda when present, else cpu
-    init: Path | None = None  # weights to start the generator from (fine-tuning); same width and unit
-    keep_epochs: bool = False  # also write every epoch's weights, <out stem>.epoch<N>.safetensors
-
-    def __post_init__(self) -> None:
-        if self.epochs < 1 or self.batch_size < 2:
-            raise ValueError(f"need epochs >= 1 and batch_size >= 2, got {self.epochs} and {self.batch_size}")
-        check_sampler(self.sampler)
-        if not 0 < self.val_share < 1:
-            raise ValueError(f"val_share must lie in (0, 1), got {self.val_share}")
-        if not (math.isfinite(self.lr) and self.lr > 0):
-            raise ValueError(f"lr must be a finite positive number, got {self.lr}")
-        cores = len(os.sched_getaffinity(0))
-        if self.threads is not None and not 1 <= self.threads <= MAX_THREADS_PER_CORE * cores:
-            limit = MAX_THREADS_PER_CORE * cores
-            raise ValueError(
-                f"threads must lie in 1..{limit} on this machine's {cores} cores, got {self.threads} "
-                "(more slows torch down or crashes it)"
-            )
-        if self.device is not None and self.device.startswith("cuda") and not torch.cuda.is_available():
-            raise ValueError(f"device {self.device!r} was asked for, but this torch sees no CUDA device")
-        out = Path(self.out)
-        if out.is_dir():
-            raise ValueError(f"cannot write the weights to {out}: it is a folder; name a .safetensors file")
-        if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
-            raise ValueError(f"cannot write the weights to {out}: {out.parent} is not a writable folder")
-
-    def summary(self) -> dict:
-        return {k: str(v) if isinstance(v, Path) else v for k, v in asdict(self).items()}
-
-
-MAX_THREADS_PER_CORE = 4
 
 
 def checkpoint_path(out: Path) -> Path:

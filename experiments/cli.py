@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import signal
@@ -26,6 +27,12 @@ def _positive_int(text: str) -> int:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
     return value
+
+
+def _default(config_class, name: str):
+    """A setting's default, read from the dataclass that holds it, so that the command line
+    and the Python API cannot disagree."""
+    return next(f.default for f in dataclasses.fields(config_class) if f.name == name)
 
 
 def _positive_float(text: str) -> float:
@@ -580,7 +587,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     scan.set_defaults(handler=_scan)
 
-    from lidar.dataset import VEHICLE_SETS
+    from lidar.dataset import VEHICLE_SETS, DatasetConfig
     from lidar.executors import EXECUTORS
 
     dataset = commands.add_parser(
@@ -591,16 +598,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     dataset.add_argument("--samples", type=_positive_int, required=True)
     dataset.add_argument("--out", type=Path, required=True, help="the dataset folder (made if missing)")
-    dataset.add_argument("--seed", type=int, default=0)
-    dataset.add_argument("--shard-size", type=_positive_int, default=256, help="samples per shard")
-    dataset.add_argument("--points", type=_positive_int, default=2048, help="partial points per sample")
+    dataset.add_argument("--seed", type=int, default=_default(DatasetConfig, "seed"))
+    dataset.add_argument(
+        "--shard-size",
+        type=_positive_int,
+        default=_default(DatasetConfig, "shard_size"),
+        help="samples per shard",
+    )
+    dataset.add_argument(
+        "--points",
+        type=_positive_int,
+        default=_default(DatasetConfig, "points"),
+        help="partial points per sample",
+    )
     dataset.add_argument(
         "--vehicles",
         choices=VEHICLE_SETS,
-        default="procedural",
+        default=_default(DatasetConfig, "vehicles"),
         help="generated cars, or the sumo-data meshes (a held-out set)",
     )
-    dataset.add_argument("--caster", choices=CASTERS, default="pybullet")
+    dataset.add_argument("--caster", choices=CASTERS, default=_default(DatasetConfig, "caster"))
     dataset.add_argument("--workers", type=_positive_int, default=None, help="processes (default: cores)")
     dataset.add_argument(
         "--executor",
@@ -612,6 +629,7 @@ def build_parser() -> argparse.ArgumentParser:
     dataset.set_defaults(handler=_dataset)
 
     from completion.inputs import SAMPLERS
+    from completion.train_config import TrainConfig
 
     train = commands.add_parser(
         "train",
@@ -623,18 +641,23 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument(
         "--val-data", type=Path, default=None, help="validation dataset (default: 5%% of --data)"
     )
-    train.add_argument("--epochs", type=_positive_int, default=20)
-    train.add_argument("--width", type=float, default=0.125, help="channel multiplier (1.0: the authors')")
+    train.add_argument("--epochs", type=_positive_int, default=_default(TrainConfig, "epochs"))
+    train.add_argument(
+        "--width",
+        type=float,
+        default=_default(TrainConfig, "width"),
+        help="channel multiplier (1.0: the authors')",
+    )
     train.add_argument(
         "--unit",
         type=float,
-        default=0.0,
+        default=_default(TrainConfig, "unit"),
         help="metres per model unit (0: each partial scaled by its own radius, the paper's way)",
     )
-    train.add_argument("--batch-size", type=_positive_int, default=32)
-    train.add_argument("--lr", type=float, default=1e-3)
-    train.add_argument("--sampler", choices=SAMPLERS, default="cell_ifps")
-    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--batch-size", type=_positive_int, default=_default(TrainConfig, "batch_size"))
+    train.add_argument("--lr", type=float, default=_default(TrainConfig, "lr"))
+    train.add_argument("--sampler", choices=SAMPLERS, default=_default(TrainConfig, "sampler"))
+    train.add_argument("--seed", type=int, default=_default(TrainConfig, "seed"))
     train.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: cores)")
     train.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
     train.add_argument("--out", type=Path, required=True, help="the weights file (.safetensors)")

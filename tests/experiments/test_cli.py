@@ -90,3 +90,21 @@ def test_an_output_that_cannot_be_written_is_one_line_naming_it(tmp_path, capsys
     assert main(["vehicles", "--out", str(blocker / "cars"), "--count", "1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "file" in err
+
+
+def test_train_and_dataset_defaults_are_the_configs_own():
+    import dataclasses
+
+    from completion.train_config import TrainConfig
+    from experiments.cli import build_parser
+    from lidar.dataset import DatasetConfig
+
+    parser = build_parser()
+    train = parser.parse_args(["train", "--data", "d", "--out", "w.safetensors"])
+    dataset = parser.parse_args(["dataset", "--samples", "3", "--out", "d"])
+    for args, config, names in (
+        (train, TrainConfig, ("epochs", "width", "unit", "batch_size", "lr", "sampler", "seed")),
+        (dataset, DatasetConfig, ("seed", "shard_size", "points", "vehicles", "caster")),
+    ):
+        defaults = {f.name: f.default for f in dataclasses.fields(config)}
+        assert {n: getattr(args, n) for n in names} == {n: defaults[n] for n in names}
