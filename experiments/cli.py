@@ -67,6 +67,25 @@ def _bench_sampling(args: argparse.Namespace) -> int:
     return 0
 
 
+def _register_bench_sampling(benches) -> None:
+    from experiments.benchmark_clouds import SHAPES, SIZES
+
+    sampling = benches.add_parser(
+        "sampling",
+        help="time the paper's n -> 1024 -> 512 downsampling for every sampler",
+        description="Times cell_ifps, ifps, PF-Net's own IFPS and, where installed, fpsample and "
+        "Open3D on LiDAR-like car scans and box surfaces, on one core, alternating the methods.",
+    )
+    sampling.add_argument("--sizes", type=_positive_int, nargs="+", default=list(SIZES), help="cloud sizes n")
+    sampling.add_argument("--shapes", nargs="+", default=["car_scan", "box_surface"], choices=sorted(SHAPES))
+    sampling.add_argument(
+        "--methods", nargs="+", default=None, help="methods to run (default: all available)"
+    )
+    sampling.add_argument("--repeats", type=_positive_int, default=21, help="timed runs per method (median)")
+    sampling.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
+    sampling.set_defaults(handler=_bench_sampling)
+
+
 def _bench_lidar(args: argparse.Namespace) -> int:
     from experiments import lidar_benchmark as bench
 
@@ -81,6 +100,28 @@ def _bench_lidar(args: argparse.Namespace) -> int:
         return _error(error)
     print(bench.format_report(rows, args.sensor))
     return 0
+
+
+def _register_bench_lidar(benches) -> None:
+    from lidar.casters import CASTERS
+    from lidar.sensors import PRESETS
+
+    lidar = benches.add_parser(
+        "lidar",
+        help="time scanning a frame's targets against a whole revolution",
+        description="Casts one frame of each situation twice, alternately: every ray of one "
+        "revolution, and only the rays that point at a target; checks the targets' returns agree.",
+    )
+    lidar.add_argument("--sensor", choices=sorted(PRESETS), default="hdl64")
+    lidar.add_argument(
+        "--casters",
+        nargs="+",
+        choices=CASTERS,
+        default=None,
+        help="ray casters to time (default: all installed)",
+    )
+    lidar.add_argument("--repeats", type=_positive_int, default=7, help="timed runs per scan (median)")
+    lidar.set_defaults(handler=_bench_lidar)
 
 
 def _bench_completion(args: argparse.Namespace) -> int:
@@ -103,6 +144,35 @@ def _bench_completion(args: argparse.Namespace) -> int:
     return 0
 
 
+def _register_bench_completion(benches) -> None:
+    from lidar.targets import DENSITIES
+
+    bench_completion = benches.add_parser(
+        "completion",
+        help="score PF-Net against the baselines and time it against PF-Net's own sampler",
+        description="Completes held-out simulated vehicles and the sumo-data meshes at the five "
+        "densities with every method, scores every real car mesh available (sumo-data, and "
+        "trigger-rally-data where installed) in self-occluded and occluded views, and times one "
+        "10048-point vehicle on one core.",
+    )
+    bench_completion.add_argument("--weights", type=Path, default=None, help="default: the shipped weights")
+    bench_completion.add_argument(
+        "--count", type=_positive_int, default=16, help="held-out vehicles per density"
+    )
+    bench_completion.add_argument(
+        "--sumo-count", type=_positive_int, default=8, help="sumo-data scans per density"
+    )
+    bench_completion.add_argument("--densities", type=_positive_int, nargs="+", default=list(DENSITIES))
+    bench_completion.add_argument("--repeats", type=_positive_int, default=15)
+    bench_completion.add_argument(
+        "--real-densities", type=_positive_int, nargs="+", default=[2048, 10048], help="of the real-car views"
+    )
+    bench_completion.add_argument(
+        "--real-per-mesh", type=int, default=2, help="views per real mesh, view kind and density (0: none)"
+    )
+    bench_completion.set_defaults(handler=_bench_completion)
+
+
 def _bench_shapes(args: argparse.Namespace) -> int:
     from experiments import shape_gap
 
@@ -112,6 +182,18 @@ def _bench_shapes(args: argparse.Namespace) -> int:
         return _error(error)
     print(shape_gap.format_gaps(rows))
     return 0
+
+
+def _register_bench_shapes(benches) -> None:
+    shapes = benches.add_parser(
+        "shapes",
+        help="Chamfer distance from each real car mesh to its best-fitting procedural car",
+        description="Stretches every procedural candidate (each body type, seeds 0..SEEDS-1) to each real "
+        "mesh's dimensions and prints the nearest one's Chamfer distance (cm^2).",
+    )
+    shapes.add_argument("--seeds", type=_positive_int, default=6, help="candidates per body type")
+    shapes.add_argument("--samples", type=_positive_int, default=4096, help="surface points per mesh")
+    shapes.set_defaults(handler=_bench_shapes)
 
 
 def _non_negative_float(text: str) -> float:
@@ -161,6 +243,25 @@ def _scene(args: argparse.Namespace) -> int:
     return 0
 
 
+def _register_scene(commands) -> None:
+    from scene.generate import BACKENDS
+    from scene.situations import SITUATIONS
+
+    scene = commands.add_parser(
+        "scene",
+        help="make a two-way road scenario (SUMO or highway-env) and save it as JSON",
+        description="Simulates one of the paper's situations, or random traffic, and prints every "
+        "actor of the first frame.",
+    )
+    scene.add_argument("--backend", choices=BACKENDS, default="sumo")
+    scene.add_argument("--situation", choices=[*SITUATIONS, "random"], default="following")
+    scene.add_argument("--seed", type=int, default=0)
+    scene.add_argument("--duration", type=_non_negative_float, default=10.0, help="seconds to simulate")
+    scene.add_argument("--out", type=Path, default=None, help="write the scenario JSON here")
+    scene.add_argument("--plot", type=Path, default=None, help="draw the top view to this PNG")
+    scene.set_defaults(handler=_scene)
+
+
 def _vehicles(args: argparse.Namespace) -> int:
     from scene.vehicles import export_vehicles
 
@@ -171,6 +272,16 @@ def _vehicles(args: argparse.Namespace) -> int:
     for path in files:
         print(f"wrote {path}")
     return 0
+
+
+def _register_vehicles(commands) -> None:
+    vehicles = commands.add_parser(
+        "vehicles", help="export generated vehicle meshes (PLY) and a contact sheet (PNG)"
+    )
+    vehicles.add_argument("--out", type=Path, required=True, help="an existing folder")
+    vehicles.add_argument("--count", type=_positive_int, default=10)
+    vehicles.add_argument("--seed", type=int, default=0)
+    vehicles.set_defaults(handler=_vehicles)
 
 
 def _scan(args: argparse.Namespace) -> int:
@@ -201,6 +312,30 @@ def _scan(args: argparse.Namespace) -> int:
     except OSError as error:
         return _error(f"cannot write the output: {error}")
     return 0
+
+
+def _register_scan(commands) -> None:
+    from lidar.casters import CASTERS
+    from lidar.sensors import PRESETS
+
+    scan = commands.add_parser(
+        "scan", help="scan a scenario frame and write every target's partial cloud and ground truth"
+    )
+    scan.add_argument("--scene", type=Path, required=True, help="a scenario JSON (occbench scene --out)")
+    scan.add_argument("--frame", type=int, default=0)
+    scan.add_argument("--sensor", choices=sorted(PRESETS), default="hdl64")
+    scan.add_argument("--density", type=_positive_int, default=2048, help="points per target")
+    scan.add_argument("--seed", type=int, default=0)
+    scan.add_argument("--out", type=Path, required=True, help="the .npz to write")
+    scan.add_argument("--caster", choices=CASTERS, default="pybullet", help="ray caster (embree: the extra)")
+    scan.add_argument("--targets", nargs="+", default=None, help="car ids to scan (default: every other car)")
+    scan.add_argument(
+        "--max-distance",
+        type=_non_negative_float,
+        default=120.0,
+        help="metres: farther cars are skipped (default 120, the HDL-64E's range)",
+    )
+    scan.set_defaults(handler=_scan)
 
 
 def _dataset(args: argparse.Namespace) -> int:
@@ -237,6 +372,50 @@ def _dataset(args: argparse.Namespace) -> int:
         f"in {seconds:.1f} s ({made / max(seconds, 1e-9):.1f} samples/s)"
     )
     return 0
+
+
+def _register_dataset(commands) -> None:
+    from lidar.casters import CASTERS
+    from lidar.dataset import VEHICLE_SETS, DatasetConfig
+    from lidar.executors import EXECUTORS
+
+    dataset = commands.add_parser(
+        "dataset",
+        help="make training data: random vehicles scanned from random viewpoints",
+        description="Writes shards of partial clouds with their missing-region and complete ground "
+        "truth, in the vehicle frame, and a manifest. Run it again on the same folder to resume.",
+    )
+    dataset.add_argument("--samples", type=_positive_int, required=True)
+    dataset.add_argument("--out", type=Path, required=True, help="the dataset folder (made if missing)")
+    dataset.add_argument("--seed", type=int, default=_default(DatasetConfig, "seed"))
+    dataset.add_argument(
+        "--shard-size",
+        type=_positive_int,
+        default=_default(DatasetConfig, "shard_size"),
+        help="samples per shard",
+    )
+    dataset.add_argument(
+        "--points",
+        type=_positive_int,
+        default=_default(DatasetConfig, "points"),
+        help="partial points per sample",
+    )
+    dataset.add_argument(
+        "--vehicles",
+        choices=VEHICLE_SETS,
+        default=_default(DatasetConfig, "vehicles"),
+        help="generated cars, or the sumo-data meshes (a held-out set)",
+    )
+    dataset.add_argument("--caster", choices=CASTERS, default=_default(DatasetConfig, "caster"))
+    dataset.add_argument("--workers", type=_positive_int, default=None, help="processes (default: cores)")
+    dataset.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="local processes, or Ray tasks (pip install 'occbench[ray]'); the folder must be shared",
+    )
+    dataset.add_argument("--address", default=None, help="a Ray cluster's address (default: a local one)")
+    dataset.set_defaults(handler=_dataset)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -276,6 +455,54 @@ def _train(args: argparse.Namespace) -> int:
         f"GT->Pred {best['gt_pred']:.5f} (normalised units)"
     )
     return 0
+
+
+def _register_train(commands) -> None:
+    from completion.inputs import SAMPLERS
+    from completion.train_config import TrainConfig
+
+    train = commands.add_parser(
+        "train",
+        help="train PF-Net on an occbench dataset and write safetensors weights",
+        description="Trains the generator and discriminator (Chamfer + adversarial losses), scores "
+        "the validation set every epoch, checkpoints beside --out and resumes from that checkpoint.",
+    )
+    train.add_argument("--data", type=Path, required=True, help="a folder made by occbench dataset")
+    train.add_argument(
+        "--val-data", type=Path, default=None, help="validation dataset (default: 5%% of --data)"
+    )
+    train.add_argument("--epochs", type=_positive_int, default=_default(TrainConfig, "epochs"))
+    train.add_argument(
+        "--width",
+        type=float,
+        default=_default(TrainConfig, "width"),
+        help="channel multiplier (1.0: the authors')",
+    )
+    train.add_argument(
+        "--unit",
+        type=float,
+        default=_default(TrainConfig, "unit"),
+        help="metres per model unit (0: each partial scaled by its own radius, the paper's way)",
+    )
+    train.add_argument("--batch-size", type=_positive_int, default=_default(TrainConfig, "batch_size"))
+    train.add_argument("--lr", type=float, default=_default(TrainConfig, "lr"))
+    train.add_argument("--sampler", choices=SAMPLERS, default=_default(TrainConfig, "sampler"))
+    train.add_argument("--seed", type=int, default=_default(TrainConfig, "seed"))
+    train.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: cores)")
+    train.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
+    train.add_argument("--out", type=Path, required=True, help="the weights file (.safetensors)")
+    train.add_argument(
+        "--init",
+        type=Path,
+        default=None,
+        help="start the generator from these weights (fine-tuning; same --width and --unit)",
+    )
+    train.add_argument(
+        "--keep-epochs",
+        action="store_true",
+        help="also write each epoch's weights (<out>.epochN.safetensors)",
+    )
+    train.set_defaults(handler=_train)
 
 
 def _complete(args: argparse.Namespace) -> int:
@@ -318,6 +545,43 @@ def _complete(args: argparse.Namespace) -> int:
     return 0
 
 
+def _register_complete(commands) -> None:
+    from completion.inputs import SAMPLERS
+    from completion.methods import DEFAULT_METHOD, METHODS
+
+    complete = commands.add_parser(
+        "complete",
+        help="complete a vehicle's partial cloud from a file (.npy, .ply, .pcd, KITTI .bin)",
+        description="Reads a cropped cloud of one vehicle, predicts its missing region and writes "
+        "the input points followed by the prediction (.npy, .ply or .pcd).",
+    )
+    complete.add_argument("input", type=Path, help="the vehicle's points, metres")
+    complete.add_argument("--out", type=Path, required=True)
+    complete.add_argument(
+        "--yaw", type=float, default=0.0, help="the vehicle's heading in the file's frame, radians"
+    )
+    complete.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD)
+    complete.add_argument(
+        "--sensor",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("X", "Y", "Z"),
+        help="the sensor's position in the file's frame, metres (default: the origin for a KITTI .bin, "
+        "else unknown); no predicted point then lies where the scan saw through",
+    )
+    complete.add_argument(
+        "--ground", type=float, default=None, help="the ground's height in the file's frame, metres"
+    )
+    complete.add_argument(
+        "--sampler", choices=SAMPLERS, default=None, help="default: the one the weights were trained with"
+    )
+    complete.add_argument(
+        "--weights", type=Path, default=None, help="weights file (default: the shipped ones)"
+    )
+    complete.set_defaults(handler=_complete)
+
+
 def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -346,6 +610,18 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _register_run(commands) -> None:
+    run = commands.add_parser(
+        "run",
+        help="the paper's study end to end: tables, figures, clearance check, Rerun recording",
+        description="With no arguments: the three situations on the SUMO road, three targets each, five "
+        "densities, PF-Net with the original IFPS and with Cell-IFPS, and the baselines.",
+    )
+    run.add_argument("--config", type=Path, default=None, help="a study TOML ([study] table)")
+    run.add_argument("--out", type=Path, default=None, help="the run folder (default: runs/<date-time>)")
+    run.set_defaults(handler=_run)
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -360,6 +636,22 @@ def _sweep(args: argparse.Namespace) -> int:
         return _error(error)
     print(f"{out / 'results.parquet'}: {len(config.points())} runs, {made} executed now")
     return 0
+
+
+def _register_sweep(commands) -> None:
+    from lidar.executors import EXECUTORS
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="run a grid of studies in parallel, appending to results.parquet; resumes after a kill",
+    )
+    sweep.add_argument("config", type=Path, help="a sweep TOML ([sweep] table)")
+    sweep.add_argument(
+        "--out", type=Path, default=None, help="the sweep folder (default: sweeps/<config name>)"
+    )
+    sweep.add_argument("--executor", choices=EXECUTORS, default="local")
+    sweep.add_argument("--address", default=None, help="a Ray cluster's address (default: start a local one)")
+    sweep.set_defaults(handler=_sweep)
 
 
 def _regress(args: argparse.Namespace) -> int:
@@ -381,6 +673,18 @@ def _regress(args: argparse.Namespace) -> int:
     return 0 if passed else 1
 
 
+def _register_regress(commands) -> None:
+    from experiments.regression import DEFAULT_BASELINE
+
+    regress = commands.add_parser(
+        "regress", help="compare accuracy per occlusion bin with a committed baseline; fail if worse"
+    )
+    regress.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE, help="the baseline JSON")
+    regress.add_argument("--weights", type=Path, default=None, help="weights to check (default: shipped)")
+    regress.add_argument("--write-baseline", action="store_true", help="record the current figures instead")
+    regress.set_defaults(handler=_regress)
+
+
 def _report(args: argparse.Namespace) -> int:
     from experiments.report import build_report
 
@@ -389,6 +693,12 @@ def _report(args: argparse.Namespace) -> int:
     except ValueError as error:
         return _error(error)
     return 0
+
+
+def _register_report(commands) -> None:
+    report = commands.add_parser("report", help="rebuild a run's tables and figures from results.parquet")
+    report.add_argument("run", type=Path, help="a run folder")
+    report.set_defaults(handler=_report)
 
 
 def _recording_of(target: Path) -> Path:
@@ -463,287 +773,7 @@ def _view(args: argparse.Namespace) -> int:
         return _error(f"cannot start the Rerun viewer ({error})")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from experiments.benchmark_clouds import SHAPES, SIZES
-
-    parser = argparse.ArgumentParser(prog="occbench", description=__doc__)
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    bench = commands.add_parser("bench", help="benchmarks that print ratios measured side by side")
-    benches = bench.add_subparsers(dest="bench", required=True, metavar="BENCHMARK")
-    sampling = benches.add_parser(
-        "sampling",
-        help="time the paper's n -> 1024 -> 512 downsampling for every sampler",
-        description="Times cell_ifps, ifps, PF-Net's own IFPS and, where installed, fpsample and "
-        "Open3D on LiDAR-like car scans and box surfaces, on one core, alternating the methods.",
-    )
-    sampling.add_argument("--sizes", type=_positive_int, nargs="+", default=list(SIZES), help="cloud sizes n")
-    sampling.add_argument("--shapes", nargs="+", default=["car_scan", "box_surface"], choices=sorted(SHAPES))
-    sampling.add_argument(
-        "--methods", nargs="+", default=None, help="methods to run (default: all available)"
-    )
-    sampling.add_argument("--repeats", type=_positive_int, default=21, help="timed runs per method (median)")
-    sampling.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
-    sampling.set_defaults(handler=_bench_sampling)
-
-    from lidar.casters import CASTERS
-    from lidar.sensors import PRESETS
-
-    lidar = benches.add_parser(
-        "lidar",
-        help="time scanning a frame's targets against a whole revolution",
-        description="Casts one frame of each situation twice, alternately: every ray of one "
-        "revolution, and only the rays that point at a target; checks the targets' returns agree.",
-    )
-    lidar.add_argument("--sensor", choices=sorted(PRESETS), default="hdl64")
-    lidar.add_argument(
-        "--casters",
-        nargs="+",
-        choices=CASTERS,
-        default=None,
-        help="ray casters to time (default: all installed)",
-    )
-    lidar.add_argument("--repeats", type=_positive_int, default=7, help="timed runs per scan (median)")
-    lidar.set_defaults(handler=_bench_lidar)
-
-    from lidar.targets import DENSITIES
-
-    bench_completion = benches.add_parser(
-        "completion",
-        help="score PF-Net against the baselines and time it against PF-Net's own sampler",
-        description="Completes held-out simulated vehicles and the sumo-data meshes at the five "
-        "densities with every method, scores every real car mesh available (sumo-data, and "
-        "trigger-rally-data where installed) in self-occluded and occluded views, and times one "
-        "10048-point vehicle on one core.",
-    )
-    bench_completion.add_argument("--weights", type=Path, default=None, help="default: the shipped weights")
-    bench_completion.add_argument(
-        "--count", type=_positive_int, default=16, help="held-out vehicles per density"
-    )
-    bench_completion.add_argument(
-        "--sumo-count", type=_positive_int, default=8, help="sumo-data scans per density"
-    )
-    bench_completion.add_argument("--densities", type=_positive_int, nargs="+", default=list(DENSITIES))
-    bench_completion.add_argument("--repeats", type=_positive_int, default=15)
-    bench_completion.add_argument(
-        "--real-densities", type=_positive_int, nargs="+", default=[2048, 10048], help="of the real-car views"
-    )
-    bench_completion.add_argument(
-        "--real-per-mesh", type=int, default=2, help="views per real mesh, view kind and density (0: none)"
-    )
-    bench_completion.set_defaults(handler=_bench_completion)
-
-    shapes = benches.add_parser(
-        "shapes",
-        help="Chamfer distance from each real car mesh to its best-fitting procedural car",
-        description="Stretches every procedural candidate (each body type, seeds 0..SEEDS-1) to each real "
-        "mesh's dimensions and prints the nearest one's Chamfer distance (cm^2).",
-    )
-    shapes.add_argument("--seeds", type=_positive_int, default=6, help="candidates per body type")
-    shapes.add_argument("--samples", type=_positive_int, default=4096, help="surface points per mesh")
-    shapes.set_defaults(handler=_bench_shapes)
-
-    from scene.generate import BACKENDS
-    from scene.situations import SITUATIONS
-
-    scene = commands.add_parser(
-        "scene",
-        help="make a two-way road scenario (SUMO or highway-env) and save it as JSON",
-        description="Simulates one of the paper's situations, or random traffic, and prints every "
-        "actor of the first frame.",
-    )
-    scene.add_argument("--backend", choices=BACKENDS, default="sumo")
-    scene.add_argument("--situation", choices=[*SITUATIONS, "random"], default="following")
-    scene.add_argument("--seed", type=int, default=0)
-    scene.add_argument("--duration", type=_non_negative_float, default=10.0, help="seconds to simulate")
-    scene.add_argument("--out", type=Path, default=None, help="write the scenario JSON here")
-    scene.add_argument("--plot", type=Path, default=None, help="draw the top view to this PNG")
-    scene.set_defaults(handler=_scene)
-
-    vehicles = commands.add_parser(
-        "vehicles", help="export generated vehicle meshes (PLY) and a contact sheet (PNG)"
-    )
-    vehicles.add_argument("--out", type=Path, required=True, help="an existing folder")
-    vehicles.add_argument("--count", type=_positive_int, default=10)
-    vehicles.add_argument("--seed", type=int, default=0)
-    vehicles.set_defaults(handler=_vehicles)
-
-    scan = commands.add_parser(
-        "scan", help="scan a scenario frame and write every target's partial cloud and ground truth"
-    )
-    scan.add_argument("--scene", type=Path, required=True, help="a scenario JSON (occbench scene --out)")
-    scan.add_argument("--frame", type=int, default=0)
-    scan.add_argument("--sensor", choices=sorted(PRESETS), default="hdl64")
-    scan.add_argument("--density", type=_positive_int, default=2048, help="points per target")
-    scan.add_argument("--seed", type=int, default=0)
-    scan.add_argument("--out", type=Path, required=True, help="the .npz to write")
-    scan.add_argument("--caster", choices=CASTERS, default="pybullet", help="ray caster (embree: the extra)")
-    scan.add_argument("--targets", nargs="+", default=None, help="car ids to scan (default: every other car)")
-    scan.add_argument(
-        "--max-distance",
-        type=_non_negative_float,
-        default=120.0,
-        help="metres: farther cars are skipped (default 120, the HDL-64E's range)",
-    )
-    scan.set_defaults(handler=_scan)
-
-    from lidar.dataset import VEHICLE_SETS, DatasetConfig
-    from lidar.executors import EXECUTORS
-
-    dataset = commands.add_parser(
-        "dataset",
-        help="make training data: random vehicles scanned from random viewpoints",
-        description="Writes shards of partial clouds with their missing-region and complete ground "
-        "truth, in the vehicle frame, and a manifest. Run it again on the same folder to resume.",
-    )
-    dataset.add_argument("--samples", type=_positive_int, required=True)
-    dataset.add_argument("--out", type=Path, required=True, help="the dataset folder (made if missing)")
-    dataset.add_argument("--seed", type=int, default=_default(DatasetConfig, "seed"))
-    dataset.add_argument(
-        "--shard-size",
-        type=_positive_int,
-        default=_default(DatasetConfig, "shard_size"),
-        help="samples per shard",
-    )
-    dataset.add_argument(
-        "--points",
-        type=_positive_int,
-        default=_default(DatasetConfig, "points"),
-        help="partial points per sample",
-    )
-    dataset.add_argument(
-        "--vehicles",
-        choices=VEHICLE_SETS,
-        default=_default(DatasetConfig, "vehicles"),
-        help="generated cars, or the sumo-data meshes (a held-out set)",
-    )
-    dataset.add_argument("--caster", choices=CASTERS, default=_default(DatasetConfig, "caster"))
-    dataset.add_argument("--workers", type=_positive_int, default=None, help="processes (default: cores)")
-    dataset.add_argument(
-        "--executor",
-        choices=EXECUTORS,
-        default="local",
-        help="local processes, or Ray tasks (pip install 'occbench[ray]'); the folder must be shared",
-    )
-    dataset.add_argument("--address", default=None, help="a Ray cluster's address (default: a local one)")
-    dataset.set_defaults(handler=_dataset)
-
-    from completion.inputs import SAMPLERS
-    from completion.train_config import TrainConfig
-
-    train = commands.add_parser(
-        "train",
-        help="train PF-Net on an occbench dataset and write safetensors weights",
-        description="Trains the generator and discriminator (Chamfer + adversarial losses), scores "
-        "the validation set every epoch, checkpoints beside --out and resumes from that checkpoint.",
-    )
-    train.add_argument("--data", type=Path, required=True, help="a folder made by occbench dataset")
-    train.add_argument(
-        "--val-data", type=Path, default=None, help="validation dataset (default: 5%% of --data)"
-    )
-    train.add_argument("--epochs", type=_positive_int, default=_default(TrainConfig, "epochs"))
-    train.add_argument(
-        "--width",
-        type=float,
-        default=_default(TrainConfig, "width"),
-        help="channel multiplier (1.0: the authors')",
-    )
-    train.add_argument(
-        "--unit",
-        type=float,
-        default=_default(TrainConfig, "unit"),
-        help="metres per model unit (0: each partial scaled by its own radius, the paper's way)",
-    )
-    train.add_argument("--batch-size", type=_positive_int, default=_default(TrainConfig, "batch_size"))
-    train.add_argument("--lr", type=float, default=_default(TrainConfig, "lr"))
-    train.add_argument("--sampler", choices=SAMPLERS, default=_default(TrainConfig, "sampler"))
-    train.add_argument("--seed", type=int, default=_default(TrainConfig, "seed"))
-    train.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: cores)")
-    train.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
-    train.add_argument("--out", type=Path, required=True, help="the weights file (.safetensors)")
-    train.add_argument(
-        "--init",
-        type=Path,
-        default=None,
-        help="start the generator from these weights (fine-tuning; same --width and --unit)",
-    )
-    train.add_argument(
-        "--keep-epochs",
-        action="store_true",
-        help="also write each epoch's weights (<out>.epochN.safetensors)",
-    )
-    train.set_defaults(handler=_train)
-
-    from completion.methods import DEFAULT_METHOD, METHODS
-
-    complete = commands.add_parser(
-        "complete",
-        help="complete a vehicle's partial cloud from a file (.npy, .ply, .pcd, KITTI .bin)",
-        description="Reads a cropped cloud of one vehicle, predicts its missing region and writes "
-        "the input points followed by the prediction (.npy, .ply or .pcd).",
-    )
-    complete.add_argument("input", type=Path, help="the vehicle's points, metres")
-    complete.add_argument("--out", type=Path, required=True)
-    complete.add_argument(
-        "--yaw", type=float, default=0.0, help="the vehicle's heading in the file's frame, radians"
-    )
-    complete.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD)
-    complete.add_argument(
-        "--sensor",
-        type=float,
-        nargs=3,
-        default=None,
-        metavar=("X", "Y", "Z"),
-        help="the sensor's position in the file's frame, metres (default: the origin for a KITTI .bin, "
-        "else unknown); no predicted point then lies where the scan saw through",
-    )
-    complete.add_argument(
-        "--ground", type=float, default=None, help="the ground's height in the file's frame, metres"
-    )
-    complete.add_argument(
-        "--sampler", choices=SAMPLERS, default=None, help="default: the one the weights were trained with"
-    )
-    complete.add_argument(
-        "--weights", type=Path, default=None, help="weights file (default: the shipped ones)"
-    )
-    complete.set_defaults(handler=_complete)
-
-    run = commands.add_parser(
-        "run",
-        help="the paper's study end to end: tables, figures, clearance check, Rerun recording",
-        description="With no arguments: the three situations on the SUMO road, three targets each, five "
-        "densities, PF-Net with the original IFPS and with Cell-IFPS, and the baselines.",
-    )
-    run.add_argument("--config", type=Path, default=None, help="a study TOML ([study] table)")
-    run.add_argument("--out", type=Path, default=None, help="the run folder (default: runs/<date-time>)")
-    run.set_defaults(handler=_run)
-
-    sweep = commands.add_parser(
-        "sweep",
-        help="run a grid of studies in parallel, appending to results.parquet; resumes after a kill",
-    )
-    sweep.add_argument("config", type=Path, help="a sweep TOML ([sweep] table)")
-    sweep.add_argument(
-        "--out", type=Path, default=None, help="the sweep folder (default: sweeps/<config name>)"
-    )
-    sweep.add_argument("--executor", choices=EXECUTORS, default="local")
-    sweep.add_argument("--address", default=None, help="a Ray cluster's address (default: start a local one)")
-    sweep.set_defaults(handler=_sweep)
-
-    from experiments.regression import DEFAULT_BASELINE
-
-    regress = commands.add_parser(
-        "regress", help="compare accuracy per occlusion bin with a committed baseline; fail if worse"
-    )
-    regress.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE, help="the baseline JSON")
-    regress.add_argument("--weights", type=Path, default=None, help="weights to check (default: shipped)")
-    regress.add_argument("--write-baseline", action="store_true", help="record the current figures instead")
-    regress.set_defaults(handler=_regress)
-
-    report = commands.add_parser("report", help="rebuild a run's tables and figures from results.parquet")
-    report.add_argument("run", type=Path, help="a run folder")
-    report.set_defaults(handler=_report)
-
+def _register_view(commands) -> None:
     view = commands.add_parser(
         "view",
         help="open a run's recording in the Rerun viewer, native or in a browser",
@@ -771,6 +801,30 @@ def build_parser() -> argparse.ArgumentParser:
         help="screenshot pixels",
     )
     view.set_defaults(handler=_view)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Every command, registered by the function beside its handler (nothing heavy imported)."""
+    parser = argparse.ArgumentParser(prog="occbench", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    bench = commands.add_parser("bench", help="benchmarks that print ratios measured side by side")
+    benches = bench.add_subparsers(dest="bench", required=True, metavar="BENCHMARK")
+    _register_bench_sampling(benches)
+    _register_bench_lidar(benches)
+    _register_bench_completion(benches)
+    _register_bench_shapes(benches)
+    _register_scene(commands)
+    _register_vehicles(commands)
+    _register_scan(commands)
+    _register_dataset(commands)
+    _register_train(commands)
+    _register_complete(commands)
+    _register_run(commands)
+    _register_sweep(commands)
+    _register_regress(commands)
+    _register_report(commands)
+    _register_view(commands)
     return parser
 
 
