@@ -73,9 +73,23 @@ def _load_module(module: torch.nn.Module, state: dict[str, torch.Tensor], path: 
     module.load_state_dict(state)
 
 
+def without_denormals(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The tensors with subnormal float values (below the smallest normal float, which weight
+    decay leaves behind in unused weights) set to zero: on a CPU each one costs a slow path,
+    and a fifth of them made the generator twice as slow. Outputs change by less than 1e-37."""
+    out = {}
+    for key, value in tensors.items():
+        if value.is_floating_point():
+            tiny = torch.finfo(value.dtype).tiny
+            value = torch.where(value.abs() < tiny, torch.zeros_like(value), value)
+        out[key] = value
+    return out
+
+
 def save_weights(path: Path, generator: Generator, sampler: str, training: dict) -> Path:
-    """Writes the generator as a weights file (module docstring); whole or not at all."""
-    tensors = {f"generator.{k}": v for k, v in generator.state_dict().items()}
+    """Writes the generator as a weights file (module docstring), without subnormal values;
+    whole or not at all."""
+    tensors = without_denormals({f"generator.{k}": v for k, v in generator.state_dict().items()})
     metadata = {
         "format": FORMAT,
         "config": generator.config.to_json(),
@@ -95,7 +109,7 @@ def load_weights(path: Path) -> tuple[Generator, str, dict]:
     except (KeyError, TypeError, ValueError) as error:
         raise ValueError(f"{path}: its config metadata is unreadable ({error})") from None
     generator = Generator(config)
-    _load_module(generator, _part(tensors, "generator."), path, "generator")
+    _load_module(generator, without_denormals(_part(tensors, "generator.")), path, "generator")
     return generator.eval(), metadata.get("sampler", "cell_ifps"), training
 
 

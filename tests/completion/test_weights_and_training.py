@@ -177,3 +177,29 @@ def test_keep_epochs_writes_each_epochs_weights(tiny_data, tmp_path):
     for epoch in (1, 2):
         _, _, stored = load_weights(epoch_path(out, epoch))
         assert stored["epoch"] == epoch and stored["history"][-1] == summary["history"][epoch - 1]
+
+
+def test_subnormal_weights_are_zeroed_on_save_and_load(tmp_path):
+    from safetensors.torch import load_file, save_file
+
+    from completion.weights import without_denormals
+
+    torch.manual_seed(1)
+    g = Generator(PFNetConfig(width=0.0625)).eval()
+    first = next(n for n, p in g.named_parameters() if p.dim() > 1)
+    with torch.no_grad():
+        dict(g.named_parameters())[first].view(-1)[:10] = 1e-40  # subnormal in float32
+    x = tuple(torch.randn(1, s, 3) for s in g.config.scales)
+    with torch.no_grad():
+        before = g(x)
+    path = save_weights(tmp_path / "w.safetensors", g, "cell_ifps", {})
+    assert int((load_file(path)[f"generator.{first}"].view(-1)[:10] != 0).sum()) == 0
+    tensors = load_file(path)
+    tensors[f"generator.{first}"].view(-1)[:10] = 1e-40  # a file written by something else
+    metadata = {"format": "occbench-pfnet-1", "config": g.config.to_json()}
+    save_file(tensors, tmp_path / "other.safetensors", metadata=metadata)
+    loaded, _, _ = load_weights(tmp_path / "other.safetensors")
+    assert int((dict(loaded.named_parameters())[first].view(-1)[:10] != 0).sum()) == 0
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(x), before, rtol=0, atol=1e-30)
+    assert without_denormals({"i": torch.arange(3)})["i"].tolist() == [0, 1, 2]  # integers untouched
