@@ -74,6 +74,33 @@ def _start_from(generator: Generator, init: Path, model: PFNetConfig) -> None:
     generator.load_state_dict(start.state_dict())
 
 
+def _batches(config: TrainConfig, epoch: int, count: int) -> list[torch.Tensor]:
+    """The epoch's batches of example indices, in a seeded order; none of one example, which
+    batch normalisation cannot take."""
+    order = torch.from_numpy(np.random.default_rng([config.seed, epoch]).permutation(count))
+    batches = [order[i : i + config.batch_size] for i in range(0, len(order), config.batch_size)]
+    return [b for b in batches if len(b) > 1]
+
+
+def _step(generator, discriminator, optimizers, scales, truth, a: float) -> float:
+    """One batch: a discriminator step (true missing regions against the detail points), then a
+    generator step on LAMBDA_C * equation 1 + LAMBDA_A * the adversarial loss; its loss."""
+    predicted = generator(scales)
+    d_loss = adversarial_loss(discriminator(truth[2]), True) + adversarial_loss(
+        discriminator(predicted[2].detach()), False
+    )
+    optimizers[1].zero_grad()
+    d_loss.backward()
+    optimizers[1].step()
+    g_loss = LAMBDA_C * completion_loss(predicted, truth, a) + LAMBDA_A * adversarial_loss(
+        discriminator(predicted[2]), True
+    )
+    optimizers[0].zero_grad()
+    g_loss.backward()
+    optimizers[0].step()
+    return g_loss.item()
+
+
 def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None) -> dict:
     """Trains (or resumes) and returns the training summary stored in the weights."""
     torch.set_num_threads(config.threads or len(os.sched_getaffinity(0)))
@@ -110,27 +137,12 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
         a = alpha(epoch, config.epochs)
         generator.train()
         discriminator.train()
-        order = torch.from_numpy(np.random.default_rng([config.seed, epoch]).permutation(len(train_set)))
-        batches = [order[i : i + config.batch_size] for i in range(0, len(order), config.batch_size)]
-        batches = [b for b in batches if len(b) > 1]  # batch normalisation needs two examples
+        batches = _batches(config, epoch, len(train_set))
         losses = []
         for b in batches if progress is None else progress(batches, f"epoch {epoch + 1}/{config.epochs}"):
             scales = tuple(s[b].to(device) for s in train_set.scales)
             truth = tuple(t[b].to(device) for t in train_set.truth)
-            predicted = generator(scales)
-            d_loss = adversarial_loss(discriminator(truth[2]), True) + adversarial_loss(
-                discriminator(predicted[2].detach()), False
-            )
-            optimizers[1].zero_grad()
-            d_loss.backward()
-            optimizers[1].step()
-            g_loss = LAMBDA_C * completion_loss(predicted, truth, a) + LAMBDA_A * adversarial_loss(
-                discriminator(predicted[2]), True
-            )
-            optimizers[0].zero_grad()
-            g_loss.backward()
-            optimizers[0].step()
-            losses.append(g_loss.item())
+            losses.append(_step(generator, discriminator, optimizers, scales, truth, a))
         scores = evaluate(generator, val_set, device)
         seconds = time.perf_counter() - started
         record = {"epoch": epoch + 1, "loss": float(np.mean(losses)), "seconds": seconds, "lr": lr, **scores}
