@@ -9,7 +9,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from completion.inputs import check_sampler
-from completion.sampling.clouds import MAX_THREADS_PER_CORE
+from completion.sampling.clouds import check_threads
 
 
 def _cuda_available() -> bool:
@@ -45,13 +45,8 @@ class TrainConfig:
             raise ValueError(f"val_share must lie in (0, 1), got {self.val_share}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"lr must be a finite positive number, got {self.lr}")
-        cores = len(os.sched_getaffinity(0))
-        if self.threads is not None and not 1 <= self.threads <= MAX_THREADS_PER_CORE * cores:
-            limit = MAX_THREADS_PER_CORE * cores
-            raise ValueError(
-                f"threads must lie in 1..{limit} on this machine's {cores} cores, got {self.threads} "
-                "(more slows torch down or crashes it)"
-            )
+        if self.threads is not None:
+            check_threads(self.threads)
         if self.device is not None and self.device.startswith("cuda") and not _cuda_available():
             raise ValueError(f"device {self.device!r} was asked for, but this torch sees no CUDA device")
         out = Path(self.out)

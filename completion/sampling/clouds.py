@@ -102,17 +102,25 @@ def check_k_fits(batch: Batch, k: int) -> None:
 MAX_THREADS_PER_CORE = 4
 
 
+def check_threads(threads: int) -> int:
+    """A thread count in 1..MAX_THREADS_PER_CORE x the cores this process may use, else a
+    ValueError: more only slows the work down, and enough of them exhaust the machine."""
+    cores = len(os.sched_getaffinity(0))
+    limit = MAX_THREADS_PER_CORE * cores
+    if not 1 <= threads <= limit:
+        raise ValueError(
+            f"threads must lie in 1..{limit} on this machine's {cores} cores, got {threads} "
+            "(more slow the work down or crash it)"
+        )
+    return threads
+
+
 def thread_count(threads: int | None, batch: Batch) -> int:
     """Threads for a batch: as asked (no more than the clouds: each is one thread's work),
-    else one per cloud up to the machine's cores. More than MAX_THREADS_PER_CORE per core is
-    refused: it only slows the call down, and enough of them exhaust the machine."""
-    cores = os.cpu_count() or 1
+    else one per cloud up to the machine's cores (check_threads bounds what is asked)."""
     if threads is None:
-        return max(1, min(len(batch.clouds), cores))
-    threads = check_count(threads, "threads")
-    limit = MAX_THREADS_PER_CORE * cores
-    if threads > limit:
-        raise ValueError(f"threads must lie in 1..{limit} on this machine's {cores} cores, got {threads}")
+        return max(1, min(len(batch.clouds), len(os.sched_getaffinity(0))))
+    threads = check_threads(check_count(threads, "threads"))
     return max(1, min(threads, len(batch.clouds)))
 
 
