@@ -193,20 +193,25 @@ class Recorder:
         import pandas as pd
 
         from experiments.paper_figures import TABLE2
-        from experiments.report import clearance_table, markdown_table, table2
+        from experiments.report import (
+            clearance_table,
+            errors_by_density,
+            markdown_table,
+            table2,
+            with_targets,
+        )
 
         rr, rec = self._rr, self.stream
         rec.reset_time()
         if rows:
-            frame = pd.DataFrame(rows)
-            frame["target"] = frame["situation"] + "/" + frame["vehicle"]
-            scored = frame[frame["method"] != "ground_truth"]
+            frame = with_targets(pd.DataFrame(rows))
+            means = errors_by_density(frame)
             for key, _ in ERRORS:
-                for method, group in scored.groupby("method", sort=True):
+                for method in means.index.unique("method"):
                     self._series(f"errors/{key}/{_path(method)}", method, method_rgb(method))
-                    for density, values in group.groupby("density", sort=True):
+                    for density, value in means.loc[method, key].items():
                         rec.set_time("density", sequence=int(density))
-                        rec.log(f"errors/{key}/{_path(method)}", rr.Scalars(1e3 * values[key].mean()))
+                        rec.log(f"errors/{key}/{_path(method)}", rr.Scalars(value))
                 for algorithm in ("original", "improved"):
                     path = f"errors/{key}/paper_{algorithm}"
                     self._series(path, f"paper {algorithm}", PAPER_GREY)

@@ -34,8 +34,20 @@ def _load(run: Path):
     needed = {"situation", "vehicle", "density", "method", "pred_gt", "gt_pred", "t1_ms", "t2_ms", "t3_ms"}
     if not needed <= set(frame.columns):
         raise ValueError(f"{path}: missing columns {sorted(needed - set(frame.columns))}")
+    return with_targets(frame)
+
+
+def with_targets(frame):
+    """The rows with a "target" column, situation/vehicle, the tables' columns."""
     frame["target"] = frame["situation"] + "/" + frame["vehicle"]
     return frame
+
+
+def errors_by_density(frame):
+    """Fig. 6's data: mean Pred->GT and GT->Pred (x1000) over the targets, a row per (method,
+    density) of the scored rows."""
+    scored = frame[frame["method"] != "ground_truth"]
+    return 1e3 * scored.groupby(["method", "density"], sort=True)[["pred_gt", "gt_pred"]].mean()
 
 
 def markdown_table(table, floatfmt: str = "{:.3f}") -> str:
@@ -140,15 +152,13 @@ def _figures(frame, run: Path) -> list[Path]:
     scored = frame[frame["method"] != "ground_truth"]
     densities = sorted(scored["density"].unique())
     methods = sorted(scored["method"].unique())
+    means = errors_by_density(frame)
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, column, title in ((axes[0], "pred_gt", "(a) Pred->GT"), (axes[1], "gt_pred", "(b) GT->Pred")):
         for method in methods:
-            means = [
-                1e3 * scored[(scored.method == method) & (scored.density == d)][column].mean()
-                for d in densities
-            ]
-            ax.plot(densities, means, marker="o", label=method, color=method_colour(method))
+            line = means.loc[method, column]
+            ax.plot(line.index, line.values, marker="o", label=method, color=method_colour(method))
         key = 0 if column == "pred_gt" else 1
         for algo, style in (("original", "k--"), ("improved", "k:")):
             ax.plot(list(TABLE2), [TABLE2[d][algo][key] for d in TABLE2], style, label=f"paper {algo}")
