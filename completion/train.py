@@ -121,7 +121,7 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
     checkpoint = checkpoint_path(config.out)
     if checkpoint.exists():
         summary = load_checkpoint(checkpoint, generator, discriminator, optimizers)
-        if summary["config"] != config.summary():
+        if not config.same_run(summary["config"]):
             raise ValueError(
                 f"{checkpoint} belongs to another training run ({summary['config']}); "
                 "remove it or train with the same settings"

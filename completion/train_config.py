@@ -57,3 +57,11 @@ class TrainConfig:
 
     def summary(self) -> dict:
         return {k: str(v) if isinstance(v, Path) else v for k, v in asdict(self).items()}
+
+    def same_run(self, stored: dict) -> bool:
+        """Whether a checkpoint's stored summary is this run: threads and device say where a run
+        goes on and keep_epochs what it leaves behind, not what it computes, so a run resumes on
+        another machine or core count."""
+        where = ("threads", "device", "keep_epochs")
+        mine = {k: v for k, v in self.summary().items() if k not in where}
+        return mine == {k: v for k, v in stored.items() if k not in where}
