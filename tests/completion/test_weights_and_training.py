@@ -98,7 +98,9 @@ def test_training_writes_weights_resumes_and_refuses_other_runs(tiny_data, tmp_p
     meta["training"] = json.dumps(training, sort_keys=True)
     save_file(tensors, checkpoint, metadata=meta)
     # where it goes on (threads, device) is not part of the run: it resumes on another machine
-    second = train(TrainConfig(data=tiny_data, out=resumed, **{**TINY, "threads": 2}, keep_epochs=True), log=lines.append)
+    second = train(
+        TrainConfig(data=tiny_data, out=resumed, **{**TINY, "threads": 2}, keep_epochs=True), log=lines.append
+    )
     assert any("resuming after epoch 1" in line for line in lines)
     assert second["epoch"] == 2 and [h["epoch"] for h in second["history"]] == [1, 2]
     assert resumed.with_name("resumed.epoch2.safetensors").exists()
