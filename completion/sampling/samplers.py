@@ -156,7 +156,7 @@ def _grid_shifts(batch: _clouds.Batch, seed: Any) -> list[tuple[float, float, fl
 # The share of k that cell sampling provides by default; farthest point steps add the rest.
 # 0.9 keeps Chamfer and coverage within a few percent of exact IFPS on LiDAR-like scans
 # (occbench bench sampling measures it); 1.0 is closest to the paper's procedure.
-DEFAULT_FILL = 0.9
+DEFAULT_FILL = 0.75
 
 
 def _cell_ifps_native(points: Any, k: int, seed: Any, threads: int | None, fill: float, representative: str):

@@ -162,9 +162,7 @@ std::vector<IndexArray> cell_sample_batch(const std::vector<CloudArray<T>>& arra
     run_batch(clouds.size(), threads, [&](size_t i) {
         const Cloud<T>& c = clouds[i];
         require_nonempty(c.n, "cell_sample");
-        Relative<T> r;
-        make_relative(c, "cell_sample", r);
-        results[i] = cell_sample(r, cell_size, how, "cell_sample");
+        results[i] = cell_sample(c, cell_size, how);
     });
     return to_numpy_all(results);
 }

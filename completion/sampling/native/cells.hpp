@@ -3,11 +3,11 @@
 //
 // A grid is a cell size and an origin at the cloud's bounding-box minimum shifted down by a
 // fraction of a cell per axis. Point p lies in cell floor((p - lo + shift * size) / size),
-// evaluated in the input's precision the same way everywhere (Grid::coord, dense_cells).
+// evaluated in the input's precision the same way everywhere (Grid::coord, cell_keys).
 // Occupied cells are numbered ("slots") in the order of their first point in the input, which
-// is also the order of the sample. Grids of moderate size index cells in a dense array with a border of
-// two empty cells (so neighbour lookups need no bounds checks); larger ones use an
-// open-addressing hash of packed cell coordinates.
+// is also the order of the sample. Grids of moderate size index cells in a dense array; larger
+// ones use an open-addressing hash of packed cell coordinates. Both answer the same lookup,
+// CellIndex::find.
 #pragma once
 
 #include <algorithm>
@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "cloud.hpp"
+#include "simd.hpp"
 
 #ifdef __SSE2__
 #include <emmintrin.h>
@@ -29,7 +30,6 @@ namespace occbench {
 
 // Cell coordinates are packed into 21 bits each of a 64-bit hash key.
 constexpr int64_t kMaxCellsPerAxis = int64_t(1) << 21;
-constexpr int64_t kBorder = 2;  // empty cells around a dense grid
 
 // The cloud as structure-of-arrays coordinates relative to its bounding-box minimum (so every
 // coordinate is >= 0), in the input's precision.
@@ -41,7 +41,7 @@ struct Relative {
 };
 
 #ifdef __SSE2__
-// The SSE2 operations of range_of, for 4 floats or 2 doubles a vector.
+// The SSE2 operations of interleaved_range, for 4 floats or 2 doubles a vector.
 template <class T>
 struct Sse2;
 
@@ -49,7 +49,6 @@ template <>
 struct Sse2<float> {
     using V = __m128;
     static constexpr int kLanes = 4;
-    static V set1(float v) { return _mm_set1_ps(v); }
     static V load(const float* p) { return _mm_loadu_ps(p); }
     static V min(V a, V b) { return _mm_min_ps(a, b); }
     static V max(V a, V b) { return _mm_max_ps(a, b); }
@@ -64,7 +63,6 @@ template <>
 struct Sse2<double> {
     using V = __m128d;
     static constexpr int kLanes = 2;
-    static V set1(double v) { return _mm_set1_pd(v); }
     static V load(const double* p) { return _mm_loadu_pd(p); }
     static V min(V a, V b) { return _mm_min_pd(a, b); }
     static V max(V a, V b) { return _mm_max_pd(a, b); }
@@ -76,79 +74,105 @@ struct Sse2<double> {
 };
 #endif
 
-// Minimum and maximum of v[0..n), n >= 1; false if any value is NaN or inf (then lo and hi
-// are meaningless). SSE2 is part of x86-64, so the vector path needs no CPU check.
+// Per-axis minimum and maximum of n interleaved (x, y, z) points, read once; false if any
+// value is NaN or inf (then lo and hi are meaningless). Three vectors hold a whole number of
+// points, so each lane sees one axis throughout. SSE2 is part of x86-64: no CPU check.
 template <class T>
-bool range_of(const T* v, int64_t n, T& lo, T& hi) {
-    int64_t i = 0;
-    T l = v[0], h = v[0];
+bool interleaved_range(const T* xyz, int64_t n, T lo[3], T hi[3]) {
+    for (int a = 0; a < 3; ++a)
+        lo[a] = hi[a] = xyz[a];
     bool ok = true;
+    int64_t i = 0;  // values done
+    const int64_t values = 3 * n;
 #ifdef __SSE2__
     using S = Sse2<T>;
-    typename S::V vl = S::set1(v[0]), vh = vl, bad = S::zero();
-    for (; i + S::kLanes <= n; i += S::kLanes) {
-        const typename S::V x = S::load(v + i);
-        vl = S::min(vl, x);
-        vh = S::max(vh, x);
-        bad = S::non_finite(bad, x);
+    constexpr int L = S::kLanes;
+    if (values >= 3 * L) {
+        typename S::V vl[3], vh[3], bad = S::zero();
+        for (int v = 0; v < 3; ++v)
+            vl[v] = vh[v] = S::load(xyz + v * L);
+        for (; i + 3 * L <= values; i += 3 * L) {
+            for (int v = 0; v < 3; ++v) {
+                const typename S::V x = S::load(xyz + i + v * L);
+                vl[v] = S::min(vl[v], x);
+                vh[v] = S::max(vh[v], x);
+                bad = S::non_finite(bad, x);
+            }
+        }
+        for (int v = 0; v < 3; ++v) {
+            T a[L], b[L];
+            std::memcpy(a, &vl[v], sizeof a);
+            std::memcpy(b, &vh[v], sizeof b);
+            for (int l = 0; l < L; ++l) {
+                const int axis = (v * L + l) % 3;
+                lo[axis] = a[l] < lo[axis] ? a[l] : lo[axis];
+                hi[axis] = b[l] > hi[axis] ? b[l] : hi[axis];
+            }
+        }
+        ok = S::none(bad);
     }
-    T a[S::kLanes], b[S::kLanes];
-    std::memcpy(a, &vl, sizeof a);
-    std::memcpy(b, &vh, sizeof b);
-    for (int j = 0; j < S::kLanes; ++j) {
-        l = a[j] < l ? a[j] : l;
-        h = b[j] > h ? b[j] : h;
-    }
-    ok = S::none(bad);
 #endif
-    for (; i < n; ++i) {
-        l = v[i] < l ? v[i] : l;
-        h = v[i] > h ? v[i] : h;
-        ok &= (v[i] - v[i]) == T(0);
+    for (; i < values; ++i) {
+        const int axis = static_cast<int>(i % 3);
+        const T v = xyz[i];
+        lo[axis] = v < lo[axis] ? v : lo[axis];
+        hi[axis] = v > hi[axis] ? v : hi[axis];
+        ok &= (v - v) == T(0);
     }
-    lo = l;
-    hi = h;
     return ok;
 }
 
+// Checks the cloud (finite, a span its precision can square) and writes it to r relative to
+// its minimum.
 template <class T>
 void make_relative(const Cloud<T>& c, const char* what, Relative<T>& r) {
-    const int64_t n = c.n;
-    r.n = n;
-    r.x.resize(n);
-    r.y.resize(n);
-    r.z.resize(n);
-    T* axes[3] = {r.x.data(), r.y.data(), r.z.data()};
-    for (int64_t i = 0; i < n; ++i) {
-        axes[0][i] = c.x(i);
-        axes[1][i] = c.y(i);
-        axes[2][i] = c.z(i);
-    }
-    bool finite = true;
-    for (int a = 0; a < 3; ++a) {
-        T lo, hi;
-        finite &= range_of(axes[a], n, lo, hi);
-        r.bounds.lo[a] = static_cast<double>(lo);
-        r.bounds.hi[a] = static_cast<double>(hi);
-    }
-    if (!finite)
+    T lo[3], hi[3];
+    if (!interleaved_range(c.xyz, c.n, lo, hi))
         bounds_of_finite(c, what);  // throws, naming the first bad point
+    for (int a = 0; a < 3; ++a) {
+        r.bounds.lo[a] = static_cast<double>(lo[a]);
+        r.bounds.hi[a] = static_cast<double>(hi[a]);
+    }
     check_span<T>(r.bounds, what);
     for (int a = 0; a < 3; ++a) {
         // Coordinates relative to the minimum are computed in the input's precision; a spread
         // that overflows it would turn them into inf.
-        const T spread = static_cast<T>(r.bounds.hi[a]) - static_cast<T>(r.bounds.lo[a]);
+        const T spread = hi[a] - lo[a];
         if (!(spread - spread == T(0)))
             throw std::invalid_argument(std::string(what) + ": the cloud spans " +
                                         std::to_string(r.bounds.lo[a]) + " to " +
                                         std::to_string(r.bounds.hi[a]) + " along axis " + std::to_string(a) +
                                         ", a range that overflows its precision; rescale it");
     }
-    for (int a = 0; a < 3; ++a) {
-        T* v = axes[a];
-        const T lo = static_cast<T>(r.bounds.lo[a]);
-        for (int64_t i = 0; i < n; ++i)
-            v[i] -= lo;
+    const int64_t n = c.n;
+    r.n = n;
+    r.x.resize(n);
+    r.y.resize(n);
+    r.z.resize(n);
+    T* __restrict x = r.x.data();
+    T* __restrict y = r.y.data();
+    T* __restrict z = r.z.data();
+    const T* __restrict p = c.xyz;
+    for (int64_t i = 0; i < n; ++i) {
+        x[i] = p[3 * i] - lo[0];
+        y[i] = p[3 * i + 1] - lo[1];
+        z[i] = p[3 * i + 2] - lo[2];
+    }
+}
+
+// Every stride-th point of r (stride >= 1), with r's bounds.
+template <class T>
+void subsample(const Relative<T>& r, int64_t stride, Relative<T>& out) {
+    const int64_t n = (r.n + stride - 1) / stride;
+    out.n = n;
+    out.bounds = r.bounds;
+    out.x.resize(n);
+    out.y.resize(n);
+    out.z.resize(n);
+    for (int64_t i = 0; i < n; ++i) {
+        out.x[i] = r.x[i * stride];
+        out.y[i] = r.y[i * stride];
+        out.z[i] = r.z[i * stride];
     }
 }
 
@@ -158,7 +182,7 @@ struct Grid {
     T shift[3];       // origin offset per axis, in the cloud's units (shift fraction * size)
     int32_t dims[3];  // cells per axis covering the cloud
     bool dense;
-    int32_t stride_y, stride_z;  // dense: linear index steps, border included (dense grids fit int32)
+    int32_t stride_y, stride_z;  // dense: linear index steps (dense grids fit int32)
 
     // Cell of a relative coordinate (>= 0) along one axis, clamped onto the grid; branch-free
     // so that the loops calling it vectorise.
@@ -167,14 +191,13 @@ struct Grid {
         const int32_t top = i < dims[a] - 1 ? i : dims[a] - 1;
         return top > 0 ? top : 0;  // never off the grid, whatever the rounding
     }
-    int32_t linear(int32_t ix, int32_t iy, int32_t iz) const {
-        return (ix + int32_t(kBorder)) + stride_y * (iy + int32_t(kBorder)) +
-               stride_z * (iz + int32_t(kBorder));
-    }
+    int32_t linear(int32_t ix, int32_t iy, int32_t iz) const { return ix + stride_y * iy + stride_z * iz; }
+    // The cell's extent along axis a, in relative coordinates: [lower, lower + size).
+    T lower(int32_t i, int a) const { return T(i) * size - shift[a]; }
 };
 
 // The grid of cell edge `size` over bounds b, its origin shifted down by shift[a] cells.
-// Dense when its cells (border included) number at most `dense_cap`.
+// Dense when its cells number at most `dense_cap`.
 template <class T>
 Grid<T> make_grid(const Bounds& b, double size, const double shift[3], int64_t dense_cap, const char* what) {
     Grid<T> g;
@@ -191,17 +214,22 @@ Grid<T> make_grid(const Bounds& b, double size, const double shift[3], int64_t d
                                         std::to_string(b.extent(a)) + " along axis " + std::to_string(a) +
                                         " (more than 2^21 cells per axis)");
         g.dims[a] = static_cast<int32_t>(span);
-        cells *= span + 2 * kBorder;
+        cells *= span;
     }
     g.dense = cells <= static_cast<double>(dense_cap);
-    g.stride_y = g.dense ? g.dims[0] + 2 * int32_t(kBorder) : 0;
-    g.stride_z = g.dense ? g.stride_y * (g.dims[1] + 2 * int32_t(kBorder)) : 0;
+    g.stride_y = g.dense ? g.dims[0] : 0;
+    g.stride_z = g.dense ? g.stride_y * g.dims[1] : 0;
     return g;
 }
 
-// Which slot each occupied cell has, for one grid at a time. Per-thread and reused across
-// calls, so that repeated sampling allocates nothing: dense stamps carry an epoch, so a new
-// grid needs no clearing.
+// Dense grids may hold up to this many cells: enough for any grid of a few cells per point.
+inline int64_t dense_cap_for(int64_t n) {
+    return std::min<int64_t>(std::max<int64_t>(16 * n, int64_t(1) << 16), int64_t(1) << 22);
+}
+
+// Which slot each occupied cell has, for one grid at a time. Reused across calls, so that
+// repeated sampling allocates nothing: dense stamps carry an epoch, so a new grid needs no
+// clearing.
 struct CellIndex {
     std::vector<uint32_t> stamp;
     std::vector<int32_t> dense_slot;
@@ -217,7 +245,7 @@ struct CellIndex {
     void reset(const Grid<T>& g, int64_t max_cells) {
         dense = g.dense;
         if (dense) {
-            const int64_t cells = int64_t(g.stride_z) * (g.dims[2] + 2 * kBorder);
+            const int64_t cells = int64_t(g.stride_z) * g.dims[2];
             if (static_cast<int64_t>(stamp.size()) < cells) {
                 stamp.assign(cells, 0);
                 dense_slot.resize(cells);
@@ -243,6 +271,20 @@ struct CellIndex {
     }
     static uint64_t hash(uint64_t key) { return (key * 0x9E3779B97F4A7C15ull) >> 17; }
 
+    // The slot of cell (ix, iy, iz) of grid g (on the grid), inserting `fresh` if the cell is
+    // new (then returns -1 - fresh).
+    template <class T>
+    int32_t find_or_insert(const Grid<T>& g, int32_t ix, int32_t iy, int32_t iz, int32_t fresh) {
+        if (!dense)
+            return hash_find_or_insert(pack(ix, iy, iz), fresh);
+        const int32_t lin = g.linear(ix, iy, iz);
+        if (stamp[lin] == epoch)
+            return dense_slot[lin];
+        stamp[lin] = epoch;
+        dense_slot[lin] = fresh;
+        return -1 - fresh;
+    }
+
     // Hash mode: the slot of a cell, inserting `fresh` if it is new (then returns -1 - fresh).
     int32_t hash_find_or_insert(uint64_t key, int32_t fresh) {
         for (uint64_t h = hash(key);; ++h) {
@@ -257,18 +299,13 @@ struct CellIndex {
         }
     }
 
-    // Dense mode: the slot at a linear index (border included), or -1 when it is empty.
-    int32_t dense_find(int32_t lin) const { return stamp[lin] == epoch ? dense_slot[lin] : -1; }
-
-    // The slot of cell (ix, iy, iz) of grid g, or -1 when it is empty. In dense mode the
-    // cell may lie up to kBorder cells off the grid.
+    // The slot of cell (ix, iy, iz) of grid g (on the grid), or -1 when it is empty.
     template <class T>
-    int32_t find(const Grid<T>& g, int64_t ix, int64_t iy, int64_t iz) const {
+    int32_t find(const Grid<T>& g, int32_t ix, int32_t iy, int32_t iz) const {
         if (dense) {
-            return dense_find(g.linear(int32_t(ix), int32_t(iy), int32_t(iz)));
+            const int32_t lin = g.linear(ix, iy, iz);
+            return stamp[lin] == epoch ? dense_slot[lin] : -1;
         }
-        if (ix < 0 || iy < 0 || iz < 0 || ix >= g.dims[0] || iy >= g.dims[1] || iz >= g.dims[2])
-            return -1;
         const uint64_t key = pack(ix, iy, iz);
         for (uint64_t h = hash(key);; ++h) {
             const uint64_t e = h & mask;
@@ -278,16 +315,6 @@ struct CellIndex {
                 return -1;
         }
     }
-};
-
-inline CellIndex& thread_cell_index() {
-    thread_local CellIndex index;
-    return index;
-}
-
-// Scratch of a counting pass.
-struct CellPass {
-    std::vector<int32_t> lin;  // per point: dense linear cell index (dense grids)
 };
 
 // The per-point loops below vectorise far better with AVX2's integer min and multiply than
@@ -306,7 +333,6 @@ OCCBENCH_INLINE void dense_cells_body(const Relative<T>& r, const Grid<T>& g, in
     const T sx = g.shift[0], sy = g.shift[1], sz = g.shift[2], inv = g.inv;
     const int32_t mx = g.dims[0] - 1, my = g.dims[1] - 1, mz = g.dims[2] - 1;
     const int32_t sy_ = g.stride_y, sz_ = g.stride_z;
-    const int32_t base = int32_t(kBorder) * (1 + sy_ + sz_);
     const T* __restrict x = r.x.data();
     const T* __restrict y = r.y.data();
     const T* __restrict z = r.z.data();
@@ -320,7 +346,7 @@ OCCBENCH_INLINE void dense_cells_body(const Relative<T>& r, const Grid<T>& g, in
         ix = ix > 0 ? ix : 0;
         iy = iy > 0 ? iy : 0;
         iz = iz > 0 ? iz : 0;
-        lin[i] = base + ix + sy_ * iy + sz_ * iz;
+        lin[i] = ix + sy_ * iy + sz_ * iz;
     }
 }
 OCCBENCH_CLONES inline void dense_cells(const Relative<float>& r, const Grid<float>& g, int32_t* lin) {
@@ -332,17 +358,17 @@ OCCBENCH_CLONES inline void dense_cells(const Relative<double>& r, const Grid<do
 
 // Counts the occupied cells of grid g. Counting stops once more than stop_above cells are
 // occupied and returns an estimate of the full count, extrapolated from the share counted so
-// far; otherwise the exact count. Leaves the points' dense cell indices in pass.lin.
+// far; otherwise the exact count. `lin` is scratch for the points' dense cell indices.
 template <class T>
 double count_cells(const Relative<T>& r, const Grid<T>& g, int64_t stop_above, CellIndex& index,
-                   CellPass& pass) {
+                   std::vector<int32_t>& lin_scratch) {
     const int64_t n = r.n;
     index.reset(g, std::min<int64_t>(n, stop_above + 1));
     int64_t count = 0;
     if (g.dense) {
-        pass.lin.resize(n);
-        dense_cells(r, g, pass.lin.data());
-        const int32_t* lin = pass.lin.data();
+        lin_scratch.resize(n);
+        dense_cells(r, g, lin_scratch.data());
+        const int32_t* lin = lin_scratch.data();
         uint32_t* stamp = index.stamp.data();
         const uint32_t epoch = index.epoch;
         // Stamps are written only for new cells (about one point in ten): an unconditional
@@ -364,96 +390,73 @@ double count_cells(const Relative<T>& r, const Grid<T>& g, int64_t stop_above, C
     return double(count);
 }
 
-// Occupied cells numbered in first-seen order ("slots"), with the points grouped by cell.
-template <class T>
-struct CellLayout {
-    std::vector<int32_t> slot_of;        // per point: its cell's slot
-    std::vector<int32_t> start;          // per slot: first position in `order`; start[cells] = n
-    std::vector<int32_t> order;          // point indices grouped by slot, ascending within a slot
-    std::vector<T> x, y, z;              // relative coordinates in `order`'s order
-    std::vector<int32_t> stream_pos[4];  // scratch of group_by_cell
-    int64_t cells() const { return static_cast<int64_t>(start.size()) - 1; }
+// Occupied cells numbered in first-seen order ("slots").
+struct Slots {
+    std::vector<int32_t> of;          // per point: its cell's slot
+    std::vector<int32_t> first;       // per slot: its first point
+    std::vector<int32_t> cx, cy, cz;  // per slot: its cell's grid coordinates
+    int64_t count() const { return static_cast<int64_t>(first.size()); }
 };
 
-// Numbers the occupied cells of grid g in first-seen order and groups the points by cell. The
-// thread's index then maps cells to slots. Uses pass.lin from count_cells on g.
+// Numbers the occupied cells of grid g in first-seen order. The index then maps cells to
+// slots. `lin` is scratch for the points' dense cell indices.
 //
-// The histogram and the scatter run as four interleaved streams over the quarters of the
-// cloud, each with its own counters: consecutive points of a scan share cells, and a single
-// stream would chain every update to the previous one through memory.
+// Stops once more than stop_above cells are occupied and returns an estimate of the full
+// count, extrapolated from the share seen so far (the slots are then incomplete); otherwise
+// the exact count.
 template <class T>
-void group_by_cell(const Relative<T>& r, const Grid<T>& g, CellIndex& index, const CellPass& pass,
-                   CellLayout<T>& out) {
+double assign_slots(const Relative<T>& r, const Grid<T>& g, CellIndex& index,
+                    std::vector<int32_t>& lin_scratch, Slots& out,
+                    int64_t stop_above = std::numeric_limits<int64_t>::max()) {
     const int64_t n = r.n;
-    index.reset(g, n);
-    out.slot_of.resize(n);
-    int32_t* slot_of = out.slot_of.data();
-    int32_t count = 0;
+    index.reset(g,
+                std::min<int64_t>(n, stop_above == std::numeric_limits<int64_t>::max() ? n : stop_above + 1));
+    out.of.resize(n);
+    out.first.clear();
+    int32_t* slot_of = out.of.data();
     if (g.dense) {
-        const int32_t* lin = pass.lin.data();
+        lin_scratch.resize(n);
+        dense_cells(r, g, lin_scratch.data());
+        const int32_t* lin = lin_scratch.data();
         uint32_t* stamp = index.stamp.data();
         int32_t* slots = index.dense_slot.data();
         const uint32_t epoch = index.epoch;
         for (int64_t i = 0; i < n; ++i) {
             const int32_t l = lin[i];
             if (stamp[l] != epoch) {  // rare: no store on the common path (see count_cells)
+                if (static_cast<int64_t>(out.first.size()) >= stop_above)
+                    return double(stop_above + 1) * double(n) / double(i + 1);
                 stamp[l] = epoch;
-                slots[l] = count++;
+                slots[l] = static_cast<int32_t>(out.first.size());
+                out.first.push_back(static_cast<int32_t>(i));
             }
             slot_of[i] = slots[l];
         }
     } else {
         for (int64_t i = 0; i < n; ++i) {
             const uint64_t key = CellIndex::pack(g.coord(r.x[i], 0), g.coord(r.y[i], 1), g.coord(r.z[i], 2));
-            int32_t s = index.hash_find_or_insert(key, count);
+            const int32_t fresh = static_cast<int32_t>(out.first.size());
+            int32_t s = index.hash_find_or_insert(key, fresh);
             if (s < 0) {
-                s = -1 - s;
-                ++count;
+                if (fresh >= stop_above)
+                    return double(stop_above + 1) * double(n) / double(i + 1);
+                s = fresh;
+                out.first.push_back(static_cast<int32_t>(i));
             }
             slot_of[i] = s;
         }
     }
-    constexpr int kStreams = 4;
-    const int64_t bounds[kStreams + 1] = {0, n / 4, n / 2, 3 * n / 4, n};
-    std::vector<int32_t>* pos = out.stream_pos;
-    for (int k = 0; k < kStreams; ++k)
-        pos[k].assign(count, 0);
-    const int64_t quarter = n / 4;
-    for (int64_t i = 0; i < quarter; ++i)
-        for (int k = 0; k < kStreams; ++k)
-            ++pos[k][slot_of[bounds[k] + i]];
-    for (int k = 0; k < kStreams; ++k)
-        for (int64_t i = bounds[k] + quarter; i < bounds[k + 1]; ++i)
-            ++pos[k][slot_of[i]];
-    out.start.resize(count + 1);
-    int32_t at = 0;
-    for (int32_t s = 0; s < count; ++s) {  // counts -> each stream's first position in the slot
-        out.start[s] = at;
-        for (int k = 0; k < kStreams; ++k) {
-            const int32_t c = pos[k][s];
-            pos[k][s] = at;
-            at += c;
-        }
+    const int64_t cells = out.count();
+    out.cx.resize(cells);
+    out.cy.resize(cells);
+    out.cz.resize(cells);
+    for (int64_t s = 0; s < cells; ++s) {
+        const int32_t i = out.first[s];
+        out.cx[s] = g.coord(r.x[i], 0);
+        out.cy[s] = g.coord(r.y[i], 1);
+        out.cz[s] = g.coord(r.z[i], 2);
     }
-    out.start[count] = at;
-    out.order.resize(n);
-    int32_t* order = out.order.data();
-    for (int64_t i = 0; i < quarter; ++i)
-        for (int k = 0; k < kStreams; ++k) {
-            const int64_t j = bounds[k] + i;
-            order[pos[k][slot_of[j]]++] = static_cast<int32_t>(j);
-        }
-    for (int k = 0; k < kStreams; ++k)
-        for (int64_t j = bounds[k] + quarter; j < bounds[k + 1]; ++j)
-            order[pos[k][slot_of[j]]++] = static_cast<int32_t>(j);
-    out.x.resize(n);
-    out.y.resize(n);
-    out.z.resize(n);
-    for (int64_t j = 0; j < n; ++j) {
-        out.x[j] = r.x[order[j]];
-        out.y[j] = r.y[order[j]];
-        out.z[j] = r.z[order[j]];
-    }
+    return double(cells);
 }
 
 // How a cell picks its representative.
@@ -462,48 +465,97 @@ enum class Representative {
     kCentroid,  // the point nearest the mean of the cell's points (follows the surface)
 };
 
-// Per slot, the position in layout order of its representative (lowest index among ties).
+// Scratch of representatives, per slot.
 template <class T>
-void representatives(const CellLayout<T>& L, const Grid<T>& g, Representative how,
-                     std::vector<int32_t>& rep) {
-    const int64_t cells = L.cells();
-    rep.resize(cells);
-    for (int64_t s = 0; s < cells; ++s) {
-        const int32_t a = L.start[s], b = L.start[s + 1];
-        T cx, cy, cz;
-        if (how == Representative::kCentre) {
-            cx = (T(g.coord(L.x[a], 0)) + T(0.5)) * g.size - g.shift[0];
-            cy = (T(g.coord(L.y[a], 1)) + T(0.5)) * g.size - g.shift[1];
-            cz = (T(g.coord(L.z[a], 2)) + T(0.5)) * g.size - g.shift[2];
-        } else {
-            T sx = 0, sy = 0, sz = 0;
-            for (int32_t j = a; j < b; ++j) {
-                sx += L.x[j];
-                sy += L.y[j];
-                sz += L.z[j];
-            }
-            const T inv = T(1) / T(b - a);
-            cx = sx * inv;
-            cy = sy * inv;
-            cz = sz * inv;
-        }
-        int32_t best = a;
-        T best_d = std::numeric_limits<T>::infinity();
-        for (int32_t j = a; j < b; ++j) {  // ascending index within the slot: strict < keeps the lowest
-            const T dx = L.x[j] - cx, dy = L.y[j] - cy, dz = L.z[j] - cz;
-            const T d = (dx * dx + dy * dy) + dz * dz;
-            if (d < best_d) {
-                best_d = d;
-                best = j;
-            }
-        }
-        rep[s] = best;
-    }
-}
+struct RepresentativeScratch {
+    std::vector<T> tx, ty, tz, best;  // the point to be nearest to, and the nearest distance so far
+    std::vector<int32_t> members;
+};
 
-// Dense grids may hold up to this many cells: enough for any grid of a few cells per point.
-inline int64_t dense_cap_for(int64_t n) {
-    return std::min<int64_t>(std::max<int64_t>(16 * n, int64_t(1) << 16), int64_t(1) << 22);
+// Per slot, the input index of its representative: the point nearest the cell's centre or
+// its points' mean (summed in input order, in the input's precision), the lowest index among
+// ties. Reads the points in input order; per-slot values stay in cache.
+template <class T>
+void representatives(const Relative<T>& r, const Grid<T>& g, const Slots& slots, Representative how,
+                     RepresentativeScratch<T>& w, std::vector<int32_t>& rep) {
+    const int64_t n = r.n, cells = slots.count();
+    const T *x = r.x.data(), *y = r.y.data(), *z = r.z.data();
+    const int32_t* slot_of = slots.of.data();
+    w.tx.assign(cells, T(0));
+    w.ty.assign(cells, T(0));
+    w.tz.assign(cells, T(0));
+    T *tx = w.tx.data(), *ty = w.ty.data(), *tz = w.tz.data();
+    if (how == Representative::kCentre) {
+        for (int64_t s = 0; s < cells; ++s) {
+            tx[s] = (T(slots.cx[s]) + T(0.5)) * g.size - g.shift[0];
+            ty[s] = (T(slots.cy[s]) + T(0.5)) * g.size - g.shift[1];
+            tz[s] = (T(slots.cz[s]) + T(0.5)) * g.size - g.shift[2];
+        }
+    } else {
+        // Consecutive points mostly share a cell: each run of them is summed in registers and
+        // added to its slot once, so that no sum waits on the store before it.
+        w.members.assign(cells, 0);
+        int32_t* members = w.members.data();
+        int32_t cur = slot_of[0], run = 0;
+        T ax = 0, ay = 0, az = 0;
+        for (int64_t i = 0; i < n; ++i) {
+            const int32_t s = slot_of[i];
+            if (s != cur) {
+                tx[cur] += ax;
+                ty[cur] += ay;
+                tz[cur] += az;
+                members[cur] += run;
+                cur = s;
+                ax = ay = az = T(0);
+                run = 0;
+            }
+            ax += x[i];
+            ay += y[i];
+            az += z[i];
+            ++run;
+        }
+        tx[cur] += ax;
+        ty[cur] += ay;
+        tz[cur] += az;
+        members[cur] += run;
+        for (int64_t s = 0; s < cells; ++s) {
+            const T inv = T(1) / T(members[s]);
+            tx[s] *= inv;
+            ty[s] *= inv;
+            tz[s] *= inv;
+        }
+    }
+    w.best.assign(cells, std::numeric_limits<T>::infinity());
+    T* best = w.best.data();
+    rep.assign(cells, 0);
+    int32_t* out = rep.data();
+    // The nearest point of a run is kept in registers, as the sums are.
+    int32_t cur = slot_of[0], arg = 0;
+    T near = best[cur], cx = tx[cur], cy = ty[cur], cz = tz[cur];
+    for (int64_t i = 0; i < n; ++i) {
+        const int32_t s = slot_of[i];
+        if (s != cur) {
+            if (near < best[cur]) {
+                best[cur] = near;
+                out[cur] = arg;
+            }
+            cur = s;
+            near = best[s];
+            arg = out[s];
+            cx = tx[s];
+            cy = ty[s];
+            cz = tz[s];
+        }
+        const T dx = x[i] - cx, dy = y[i] - cy, dz = z[i] - cz;
+        const T d = (dx * dx + dy * dy) + dz * dz;
+        const bool nearer = d < near;  // strict: the lowest index among ties
+        arg = nearer ? static_cast<int32_t>(i) : arg;
+        near = nearer ? d : near;
+    }
+    if (near < best[cur]) {
+        best[cur] = near;
+        out[cur] = arg;
+    }
 }
 
 }  // namespace occbench

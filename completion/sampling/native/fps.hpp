@@ -13,11 +13,7 @@
 #include <vector>
 
 #include "cloud.hpp"
-
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#define OCCBENCH_X86 1
-#include <immintrin.h>
-#endif
+#include "simd.hpp"
 
 namespace occbench {
 
@@ -68,55 +64,6 @@ int64_t fps_step_scalar(FpsState<T>& s, int64_t last) {
 }
 
 #ifdef OCCBENCH_X86
-#define OCCBENCH_AVX2 __attribute__((target("avx2"), always_inline))
-
-// The AVX2 operations of one FPS step, for 8 floats or 4 doubles a vector; lane indices are
-// int32 for floats and int64 for doubles.
-template <class T>
-struct Avx2;
-
-template <>
-struct Avx2<float> {
-    using V = __m256;
-    using Index = int32_t;
-    static constexpr int kLanes = 8;
-    OCCBENCH_AVX2 static V set1(float v) { return _mm256_set1_ps(v); }
-    OCCBENCH_AVX2 static V load(const float* p) { return _mm256_loadu_ps(p); }
-    OCCBENCH_AVX2 static void store(float* p, V v) { _mm256_storeu_ps(p, v); }
-    OCCBENCH_AVX2 static V sub(V a, V b) { return _mm256_sub_ps(a, b); }
-    OCCBENCH_AVX2 static V add(V a, V b) { return _mm256_add_ps(a, b); }
-    OCCBENCH_AVX2 static V mul(V a, V b) { return _mm256_mul_ps(a, b); }
-    OCCBENCH_AVX2 static V min(V a, V b) { return _mm256_min_ps(a, b); }
-    OCCBENCH_AVX2 static V greater(V a, V b) { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
-    OCCBENCH_AVX2 static V blend(V a, V b, V mask) { return _mm256_blendv_ps(a, b, mask); }
-    OCCBENCH_AVX2 static __m256i lane_indices() { return _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7); }
-    OCCBENCH_AVX2 static __m256i next(__m256i i) { return _mm256_add_epi32(i, _mm256_set1_epi32(kLanes)); }
-    OCCBENCH_AVX2 static __m256i blend_index(__m256i a, __m256i b, V mask) {
-        return _mm256_blendv_epi8(a, b, _mm256_castps_si256(mask));
-    }
-};
-
-template <>
-struct Avx2<double> {
-    using V = __m256d;
-    using Index = int64_t;
-    static constexpr int kLanes = 4;
-    OCCBENCH_AVX2 static V set1(double v) { return _mm256_set1_pd(v); }
-    OCCBENCH_AVX2 static V load(const double* p) { return _mm256_loadu_pd(p); }
-    OCCBENCH_AVX2 static void store(double* p, V v) { _mm256_storeu_pd(p, v); }
-    OCCBENCH_AVX2 static V sub(V a, V b) { return _mm256_sub_pd(a, b); }
-    OCCBENCH_AVX2 static V add(V a, V b) { return _mm256_add_pd(a, b); }
-    OCCBENCH_AVX2 static V mul(V a, V b) { return _mm256_mul_pd(a, b); }
-    OCCBENCH_AVX2 static V min(V a, V b) { return _mm256_min_pd(a, b); }
-    OCCBENCH_AVX2 static V greater(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_GT_OQ); }
-    OCCBENCH_AVX2 static V blend(V a, V b, V mask) { return _mm256_blendv_pd(a, b, mask); }
-    OCCBENCH_AVX2 static __m256i lane_indices() { return _mm256_setr_epi64x(0, 1, 2, 3); }
-    OCCBENCH_AVX2 static __m256i next(__m256i i) { return _mm256_add_epi64(i, _mm256_set1_epi64x(kLanes)); }
-    OCCBENCH_AVX2 static __m256i blend_index(__m256i a, __m256i b, V mask) {
-        return _mm256_blendv_epi8(a, b, _mm256_castpd_si256(mask));
-    }
-};
-
 // fps_step_scalar with a vector of lanes: each lane keeps its own farthest point (strictly
 // greater, so its first), and the lanes are merged by value, then lowest index.
 template <class T>
@@ -156,10 +103,6 @@ __attribute__((target("avx2"))) int64_t fps_step_avx2(FpsState<T>& s, int64_t la
     return arg;
 }
 
-inline bool cpu_has_avx2() {
-    static const bool has = __builtin_cpu_supports("avx2");
-    return has;
-}
 #endif
 
 // Which kernel runs: "avx2" where the CPU has it, else "scalar". Both give the same indices.
