@@ -2,7 +2,8 @@
 
 Every method reduces a cloud of n points to 1024 and then those to 512 (PF-Net's input
 scales). Methods run alternately in one process pinned to one core, so that the machine's
-noise hits them alike; each time is the median of ``repeats`` runs after a warm-up. Quality
+noise hits them alike; each time is the median of ``repeats`` runs after a warm-up, and a
+method faster than WARM_BELOW_MS is run once untimed right before each timed run. Quality
 is measured on the same outputs: the coverage radius (largest distance from an input point to
 its nearest sample) and the Chamfer distance to the input, both as ratios to exact IFPS.
 """
@@ -27,6 +28,12 @@ from experiments.provenance import package_versions
 from storage.atomic import written_whole
 
 STAGES = (1024, 512)
+
+# A method this fast runs once untimed before each timed run: otherwise the method before it
+# in the rotation has left the caches full of its own data (after 0.15 s of PF-Net's loop a
+# 0.3 ms call takes twice as long), which a pipeline that samples a frame's vehicles one after
+# another never sees. Slower methods amortise that themselves.
+WARM_BELOW_MS = 20.0
 
 # A method is prepared once per cloud (work that is not sampling: wrapping the array for a
 # library, choosing Open3D's voxel sizes) and then timed as a call with no arguments that
@@ -202,6 +209,8 @@ def run_sampling_benchmark(
                 outputs: dict[str, Stages] = {}
                 for run in range(warmup + repeats):
                     for m in chosen:
+                        if not times[m] or times[m][-1] < WARM_BELOW_MS:
+                            runners[m]()  # untimed: its own data in cache, not the last method's
                         start = time.perf_counter()
                         out = runners[m]()
                         elapsed = time.perf_counter() - start
