@@ -95,6 +95,40 @@ int32_t first_largest(const T* key, int32_t n, bool simd) {
     return first_largest_scalar(key, n);
 }
 
+// The first position in [a, b) whose value is v (there is one).
+template <class T>
+int32_t first_equal_scalar(const T* values, int32_t a, T v) {
+    while (values[a] != v)
+        ++a;
+    return a;
+}
+
+#ifdef OCCBENCH_X86
+template <class T>
+__attribute__((target("avx2"))) int32_t first_equal_avx2(const T* values, int32_t a, int32_t b, T v) {
+    using A = Avx2<T>;
+    constexpr int L = A::kLanes;
+    const typename A::V want = A::set1(v);
+    for (; a + L <= b; a += L) {
+        const int hits = A::mask_of(A::equal(A::load(values + a), want));
+        if (hits)
+            return a + __builtin_ctz(hits);
+    }
+    return first_equal_scalar(values, a, v);
+}
+#endif
+
+template <class T>
+int32_t first_equal(const T* values, int32_t a, int32_t b, T v, bool simd) {
+#ifdef OCCBENCH_X86
+    if (simd)
+        return first_equal_avx2(values, a, b, v);
+#endif
+    (void)simd;
+    (void)b;
+    return first_equal_scalar(values, a, v);
+}
+
 // Lowers dist[a..b) by the squared distances to (px, py, pz) and returns the largest.
 template <class T>
 T lower_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, T px, T py, T pz) {
@@ -266,6 +300,22 @@ void gather_near(const T* box, const T* px, const T* py, const T* pz, int32_t fr
     gather_near_scalar(box, px, py, pz, from, to, bound, nx, ny, nz);
 }
 
+// The bounding box (lo xyz, hi xyz) of the points [from, to); lo > hi when there are none.
+template <class T>
+void bounding_box(const T* x, const T* y, const T* z, int32_t from, int32_t to, T out[6]) {
+    const T* axes[3] = {x, y, z};
+    for (int a = 0; a < 3; ++a) {
+        T lo = std::numeric_limits<T>::infinity(), hi = -lo;
+        T range[2];
+        if (to > from && range_of(axes[a] + from, to - from, range[0], range[1])) {
+            lo = range[0];
+            hi = range[1];
+        }
+        out[a] = lo;
+        out[3 + a] = hi;
+    }
+}
+
 // The farthest point steps work on buckets of f x f x f cells (f a power of two chosen so
 // that a bucket holds a few dozen candidates, for loops long enough to vectorise). They hold
 // the points the steps may still choose ("candidates": those whose distance to their own
@@ -273,23 +323,24 @@ void gather_near(const T* box, const T* px, const T* py, const T* pz, int32_t fr
 // set than that) and the representatives, each grouped by bucket.
 template <class T>
 struct Buckets {
-    int32_t factor = 1;               // cells per bucket edge
-    Grid<T> grid{};                   // the buckets as a grid (its coordinates: cell coordinates / factor)
-    CellIndex index;                  // bucket coordinates -> bucket
-    std::vector<int32_t> of_slot;     // per slot: its bucket
-    std::vector<int32_t> bx, by, bz;  // per bucket: its coordinates
-    std::vector<int32_t> start;       // per bucket: first candidate; start[buckets] = the candidates
-    std::vector<int32_t> index_of;    // per candidate: its input index
-    std::vector<T> x, y, z;           // per candidate: relative coordinates
-    std::vector<T> dist;              // per candidate: squared distance to the chosen set, an upper
-                                      // bound until its bucket is exact; -1 marks a chosen point
-    std::vector<int32_t> rep_start;   // per bucket: first representative; rep_start[buckets] = cells
-    std::vector<T> rx, ry, rz;        // per representative, by bucket: relative coordinates
-    std::vector<T> box;               // per bucket: its candidates' bounding box, then its
-                                      // representatives' (12 values: lo xyz, hi xyz, twice)
-    std::vector<int32_t> chosen;      // scratch: the candidates' input indices
-    std::vector<T> chosen_dist;       // scratch: their own distances
-    std::vector<int32_t> cursor;      // scratch of the grouping
+    int32_t factor = 1;                  // cells per bucket edge
+    Grid<T> grid{};                      // the buckets as a grid (its coordinates: cell coordinates / factor)
+    CellIndex index;                     // bucket coordinates -> bucket
+    std::vector<int32_t> of_slot;        // per slot: its bucket
+    std::vector<int32_t> bx, by, bz;     // per bucket: its coordinates
+    std::vector<int32_t> start;          // per bucket: first candidate; start[buckets] = the candidates
+    std::vector<int32_t> index_of;       // per candidate: its input index
+    std::vector<T> x, y, z;              // per candidate: relative coordinates
+    std::vector<T> dist;                 // per candidate: squared distance to the chosen set, an upper
+                                         // bound until its bucket is exact; -1 marks a chosen point
+    std::vector<int32_t> rep_start;      // per bucket: first representative; rep_start[buckets] = cells
+    std::vector<T> rx, ry, rz;           // per representative, by bucket: relative coordinates
+    std::vector<T> box;                  // per bucket: its candidates' bounding box, then its
+                                         // representatives' (12 values: lo xyz, hi xyz, twice)
+    std::vector<int32_t> chosen;         // scratch: the candidates' input indices
+    std::vector<int32_t> chosen_bucket;  // scratch: their buckets
+    std::vector<T> chosen_dist;          // scratch: their own distances
+    std::vector<int32_t> cursor;         // scratch of the grouping
     int32_t count() const { return static_cast<int32_t>(bx.size()); }
 };
 
@@ -305,9 +356,8 @@ struct FarthestScratch {
 // Everything one thread's sampling reuses from call to call, so that it allocates nothing.
 template <class T>
 struct Workspace {
-    Relative<T> points;  // the cloud, relative to its minimum
-    Relative<T> search;  // the subsample the cell size search counts on
-    std::vector<int32_t> lin;
+    Coordinates<T> points;  // the cloud, relative to its minimum
+    Coordinates<T> search;  // the subsample the cell size search counts on
     CellIndex index;
     Slots slots;
     RepresentativeScratch<T> representatives;
@@ -327,11 +377,11 @@ Workspace<T>& thread_workspace() {
 template <class T>
 std::vector<int64_t> cell_sample(const Cloud<T>& c, double size, Representative how) {
     Workspace<T>& w = thread_workspace<T>();
-    make_relative(c, "cell_sample", w.points);
+    const Points<T> p = checked_points(c, "cell_sample", w.points);
     const double no_shift[3] = {0, 0, 0};
-    const Grid<T> g = make_grid<T>(w.points.bounds, size, no_shift, dense_cap_for(c.n), "cell_sample");
-    assign_slots(w.points, g, w.index, w.lin, w.slots);
-    representatives(w.points, g, w.slots, how, w.representatives, w.rep);
+    const Grid<T> g = make_grid<T>(p.bounds, size, no_shift, dense_cap_for(c.n), "cell_sample");
+    assign_slots(p, g, w.index, w.slots, std::numeric_limits<int64_t>::max(), &w.representatives.sums);
+    representatives(p, g, w.slots, how, w.representatives, true, w.rep);
     return std::vector<int64_t>(w.rep.begin(), w.rep.end());
 }
 
@@ -349,7 +399,7 @@ inline double single_cell_size(const Bounds& b) {
 // With `assign`, each pass also assigns r's points to slots (in w.slots), and `assigned` says
 // whether they hold the returned size's assignment.
 template <class T>
-double search_size(const Relative<T>& r, int64_t k, int64_t target, int64_t accept, const double shift[3],
+double search_size(const Points<T>& r, int64_t k, int64_t target, int64_t accept, const double shift[3],
                    Workspace<T>& w, CellIfpsInfo& info, double& dim, bool assign, bool& assigned) {
     assigned = false;
     const Bounds& b = r.bounds;
@@ -371,8 +421,8 @@ double search_size(const Relative<T>& r, int64_t k, int64_t target, int64_t acce
     double prev_size = 0, prev_count = 0;
     for (int p = 0; p < kMaxSearchPasses; ++p) {
         const Grid<T> g = make_grid<T>(b, size, shift, cap, "cell_ifps");
-        const double count = assign ? assign_slots(r, g, w.index, w.lin, w.slots, 2 * k)
-                                    : count_cells(r, g, 2 * k, w.index, w.lin);
+        const double count =
+            assign ? assign_slots(r, g, w.index, w.slots, 2 * k) : count_cells(r, g, 2 * k, w.index);
         ++info.passes;
         if (count <= double(target)) {
             if (count > best_count) {
@@ -405,29 +455,31 @@ double search_size(const Relative<T>& r, int64_t k, int64_t target, int64_t acce
     return best_size;
 }
 
-// Assigns w.points to the cells of the chosen size, whose count is at most target (and at
-// least accept where the search found one). Returns that grid.
+// Assigns the points to the cells of the chosen size, whose count is at most target (and at
+// least accept where the search found one). Returns that grid; `summed` says whether the cells'
+// sums were made on the way.
 template <class T>
-Grid<T> assign_at_chosen_size(Workspace<T>& w, int64_t k, int64_t target, int64_t accept,
-                              const double shift[3], CellIfpsInfo& info) {
-    const Relative<T>& r = w.points;
+Grid<T> assign_at_chosen_size(const Points<T>& r, Workspace<T>& w, int64_t k, int64_t target, int64_t accept,
+                              const double shift[3], CellIfpsInfo& info, bool& summed) {
     const double single = single_cell_size(r.bounds);
     const bool sub = r.n > 2 * kSearchPoints;
-    if (sub)
-        subsample(r, r.n / kSearchPoints, w.search);
+    const Points<T> searched = sub ? subsample(r, r.n / kSearchPoints, w.search) : r;
     // A subsample misses a few sparse cells, so its count aims a little lower.
     const int64_t top = sub ? std::max<int64_t>(accept, target - std::max<int64_t>(1, k / 32)) : target;
     double dim = 2.0;
     bool assigned = false;
-    double size = search_size(sub ? w.search : r, k, top, accept, shift, w, info, dim, !sub, assigned);
+    double size = search_size(searched, k, top, accept, shift, w, info, dim, !sub, assigned);
     const double no_shift[3] = {0, 0, 0};
     assigned = assigned && size < single;
     for (int attempt = 0;; ++attempt) {
         // The single cell holds everything only on an unshifted grid.
         const Grid<T> g =
             make_grid<T>(r.bounds, size, size >= single ? no_shift : shift, dense_cap_for(r.n), "cell_ifps");
+        // The last assignment, of the whole cloud, also sums the cells for their centroids.
+        summed = !assigned;
         if (!assigned) {
-            assign_slots(r, g, w.index, w.lin, w.slots);
+            assign_slots(r, g, w.index, w.slots, std::numeric_limits<int64_t>::max(),
+                         &w.representatives.sums);
             ++info.passes;
         }
         assigned = false;
@@ -446,9 +498,9 @@ Grid<T> assign_at_chosen_size(Workspace<T>& w, int64_t k, int64_t target, int64_
 
 // Squared distance of point i to its own cell's representative.
 template <class T>
-T own_distance(const Relative<T>& r, const Slots& slots, const FarthestScratch<T>& f, int64_t i) {
+T own_distance(const Points<T>& r, const Slots& slots, const FarthestScratch<T>& f, int64_t i) {
     const int32_t s = slots.of[i];
-    const T dx = r.x[i] - f.rx[s], dy = r.y[i] - f.ry[s], dz = r.z[i] - f.rz[s];
+    const T dx = r.x(i) - f.rx[s], dy = r.y(i) - f.ry[s], dz = r.z(i) - f.rz[s];
     return (dx * dx + dy * dy) + dz * dz;
 }
 
@@ -459,25 +511,31 @@ T own_distance(const Relative<T>& r, const Slots& slots, const FarthestScratch<T
 // twice over. A histogram of the own distances (of every fourth point of a large
 // cloud), in units of the squared cell diagonal, places it.
 template <class T>
-T candidate_floor(const Relative<T>& r, const Slots& slots, const std::vector<int32_t>& rep,
-                  const FarthestScratch<T>& f, int64_t m, T size) {
+T candidate_floor(const Points<T>& r, const Slots& slots, const std::vector<int32_t>& rep,
+                  const FarthestScratch<T>& f, int64_t m, T size, double& expected) {
     const int64_t n = r.n, cells = slots.count();
     const double wanted = 2.0 * double(m) * std::sqrt(double(n) / double(std::max<int64_t>(cells, 1)));
+    expected = double(n - cells);
     if (wanted >= 0.5 * double(n))
         return T(0);
-    const int64_t stride = n >= 8192 ? 4 : 1;
+    // A large cloud is read in blocks of 64 points, one block in four, so that three quarters
+    // of the memory stays untouched.
+    const int64_t block = 64, every = n >= 8192 ? 4 : 1;
     constexpr int kBins = 128;
     int64_t histogram[kBins] = {};
     const T per_bin = T(kBins) / (T(3) * size * size);
-    for (int64_t i = 0; i < n; i += stride) {
-        const int b = static_cast<int>(own_distance(r, slots, f, i) * per_bin);
-        histogram[b < kBins ? b : kBins - 1] += rep[slots.of[i]] != i;
-    }
+    for (int64_t from = 0; from < n; from += block * every)
+        for (int64_t i = from; i < std::min(n, from + block); ++i) {
+            const int b = static_cast<int>(own_distance(r, slots, f, i) * per_bin);
+            histogram[b < kBins ? b : kBins - 1] += rep[slots.of[i]] != i;
+        }
     int64_t above = 0;
     for (int b = kBins - 1; b > 0; --b) {
-        above += histogram[b] * stride;
-        if (double(above) >= wanted)
+        above += histogram[b] * every;
+        if (double(above) >= wanted) {
+            expected = double(above);
             return T(b) / per_bin;
+        }
     }
     return T(0);
 }
@@ -485,31 +543,12 @@ T candidate_floor(const Relative<T>& r, const Slots& slots, const std::vector<in
 // Fills the buckets: representatives and the points at or above `floor` that are not
 // representatives, each in input order within its bucket.
 template <class T>
-void fill_buckets(const Relative<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
-                  const FarthestScratch<T>& f, T floor, Buckets<T>& b) {
+void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
+                  const FarthestScratch<T>& f, T floor, double expected, Buckets<T>& b) {
     const int64_t n = r.n, cells = slots.count();
     const int32_t* slot_of = slots.of.data();
-    // The candidates and their own distances, compacted without a branch.
-    b.chosen.resize(n);
-    b.chosen_dist.resize(n);
-    int32_t* picked = b.chosen.data();
-    T* picked_dist = b.chosen_dist.data();
-    int64_t candidates = 0;
-    {
-        const T *x = r.x.data(), *y = r.y.data(), *z = r.z.data();
-        const T *rx = f.rx.data(), *ry = f.ry.data(), *rz = f.rz.data();
-        const int32_t* reps = rep.data();
-        for (int64_t i = 0; i < n; ++i) {
-            const int32_t s = slot_of[i];
-            const T dx = x[i] - rx[s], dy = y[i] - ry[s], dz = z[i] - rz[s];
-            const T u = (dx * dx + dy * dy) + dz * dz;
-            picked[candidates] = static_cast<int32_t>(i);
-            picked_dist[candidates] = u;
-            candidates += (u >= floor) & (reps[s] != i);
-        }
-    }
     // A bucket should hold a few dozen candidates.
-    const double per_cell = double(candidates) / double(std::max<int64_t>(cells, 1));
+    const double per_cell = expected / double(std::max<int64_t>(cells, 1));
     b.factor = 1;
     while (b.factor < 8 && per_cell * b.factor * b.factor < 24.0)
         b.factor *= 2;
@@ -557,45 +596,58 @@ void fill_buckets(const Relative<T>& r, const Grid<T>& g, const Slots& slots, co
         b.ry[p] = f.ry[s];
         b.rz[p] = f.rz[s];
     }
-    // Candidates by bucket.
+    // The candidates, their buckets and own distances, compacted without a branch, and
+    // counted by bucket.
+    b.chosen.resize(n);
+    b.chosen_bucket.resize(n);
+    b.chosen_dist.resize(n);
     b.start.assign(buckets + 1, 0);
+    int32_t* picked = b.chosen.data();
+    int32_t* picked_bucket = b.chosen_bucket.data();
+    T* picked_dist = b.chosen_dist.data();
+    int64_t candidates = 0;
+    {
+        const T *rx = f.rx.data(), *ry = f.ry.data(), *rz = f.rz.data();
+        const int32_t* reps = rep.data();
+        const int32_t* bucket_of = b.of_slot.data();
+        for (int64_t i = 0; i < n; ++i) {
+            const int32_t s = slot_of[i];
+            const T dx = r.x(i) - rx[s], dy = r.y(i) - ry[s], dz = r.z(i) - rz[s];
+            const T u = (dx * dx + dy * dy) + dz * dz;
+            picked[candidates] = static_cast<int32_t>(i);
+            picked_bucket[candidates] = bucket_of[s];
+            picked_dist[candidates] = u;
+            candidates += (u >= floor) & (reps[s] != i);
+        }
+    }
+    int32_t* start = b.start.data();
     for (int64_t c = 0; c < candidates; ++c)
-        ++b.start[b.of_slot[slot_of[picked[c]]] + 1];
+        ++start[picked_bucket[c] + 1];
     for (int32_t k = 0; k < buckets; ++k)
-        b.start[k + 1] += b.start[k];
+        start[k + 1] += start[k];
     b.cursor.assign(b.start.begin(), b.start.end() - 1);
     b.index_of.resize(candidates);
     b.x.resize(candidates);
     b.y.resize(candidates);
     b.z.resize(candidates);
     b.dist.resize(candidates);
+    int32_t* cursor = b.cursor.data();
     for (int64_t c = 0; c < candidates; ++c) {
         const int32_t i = picked[c];
-        const int32_t p = b.cursor[b.of_slot[slot_of[i]]]++;
+        const int32_t p = cursor[picked_bucket[c]]++;
         b.index_of[p] = i;
-        b.x[p] = r.x[i];
-        b.y[p] = r.y[i];
-        b.z[p] = r.z[i];
+        b.x[p] = r.x(i);
+        b.y[p] = r.y(i);
+        b.z[p] = r.z(i);
         b.dist[p] = picked_dist[c];
     }
     // Bounding boxes: a point's distance to a box never exceeds its distance, as computed, to
     // any point in the box (rounding is monotonic), so boxes prune without error.
     b.box.resize(12 * size_t(buckets));
-    auto bound = [](const T* xs, const T* ys, const T* zs, int32_t from, int32_t to, T* out) {
-        const T* axes[3] = {xs, ys, zs};
-        for (int a = 0; a < 3; ++a) {
-            T lo = std::numeric_limits<T>::infinity(), hi = -lo;
-            for (int32_t j = from; j < to; ++j) {
-                lo = axes[a][j] < lo ? axes[a][j] : lo;
-                hi = axes[a][j] > hi ? axes[a][j] : hi;
-            }
-            out[a] = lo;
-            out[3 + a] = hi;
-        }
-    };
     for (int32_t k = 0; k < buckets; ++k) {
-        bound(b.x.data(), b.y.data(), b.z.data(), b.start[k], b.start[k + 1], &b.box[12 * k]);
-        bound(b.rx.data(), b.ry.data(), b.rz.data(), b.rep_start[k], b.rep_start[k + 1], &b.box[12 * k + 6]);
+        bounding_box(b.x.data(), b.y.data(), b.z.data(), b.start[k], b.start[k + 1], &b.box[12 * k]);
+        bounding_box(b.rx.data(), b.ry.data(), b.rz.data(), b.rep_start[k], b.rep_start[k + 1],
+                     &b.box[12 * k + 6]);
     }
 }
 
@@ -613,7 +665,7 @@ T box_gap(const T* a, const T* b) {
 // Adds `m` points to the cell sample by exact farthest point steps, writing their input
 // indices to out[0..m). `rep` holds each slot's representative's input index.
 template <class T>
-void add_farthest(const Relative<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
+void add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
                   int64_t m, FarthestScratch<T>& f, int64_t* out) {
     const int32_t cells = static_cast<int32_t>(slots.count());
     const bool simd = cpu_has_avx2();
@@ -621,9 +673,9 @@ void add_farthest(const Relative<T>& r, const Grid<T>& g, const Slots& slots, co
     f.ry.resize(cells);
     f.rz.resize(cells);
     for (int32_t s = 0; s < cells; ++s) {
-        f.rx[s] = r.x[rep[s]];
-        f.ry[s] = r.y[rep[s]];
-        f.rz[s] = r.z[rep[s]];
+        f.rx[s] = r.x(rep[s]);
+        f.ry[s] = r.y(rep[s]);
+        f.rz[s] = r.z(rep[s]);
     }
     // Searches reach `pad` further, against the rounding of a point's cell coordinate.
     const T pad = g.size * T(1e-3) +
@@ -631,9 +683,10 @@ void add_farthest(const Relative<T>& r, const Grid<T>& g, const Slots& slots, co
     Buckets<T>& b = f.buckets;
     // A floor set too high shows as the largest distance falling below it: then it falls
     // to a quarter, and after three tries to nothing.
-    T floor = candidate_floor(r, slots, rep, f, m, g.size);
+    double expected = 0;
+    T floor = candidate_floor(r, slots, rep, f, m, g.size, expected);
     for (int attempt = 1;; ++attempt, floor = attempt < 4 ? floor / T(4) : T(0)) {
-        fill_buckets(r, g, slots, rep, f, floor, b);
+        fill_buckets(r, g, slots, rep, f, floor, expected, b);
         const int32_t buckets = b.count(), factor = b.factor;
         const int32_t* start = b.start.data();
         const T *x = b.x.data(), *y = b.y.data(), *z = b.z.data();
@@ -707,9 +760,7 @@ void add_farthest(const Relative<T>& r, const Grid<T>& g, const Slots& slots, co
             const T k = key[t];
             if (!(k >= floor) || !(k >= T(0)))
                 break;  // below the floor a point left out may be farther
-            int32_t p = start[t];
-            while (dist[p] != k)
-                ++p;
+            const int32_t p = first_equal(dist, start[t], start[t + 1], k, simd);
             out[added++] = b.index_of[p];
             dist[p] = T(-1);
             const T at[6] = {x[p], y[p], z[p], x[p], y[p], z[p]};
@@ -728,12 +779,13 @@ template <class T>
 CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Representative how,
                             const double shift[3], int64_t* out) {
     Workspace<T>& w = thread_workspace<T>();
-    make_relative(c, "cell_ifps", w.points);
+    const Points<T> p = checked_points(c, "cell_ifps", w.points);
     CellIfpsInfo info;
     const int64_t target = std::clamp<int64_t>(static_cast<int64_t>(std::floor(fill * double(k))), 1, k);
     const int64_t accept = std::max<int64_t>(1, target - std::max<int64_t>(1, k / 8));
-    const Grid<T> g = assign_at_chosen_size(w, k, target, accept, shift, info);
-    representatives(w.points, g, w.slots, how, w.representatives, w.rep);
+    bool summed = false;
+    const Grid<T> g = assign_at_chosen_size(p, w, k, target, accept, shift, info, summed);
+    representatives(p, g, w.slots, how, w.representatives, summed, w.rep);
     info.cells = w.slots.count();
     if (info.cells > k)
         throw std::logic_error("cell_ifps: the chosen grid has more than k cells");
@@ -741,7 +793,7 @@ CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Represent
         out[s] = w.rep[s];
     info.added = k - info.cells;
     if (info.added > 0)
-        add_farthest(w.points, g, w.slots, w.rep, info.added, w.farthest, out + info.cells);
+        add_farthest(p, g, w.slots, w.rep, info.added, w.farthest, out + info.cells);
     return info;
 }
 

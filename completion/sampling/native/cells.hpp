@@ -31,13 +31,34 @@ namespace occbench {
 // Cell coordinates are packed into 21 bits each of a 64-bit hash key.
 constexpr int64_t kMaxCellsPerAxis = int64_t(1) << 21;
 
-// The cloud as structure-of-arrays coordinates relative to its bounding-box minimum (so every
-// coordinate is >= 0), in the input's precision.
+// A checked cloud as structure-of-arrays coordinates relative to its bounding-box minimum (so
+// every coordinate is >= 0), in the input's precision; the arrays belong to a Coordinates.
 template <class T>
-struct Relative {
-    std::vector<T> x, y, z;
-    Bounds bounds{};
+struct Points {
+    const T* xs = nullptr;
+    const T* ys = nullptr;
+    const T* zs = nullptr;
     int64_t n = 0;
+    Bounds bounds{};
+
+    T x(int64_t i) const { return xs[i]; }
+    T y(int64_t i) const { return ys[i]; }
+    T z(int64_t i) const { return zs[i]; }
+};
+
+// The storage of a Points, reused across calls.
+template <class T>
+struct Coordinates {
+    std::vector<T> x, y, z;
+
+    Points<T> view(int64_t n, const Bounds& bounds) const {
+        return {x.data(), y.data(), z.data(), n, bounds};
+    }
+    void resize(int64_t n) {
+        x.resize(n);
+        y.resize(n);
+        z.resize(n);
+    }
 };
 
 #ifdef __SSE2__
@@ -73,6 +94,39 @@ struct Sse2<double> {
     static V zero() { return _mm_setzero_pd(); }
 };
 #endif
+
+// Minimum and maximum of v[0..n), n >= 1 (finite values).
+template <class T>
+bool range_of(const T* v, int64_t n, T& lo, T& hi) {
+    T l = v[0], h = v[0];
+    int64_t i = 0;
+#ifdef __SSE2__
+    using S = Sse2<T>;
+    constexpr int L = S::kLanes;
+    if (n >= L) {
+        typename S::V vl = S::load(v), vh = vl;
+        for (i = L; i + L <= n; i += L) {
+            const typename S::V x = S::load(v + i);
+            vl = S::min(vl, x);
+            vh = S::max(vh, x);
+        }
+        T a[L], b[L];
+        std::memcpy(a, &vl, sizeof a);
+        std::memcpy(b, &vh, sizeof b);
+        for (int j = 0; j < L; ++j) {
+            l = a[j] < l ? a[j] : l;
+            h = b[j] > h ? b[j] : h;
+        }
+    }
+#endif
+    for (; i < n; ++i) {
+        l = v[i] < l ? v[i] : l;
+        h = v[i] > h ? v[i] : h;
+    }
+    lo = l;
+    hi = h;
+    return true;
+}
 
 // Per-axis minimum and maximum of n interleaved (x, y, z) points, read once; false if any
 // value is NaN or inf (then lo and hi are meaningless). Three vectors hold a whole number of
@@ -122,58 +176,54 @@ bool interleaved_range(const T* xyz, int64_t n, T lo[3], T hi[3]) {
     return ok;
 }
 
-// Checks the cloud (finite, a span its precision can square) and writes it to r relative to
-// its minimum.
+// Checks the cloud (finite, a span its precision can square) and writes it, relative to its
+// minimum, to `storage`.
 template <class T>
-void make_relative(const Cloud<T>& c, const char* what, Relative<T>& r) {
+Points<T> checked_points(const Cloud<T>& c, const char* what, Coordinates<T>& storage) {
+    Bounds bounds;
     T lo[3], hi[3];
     if (!interleaved_range(c.xyz, c.n, lo, hi))
         bounds_of_finite(c, what);  // throws, naming the first bad point
     for (int a = 0; a < 3; ++a) {
-        r.bounds.lo[a] = static_cast<double>(lo[a]);
-        r.bounds.hi[a] = static_cast<double>(hi[a]);
+        bounds.lo[a] = static_cast<double>(lo[a]);
+        bounds.hi[a] = static_cast<double>(hi[a]);
     }
-    check_span<T>(r.bounds, what);
+    check_span<T>(bounds, what);
     for (int a = 0; a < 3; ++a) {
         // Coordinates relative to the minimum are computed in the input's precision; a spread
         // that overflows it would turn them into inf.
         const T spread = hi[a] - lo[a];
         if (!(spread - spread == T(0)))
             throw std::invalid_argument(std::string(what) + ": the cloud spans " +
-                                        std::to_string(r.bounds.lo[a]) + " to " +
-                                        std::to_string(r.bounds.hi[a]) + " along axis " + std::to_string(a) +
+                                        std::to_string(bounds.lo[a]) + " to " + std::to_string(bounds.hi[a]) +
+                                        " along axis " + std::to_string(a) +
                                         ", a range that overflows its precision; rescale it");
     }
     const int64_t n = c.n;
-    r.n = n;
-    r.x.resize(n);
-    r.y.resize(n);
-    r.z.resize(n);
-    T* __restrict x = r.x.data();
-    T* __restrict y = r.y.data();
-    T* __restrict z = r.z.data();
+    storage.resize(n);
+    T* __restrict x = storage.x.data();
+    T* __restrict y = storage.y.data();
+    T* __restrict z = storage.z.data();
     const T* __restrict p = c.xyz;
     for (int64_t i = 0; i < n; ++i) {
         x[i] = p[3 * i] - lo[0];
         y[i] = p[3 * i + 1] - lo[1];
         z[i] = p[3 * i + 2] - lo[2];
     }
+    return storage.view(n, bounds);
 }
 
-// Every stride-th point of r (stride >= 1), with r's bounds.
+// Every stride-th point of p (stride >= 1), copied to `storage`, with p's bounds.
 template <class T>
-void subsample(const Relative<T>& r, int64_t stride, Relative<T>& out) {
-    const int64_t n = (r.n + stride - 1) / stride;
-    out.n = n;
-    out.bounds = r.bounds;
-    out.x.resize(n);
-    out.y.resize(n);
-    out.z.resize(n);
+Points<T> subsample(const Points<T>& p, int64_t stride, Coordinates<T>& storage) {
+    const int64_t n = (p.n + stride - 1) / stride;
+    storage.resize(n);
     for (int64_t i = 0; i < n; ++i) {
-        out.x[i] = r.x[i * stride];
-        out.y[i] = r.y[i * stride];
-        out.z[i] = r.z[i * stride];
+        storage.x[i] = p.xs[i * stride];
+        storage.y[i] = p.ys[i * stride];
+        storage.z[i] = p.zs[i * stride];
     }
+    return storage.view(n, p.bounds);
 }
 
 template <class T>
@@ -327,16 +377,17 @@ struct CellIndex {
 #endif
 #define OCCBENCH_INLINE inline __attribute__((always_inline))
 
-// Dense linear cell index of every point.
+// Dense linear cell index of points [from, to), into lin[0, to - from).
 template <class T>
-OCCBENCH_INLINE void dense_cells_body(const Relative<T>& r, const Grid<T>& g, int32_t* __restrict lin) {
+OCCBENCH_INLINE void dense_cells_body(const Points<T>& p, const Grid<T>& g, int64_t from, int64_t to,
+                                      int32_t* __restrict lin) {
     const T sx = g.shift[0], sy = g.shift[1], sz = g.shift[2], inv = g.inv;
     const int32_t mx = g.dims[0] - 1, my = g.dims[1] - 1, mz = g.dims[2] - 1;
     const int32_t sy_ = g.stride_y, sz_ = g.stride_z;
-    const T* __restrict x = r.x.data();
-    const T* __restrict y = r.y.data();
-    const T* __restrict z = r.z.data();
-    for (int64_t i = 0, n = r.n; i < n; ++i) {
+    const T* __restrict x = p.xs + from;
+    const T* __restrict y = p.ys + from;
+    const T* __restrict z = p.zs + from;
+    for (int64_t i = 0, n = to - from; i < n; ++i) {
         int32_t ix = static_cast<int32_t>((x[i] + sx) * inv);
         int32_t iy = static_cast<int32_t>((y[i] + sy) * inv);
         int32_t iz = static_cast<int32_t>((z[i] + sz) * inv);
@@ -349,41 +400,48 @@ OCCBENCH_INLINE void dense_cells_body(const Relative<T>& r, const Grid<T>& g, in
         lin[i] = ix + sy_ * iy + sz_ * iz;
     }
 }
-OCCBENCH_CLONES inline void dense_cells(const Relative<float>& r, const Grid<float>& g, int32_t* lin) {
-    dense_cells_body(r, g, lin);
+OCCBENCH_CLONES inline void dense_cells(const Points<float>& p, const Grid<float>& g, int64_t from,
+                                        int64_t to, int32_t* lin) {
+    dense_cells_body(p, g, from, to, lin);
 }
-OCCBENCH_CLONES inline void dense_cells(const Relative<double>& r, const Grid<double>& g, int32_t* lin) {
-    dense_cells_body(r, g, lin);
+OCCBENCH_CLONES inline void dense_cells(const Points<double>& p, const Grid<double>& g, int64_t from,
+                                        int64_t to, int32_t* lin) {
+    dense_cells_body(p, g, from, to, lin);
 }
+
+// Points are taken in blocks this long, so that their cell indices stay in cache between the
+// pass that computes them and the pass that uses them.
+constexpr int64_t kBlock = 4096;
 
 // Counts the occupied cells of grid g. Counting stops once more than stop_above cells are
 // occupied and returns an estimate of the full count, extrapolated from the share counted so
 // far; otherwise the exact count. `lin` is scratch for the points' dense cell indices.
 template <class T>
-double count_cells(const Relative<T>& r, const Grid<T>& g, int64_t stop_above, CellIndex& index,
-                   std::vector<int32_t>& lin_scratch) {
-    const int64_t n = r.n;
+double count_cells(const Points<T>& p, const Grid<T>& g, int64_t stop_above, CellIndex& index) {
+    const int64_t n = p.n;
     index.reset(g, std::min<int64_t>(n, stop_above + 1));
     int64_t count = 0;
     if (g.dense) {
-        lin_scratch.resize(n);
-        dense_cells(r, g, lin_scratch.data());
-        const int32_t* lin = lin_scratch.data();
+        alignas(64) int32_t lin[kBlock];
         uint32_t* stamp = index.stamp.data();
         const uint32_t epoch = index.epoch;
-        // Stamps are written only for new cells (about one point in ten): an unconditional
-        // write would chain every point to the previous one through memory.
-        for (int64_t i = 0; i < n; ++i) {
-            if (stamp[lin[i]] != epoch) {
-                stamp[lin[i]] = epoch;
-                if (++count > stop_above)
-                    return double(count) * double(n) / double(i + 1);
+        for (int64_t from = 0; from < n; from += kBlock) {
+            const int64_t to = std::min(n, from + kBlock);
+            dense_cells(p, g, from, to, lin);
+            // Stamps are written only for new cells (about one point in ten): an unconditional
+            // write would chain every point to the previous one through memory.
+            for (int64_t i = 0; i < to - from; ++i) {
+                if (stamp[lin[i]] != epoch) {
+                    stamp[lin[i]] = epoch;
+                    if (++count > stop_above)
+                        return double(count) * double(n) / double(from + i + 1);
+                }
             }
         }
         return double(count);
     }
     for (int64_t i = 0; i < n; ++i) {
-        const uint64_t key = CellIndex::pack(g.coord(r.x[i], 0), g.coord(r.y[i], 1), g.coord(r.z[i], 2));
+        const uint64_t key = CellIndex::pack(g.coord(p.x(i), 0), g.coord(p.y(i), 1), g.coord(p.z(i), 2));
         if (index.hash_find_or_insert(key, 0) < 0 && ++count > stop_above)
             return double(count) * double(n) / double(i + 1);
     }
@@ -398,43 +456,98 @@ struct Slots {
     int64_t count() const { return static_cast<int64_t>(first.size()); }
 };
 
-// Numbers the occupied cells of grid g in first-seen order. The index then maps cells to
-// slots. `lin` is scratch for the points' dense cell indices.
+// Per slot, the sums of its points' coordinates (input order, each run of consecutive points
+// in one cell summed first) and how many there are.
+template <class T>
+struct CellSums {
+    std::vector<T> x, y, z;
+    std::vector<int32_t> members;
+
+    // Adds one run, of `run` points summing to (ax, ay, az), to slot s (growing the slots, by
+    // doubling: slots appear one by one).
+    void add(int32_t s, T ax, T ay, T az, int32_t run) {
+        if (static_cast<size_t>(s) >= x.size())
+            grow(std::max<size_t>(2 * x.size(), s + 1));
+        x[s] += ax;
+        y[s] += ay;
+        z[s] += az;
+        members[s] += run;
+    }
+    void grow(size_t slots) {
+        x.resize(slots, T(0));
+        y.resize(slots, T(0));
+        z.resize(slots, T(0));
+        members.resize(slots, 0);
+    }
+    void clear() {
+        x.clear();
+        y.clear();
+        z.clear();
+        members.clear();
+    }
+};
+
+// Numbers the occupied cells of grid g in first-seen order; the index then maps cells to
+// slots. With `sums`, also sums each slot's points (so that their centroids need no pass of
+// their own).
 //
 // Stops once more than stop_above cells are occupied and returns an estimate of the full
 // count, extrapolated from the share seen so far (the slots are then incomplete); otherwise
 // the exact count.
 template <class T>
-double assign_slots(const Relative<T>& r, const Grid<T>& g, CellIndex& index,
-                    std::vector<int32_t>& lin_scratch, Slots& out,
-                    int64_t stop_above = std::numeric_limits<int64_t>::max()) {
-    const int64_t n = r.n;
-    index.reset(g,
-                std::min<int64_t>(n, stop_above == std::numeric_limits<int64_t>::max() ? n : stop_above + 1));
+double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slots& out,
+                    int64_t stop_above = std::numeric_limits<int64_t>::max(), CellSums<T>* sums = nullptr) {
+    const int64_t n = p.n;
+    const bool bounded = stop_above != std::numeric_limits<int64_t>::max();
+    index.reset(g, bounded ? std::min<int64_t>(n, stop_above + 1) : n);
     out.of.resize(n);
     out.first.clear();
+    if (sums)
+        sums->clear();
     int32_t* slot_of = out.of.data();
+    // A run of consecutive points in one cell is summed in registers and added to its slot
+    // once, so that no sum waits on the store before it.
+    int32_t cur = 0, run = 0;
+    T ax = 0, ay = 0, az = 0;
+    auto sum = [&](int64_t i, int32_t s) {
+        if (s != cur) {
+            if (run)
+                sums->add(cur, ax, ay, az, run);
+            cur = s;
+            ax = ay = az = T(0);
+            run = 0;
+        }
+        ax += p.x(i);
+        ay += p.y(i);
+        az += p.z(i);
+        ++run;
+    };
     if (g.dense) {
-        lin_scratch.resize(n);
-        dense_cells(r, g, lin_scratch.data());
-        const int32_t* lin = lin_scratch.data();
+        alignas(64) int32_t lin[kBlock];
         uint32_t* stamp = index.stamp.data();
         int32_t* slots = index.dense_slot.data();
         const uint32_t epoch = index.epoch;
-        for (int64_t i = 0; i < n; ++i) {
-            const int32_t l = lin[i];
-            if (stamp[l] != epoch) {  // rare: no store on the common path (see count_cells)
-                if (static_cast<int64_t>(out.first.size()) >= stop_above)
-                    return double(stop_above + 1) * double(n) / double(i + 1);
-                stamp[l] = epoch;
-                slots[l] = static_cast<int32_t>(out.first.size());
-                out.first.push_back(static_cast<int32_t>(i));
+        for (int64_t from = 0; from < n; from += kBlock) {
+            const int64_t to = std::min(n, from + kBlock);
+            dense_cells(p, g, from, to, lin);
+            for (int64_t i = from; i < to; ++i) {
+                const int32_t l = lin[i - from];
+                if (stamp[l] != epoch) {  // rare: no store on the common path (see count_cells)
+                    if (static_cast<int64_t>(out.first.size()) >= stop_above)
+                        return double(stop_above + 1) * double(n) / double(i + 1);
+                    stamp[l] = epoch;
+                    slots[l] = static_cast<int32_t>(out.first.size());
+                    out.first.push_back(static_cast<int32_t>(i));
+                }
+                slot_of[i] = slots[l];
             }
-            slot_of[i] = slots[l];
+            if (sums)
+                for (int64_t i = from; i < to; ++i)
+                    sum(i, slot_of[i]);
         }
     } else {
         for (int64_t i = 0; i < n; ++i) {
-            const uint64_t key = CellIndex::pack(g.coord(r.x[i], 0), g.coord(r.y[i], 1), g.coord(r.z[i], 2));
+            const uint64_t key = CellIndex::pack(g.coord(p.x(i), 0), g.coord(p.y(i), 1), g.coord(p.z(i), 2));
             const int32_t fresh = static_cast<int32_t>(out.first.size());
             int32_t s = index.hash_find_or_insert(key, fresh);
             if (s < 0) {
@@ -444,17 +557,23 @@ double assign_slots(const Relative<T>& r, const Grid<T>& g, CellIndex& index,
                 out.first.push_back(static_cast<int32_t>(i));
             }
             slot_of[i] = s;
+            if (sums)
+                sum(i, s);
         }
     }
+    if (sums && run)
+        sums->add(cur, ax, ay, az, run);
     const int64_t cells = out.count();
+    if (sums)
+        sums->grow(cells);  // every slot present (one past the last point's may have been made)
     out.cx.resize(cells);
     out.cy.resize(cells);
     out.cz.resize(cells);
     for (int64_t s = 0; s < cells; ++s) {
         const int32_t i = out.first[s];
-        out.cx[s] = g.coord(r.x[i], 0);
-        out.cy[s] = g.coord(r.y[i], 1);
-        out.cz[s] = g.coord(r.z[i], 2);
+        out.cx[s] = g.coord(p.x(i), 0);
+        out.cy[s] = g.coord(p.y(i), 1);
+        out.cz[s] = g.coord(p.z(i), 2);
     }
     return double(cells);
 }
@@ -468,22 +587,21 @@ enum class Representative {
 // Scratch of representatives, per slot.
 template <class T>
 struct RepresentativeScratch {
+    CellSums<T> sums;
     std::vector<T> tx, ty, tz, best;  // the point to be nearest to, and the nearest distance so far
-    std::vector<int32_t> members;
 };
 
 // Per slot, the input index of its representative: the point nearest the cell's centre or
-// its points' mean (summed in input order, in the input's precision), the lowest index among
-// ties. Reads the points in input order; per-slot values stay in cache.
+// its points' mean (summed as CellSums does, in the input's precision), the lowest index among
+// ties. `summed` says that w.sums already holds the slots' sums (assign_slots made them).
 template <class T>
-void representatives(const Relative<T>& r, const Grid<T>& g, const Slots& slots, Representative how,
-                     RepresentativeScratch<T>& w, std::vector<int32_t>& rep) {
-    const int64_t n = r.n, cells = slots.count();
-    const T *x = r.x.data(), *y = r.y.data(), *z = r.z.data();
+void representatives(const Points<T>& p, const Grid<T>& g, const Slots& slots, Representative how,
+                     RepresentativeScratch<T>& w, bool summed, std::vector<int32_t>& rep) {
+    const int64_t n = p.n, cells = slots.count();
     const int32_t* slot_of = slots.of.data();
-    w.tx.assign(cells, T(0));
-    w.ty.assign(cells, T(0));
-    w.tz.assign(cells, T(0));
+    w.tx.resize(cells);
+    w.ty.resize(cells);
+    w.tz.resize(cells);
     T *tx = w.tx.data(), *ty = w.ty.data(), *tz = w.tz.data();
     if (how == Representative::kCentre) {
         for (int64_t s = 0; s < cells; ++s) {
@@ -492,37 +610,31 @@ void representatives(const Relative<T>& r, const Grid<T>& g, const Slots& slots,
             tz[s] = (T(slots.cz[s]) + T(0.5)) * g.size - g.shift[2];
         }
     } else {
-        // Consecutive points mostly share a cell: each run of them is summed in registers and
-        // added to its slot once, so that no sum waits on the store before it.
-        w.members.assign(cells, 0);
-        int32_t* members = w.members.data();
-        int32_t cur = slot_of[0], run = 0;
-        T ax = 0, ay = 0, az = 0;
-        for (int64_t i = 0; i < n; ++i) {
-            const int32_t s = slot_of[i];
-            if (s != cur) {
-                tx[cur] += ax;
-                ty[cur] += ay;
-                tz[cur] += az;
-                members[cur] += run;
-                cur = s;
-                ax = ay = az = T(0);
-                run = 0;
+        if (!summed) {
+            w.sums.clear();
+            w.sums.grow(cells);
+            int32_t cur = slot_of[0], run = 0;
+            T ax = 0, ay = 0, az = 0;
+            for (int64_t i = 0; i < n; ++i) {
+                const int32_t s = slot_of[i];
+                if (s != cur) {
+                    w.sums.add(cur, ax, ay, az, run);
+                    cur = s;
+                    ax = ay = az = T(0);
+                    run = 0;
+                }
+                ax += p.x(i);
+                ay += p.y(i);
+                az += p.z(i);
+                ++run;
             }
-            ax += x[i];
-            ay += y[i];
-            az += z[i];
-            ++run;
+            w.sums.add(cur, ax, ay, az, run);
         }
-        tx[cur] += ax;
-        ty[cur] += ay;
-        tz[cur] += az;
-        members[cur] += run;
         for (int64_t s = 0; s < cells; ++s) {
-            const T inv = T(1) / T(members[s]);
-            tx[s] *= inv;
-            ty[s] *= inv;
-            tz[s] *= inv;
+            const T inv = T(1) / T(w.sums.members[s]);
+            tx[s] = w.sums.x[s] * inv;
+            ty[s] = w.sums.y[s] * inv;
+            tz[s] = w.sums.z[s] * inv;
         }
     }
     w.best.assign(cells, std::numeric_limits<T>::infinity());
@@ -546,7 +658,7 @@ void representatives(const Relative<T>& r, const Grid<T>& g, const Slots& slots,
             cy = ty[s];
             cz = tz[s];
         }
-        const T dx = x[i] - cx, dy = y[i] - cy, dz = z[i] - cz;
+        const T dx = p.x(i) - cx, dy = p.y(i) - cy, dz = p.z(i) - cz;
         const T d = (dx * dx + dy * dy) + dz * dz;
         const bool nearer = d < near;  // strict: the lowest index among ties
         arg = nearer ? static_cast<int32_t>(i) : arg;
