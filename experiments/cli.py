@@ -56,6 +56,7 @@ def _bench_sampling(args: argparse.Namespace) -> int:
             shapes=args.shapes,
             methods=args.methods,
             repeats=args.repeats,
+            batch_vehicles=args.batch,
             progress=lambda what: print(f"timing {what} ...", file=sys.stderr, flush=True),
         )
     except ValueError as error:
@@ -82,6 +83,12 @@ def _register_bench_sampling(benches) -> None:
         "--methods", nargs="+", default=None, help="methods to run (default: all available)"
     )
     sampling.add_argument("--repeats", type=_positive_int, default=21, help="timed runs per method (median)")
+    sampling.add_argument(
+        "--batch",
+        type=int,
+        default=30,
+        help="vehicles in the frame timed through the batch call on 1 and 2 threads (0: none)",
+    )
     sampling.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
     sampling.set_defaults(handler=_bench_sampling)
 

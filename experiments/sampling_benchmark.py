@@ -11,6 +11,7 @@ its nearest sample) and the Chamfer distance to the input, both as ratios to exa
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -164,10 +165,29 @@ class Target:
 
 
 @dataclass(frozen=True)
+class BatchThroughput:
+    """A frame's vehicles through one batch call per stage (n -> 1024 -> 512), on 1 and 2 threads.
+
+    per_second: vehicles a second on each thread count (median of the timed frames).
+    """
+
+    vehicles: int
+    points: int
+    threads: tuple[int, ...]
+    per_second: tuple[float, ...]
+    runs: int
+
+    @property
+    def scaling(self) -> float:
+        return self.per_second[-1] / self.per_second[0]
+
+
+@dataclass(frozen=True)
 class Report:
     rows: list[Row]
     targets: list[Target]
     environment: dict[str, str] = field(default_factory=dict)
+    batch: BatchThroughput | None = None
 
 
 def run_sampling_benchmark(
@@ -178,11 +198,16 @@ def run_sampling_benchmark(
     repeats: int = 21,
     warmup: int = 2,
     seed: int = 0,
+    batch_vehicles: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> Report:
-    """Times every method on every (shape, n) and scores its output; see the module docstring."""
+    """Times every method on every (shape, n) and scores its output; see the module docstring.
+    With batch_vehicles, also times a frame of that many 10048-point vehicles through the
+    batch call on 1 and 2 threads (run_batch_benchmark)."""
     if repeats < 1:
         raise ValueError(f"repeats must be at least 1, got {repeats}")
+    if batch_vehicles < 0 or batch_vehicles == 1:
+        raise ValueError(f"batch_vehicles must be 0 (no batch) or at least 2, got {batch_vehicles}")
     unknown_shapes = set(shapes) - set(SHAPES)
     if unknown_shapes:
         raise ValueError(f"unknown shape(s) {sorted(unknown_shapes)}; choose from {sorted(SHAPES)}")
@@ -242,10 +267,55 @@ def run_sampling_benchmark(
         "fps_kernel": fps_kernel(),
         **package_versions(("occbench", "numpy", "torch", "fpsample", "open3d")),
     }
-    return Report(rows, check_targets(rows), environment)
+    batch = None
+    if batch_vehicles:
+        if progress:
+            progress(f"a frame of {batch_vehicles} vehicles on 1 and 2 threads")
+        batch = run_batch_benchmark(vehicles=batch_vehicles, repeats=repeats)
+        if batch is None:
+            environment["batch"] = "not run: this process may use fewer than 2 cores"
+    return Report(rows, check_targets(rows, batch), environment, batch)
 
 
-def check_targets(rows: Sequence[Row]) -> list[Target]:
+def run_batch_benchmark(
+    *, vehicles: int = 30, points: int = 10048, repeats: int = 11
+) -> BatchThroughput | None:
+    """Times a frame of ``vehicles`` car scans through cell_ifps's batch call on one thread and
+    on two (alternating, each on its own two cores' worth of affinity); None on a machine with
+    fewer than two cores for this process."""
+    if vehicles < 2 or repeats < 1:
+        raise ValueError(f"the batch needs at least 2 vehicles and 1 repeat, got {vehicles} and {repeats}")
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if len(cores) < 2:
+        return None
+    rng = np.random.default_rng(0)
+    frame = [  # vehicles seen from around the ego, as in a frame of traffic
+        SHAPES["car_scan"](points, seed=i, sensor=(*rng.uniform([-15, -10], [15, 10]), 1.73))
+        for i in range(vehicles)
+    ]
+
+    def through(threads: int) -> None:
+        first = [c[i] for c, i in zip(frame, cell_ifps(frame, STAGES[0], threads=threads), strict=True)]
+        cell_ifps(first, STAGES[1], threads=threads)
+
+    affinity = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, set(cores[:2]))
+    try:
+        times: dict[int, list[float]] = {1: [], 2: []}
+        for run in range(1 + repeats):
+            for threads in times:
+                through(threads)  # untimed, as for the single clouds
+                start = time.perf_counter()
+                through(threads)
+                if run:
+                    times[threads].append(time.perf_counter() - start)
+    finally:
+        os.sched_setaffinity(0, affinity)
+    per_second = tuple(vehicles / statistics.median(times[t]) for t in times)
+    return BatchThroughput(vehicles, points, tuple(times), per_second, repeats)
+
+
+def check_targets(rows: Sequence[Row], batch: BatchThroughput | None = None) -> list[Target]:
     """The issue's targets, judged on the rows of one run."""
     by = {(r.shape, r.n, r.method): r for r in rows}
     targets: list[Target] = []
@@ -268,7 +338,7 @@ def check_targets(rows: Sequence[Row]) -> list[Target]:
     for shape in shapes:
         speed(shape, 10048, "fpsample_bucket", 10)
         speed(shape, 10048, "ifps_reference", 500)
-        speed(shape, 100000, "fpsample_bucket", 5)
+        speed(shape, 100000, "fpsample_bucket", 10)
         for n in sizes:
             speed(shape, n, "fpsample_plain", 2, subject="ifps")
             row = by.get((shape, n, "cell_ifps"))
@@ -276,11 +346,19 @@ def check_targets(rows: Sequence[Row]) -> list[Target]:
                 cov, cd = row.coverage_ratio[0], row.chamfer_ratio[0]
                 targets.append(
                     Target(
-                        f"{shape} n={n}: cell_ifps coverage <= 1.15x and Chamfer <= 1.05x of IFPS",
+                        f"{shape} n={n}: cell_ifps coverage <= 1.10x and Chamfer <= 1.05x of IFPS",
                         f"coverage {cov:.3f}x, Chamfer {cd:.3f}x (n -> 1024)",
-                        cov <= 1.15 and cd <= 1.05,
+                        cov <= 1.10 and cd <= 1.05,
                     )
                 )
+    if batch is not None:
+        targets.append(
+            Target(
+                f"a frame of {batch.vehicles} vehicles: 2 threads >= 1.7x the throughput of 1",
+                f"{batch.scaling:.2f}x ({batch.per_second[0]:.0f} and {batch.per_second[-1]:.0f} vehicles/s)",
+                batch.scaling >= 1.7,
+            )
+        )
     return targets
 
 
@@ -302,6 +380,16 @@ def format_report(report: Report) -> str:
                 f"{f'{r.coverage_ratio[0]:.3f}/{r.coverage_ratio[1]:.3f}':>16}"
                 f"{f'{r.chamfer_ratio[0]:.3f}/{r.chamfer_ratio[1]:.3f}':>16}"
             )
+    if report.batch is not None:
+        b = report.batch
+        rates = ", ".join(
+            f"{t} thread{'s' * (t > 1)} {v:.0f}" for t, v in zip(b.threads, b.per_second, strict=True)
+        )
+        lines += [
+            "",
+            f"a frame of {b.vehicles} vehicles of {b.points} points, one batch call a stage, "
+            f"vehicles/s: {rates} ({b.scaling:.2f}x)",
+        ]
     lines += ["", "targets:"]
     for t in report.targets:
         lines.append(f"  [{'met' if t.met else 'MISSED'}] {t.description}: {t.measured}")

@@ -49,12 +49,34 @@ def test_targets_are_judged_from_the_rows():
         row("fpsample_bucket", 2.5),
         row("fpsample_plain", 1.5),
         row("ifps_reference", 150.0),
+        row("cell_ifps", 2.0, n=100000, cov=(1.11, 1.0)),
+        row("ifps", 40.0, n=100000),
+        row("fpsample_bucket", 19.0, n=100000),
     ]
-    by = {t.description.split(": ", 1)[1]: t for t in bench.check_targets(rows)}
-    assert by["cell_ifps >= 10x faster than fpsample_bucket"].met  # 12.5x
-    assert by["cell_ifps >= 500x faster than ifps_reference"].met  # 750x
-    assert not by["ifps >= 2x faster than fpsample_plain"].met  # 1.5x
-    assert by["cell_ifps coverage <= 1.15x and Chamfer <= 1.05x of IFPS"].met  # stage 1 only
+    batch = bench.BatchThroughput(30, 10048, (1, 2), (1000.0, 1650.0), 11)
+    targets = bench.check_targets(rows, batch)
+    by = {t.description: t for t in targets}
+    assert by["car_scan n=10048: cell_ifps >= 10x faster than fpsample_bucket"].met  # 12.5x
+    assert by["car_scan n=10048: cell_ifps >= 500x faster than ifps_reference"].met  # 750x
+    assert not by["car_scan n=100000: cell_ifps >= 10x faster than fpsample_bucket"].met  # 9.5x
+    assert not by["car_scan n=10048: ifps >= 2x faster than fpsample_plain"].met  # 1.5x
+    quality = "cell_ifps coverage <= 1.10x and Chamfer <= 1.05x of IFPS"
+    assert by[f"car_scan n=10048: {quality}"].met  # stage 1 only
+    assert not by[f"car_scan n=100000: {quality}"].met  # coverage 1.11
+    scaling = by["a frame of 30 vehicles: 2 threads >= 1.7x the throughput of 1"]
+    assert not scaling.met and scaling.measured.startswith("1.65x")
+
+
+def test_a_frame_goes_through_the_batch_call_on_one_and_two_threads():
+    batch = bench.run_batch_benchmark(vehicles=4, points=2048, repeats=1)
+    if batch is None:
+        pytest.skip("this process may use only one core")
+    assert batch.vehicles == 4 and batch.threads == (1, 2) and batch.runs == 1
+    assert all(v > 0 for v in batch.per_second)
+    report = bench.Report([], bench.check_targets([], batch), {}, batch)
+    assert "a frame of 4 vehicles of 2048 points" in bench.format_report(report)
+    with pytest.raises(ValueError, match="at least 2 vehicles"):
+        bench.run_batch_benchmark(vehicles=1)
 
 
 def test_bad_arguments():
@@ -68,3 +90,5 @@ def test_bad_arguments():
         bench.run_sampling_benchmark(methods=["ifps"])
     with pytest.raises(ValueError, match="repeats"):
         bench.run_sampling_benchmark(repeats=0)
+    with pytest.raises(ValueError, match="batch_vehicles"):
+        bench.run_sampling_benchmark(batch_vehicles=1)

@@ -24,6 +24,7 @@
 #include "cells.hpp"
 #include "cloud.hpp"
 #include "fps.hpp"
+#include "worker_pool.hpp"
 
 namespace nb = nanobind;
 using namespace occbench;
@@ -58,7 +59,8 @@ int checked_threads(int threads) {
     return threads;
 }
 
-// Runs work(i) for i in [0, count) on up to `threads` threads without the GIL. The first
+// Runs work(i) for i in [0, count) on up to `threads` threads (the caller's and the process's
+// kept workers) without the GIL. The first
 // failure, by cloud index, is raised again with the cloud named when there are several.
 template <class Work>
 void run_batch(size_t count, int threads, Work&& work) {
@@ -78,17 +80,10 @@ void run_batch(size_t count, int threads, Work&& work) {
                 }
             }
         };
-        if (workers <= 1) {
+        if (workers <= 1)
             loop();
-        } else {
-            std::vector<std::thread> pool;
-            pool.reserve(workers - 1);
-            for (size_t w = 1; w < workers; ++w)
-                pool.emplace_back(loop);
-            loop();
-            for (auto& t : pool)
-                t.join();
-        }
+        else
+            WorkerPool::instance().run(static_cast<int>(workers) - 1, loop);
     }
     for (size_t i = 0; i < count; ++i) {
         if (!errors[i])

@@ -63,7 +63,7 @@ def test_cell_ifps_is_cells_then_exact_farthest_point_steps(reference, represent
     points = scan(4000, np.float64)
     r = cell_ifps_details(points, 700, fill=fill, representative=representative)
     assert r.cells + r.added == 700 and r.cells <= int(fill * 700)
-    assert r.cells >= int(fill * 700) - 700 // 8 or r.passes == 6  # the search band, or gave up
+    assert r.cells >= int(fill * 700) - 700 // 8 or r.passes >= 6  # the search band, or gave up
     cells = cell_sample(points, r.cell_size, representative=representative)
     np.testing.assert_array_equal(r.indices[: r.cells], cells)
     np.testing.assert_array_equal(r.indices, reference.fps_continue(points, cells, 700))
@@ -119,7 +119,7 @@ def test_cell_ifps_is_as_uniform_as_ifps_on_a_scan():
 
     cov, cd = scores(cell_ifps(points, 1024))
     cov_ref, cd_ref = scores(ifps(points, 1024))
-    assert cov <= 1.15 * cov_ref
+    assert cov <= 1.10 * cov_ref
     assert cd <= 1.05 * cd_ref
 
 
@@ -131,3 +131,19 @@ def test_cell_ifps_is_exact_on_a_hash_grid(reference, rng):
     cells = cell_sample(points, r.cell_size, representative="centroid")
     np.testing.assert_array_equal(r.indices[: r.cells], cells)
     np.testing.assert_array_equal(r.indices, reference.fps_continue(points, cells, 400))
+
+
+def test_batches_reuse_kept_workers_and_work_in_a_forked_child():
+    import os
+
+    batch = [car_scan(n, seed=s) for s, n in enumerate((4000, 1200, 2500, 3100))]
+    first = cell_ifps(batch, 700, threads=2)
+    for _ in range(3):  # the kept workers reuse their scratch from call to call
+        for a, b in zip(first, cell_ifps(batch, 700, threads=2), strict=True):
+            np.testing.assert_array_equal(a, b)
+    pid = os.fork()
+    if pid == 0:  # the child has none of the parent's workers: it must start its own
+        same = all(np.array_equal(a, b) for a, b in zip(first, cell_ifps(batch, 700, threads=2), strict=True))
+        os._exit(0 if same else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
