@@ -149,7 +149,12 @@ def test_a_batch_with_scan_contexts_gives_what_single_calls_give(scans, complete
     batch = completer.complete_batch(clouds, symmetric=True, contexts=contexts)
     for cloud, context, result in zip(clouds, contexts, batch, strict=True):
         single = completer.complete(cloud, symmetric=True, **context)
-        np.testing.assert_allclose(result.missing, single.missing, atol=1e-4)
+        # the same points; a batched forward rounds differently, which may swap two equally
+        # far points in the final farthest point sampling
+        from scipy.spatial import cKDTree
+
+        assert cKDTree(single.missing).query(result.missing)[0].max() < 1e-4
+        assert cKDTree(result.missing).query(single.missing)[0].max() < 1e-4
         assert result.method == "symmetric" and result.missing[:, 2].min() >= 0.0
     with pytest.raises(ValueError, match="contexts has 1 entries for 3 clouds"):
         completer.complete_batch(clouds, contexts=contexts[:1])
