@@ -1,0 +1,284 @@
+// The distance kernels of the farthest point steps, each with a scalar twin that gives the
+// same result (squared distances summed as (dx*dx + dy*dy) + dz*dz, never fused, in the
+// input's precision), picked at run time by cpu_has_avx2().
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <vector>
+
+#include "cells.hpp"
+#include "simd.hpp"
+
+namespace occbench {
+
+// The first position of the largest of key[0..n), n >= 1.
+template <class T>
+int32_t first_largest_scalar(const T* key, int32_t n) {
+    int32_t arg = 0;
+    for (int32_t i = 1; i < n; ++i)
+        arg = key[i] > key[arg] ? i : arg;
+    return arg;
+}
+
+#ifdef OCCBENCH_X86
+// The largest by lanes, then the first lane equal to it.
+template <class T>
+__attribute__((target("avx2"))) int32_t first_largest_avx2(const T* key, int32_t n) {
+    using A = Avx2<T>;
+    constexpr int L = A::kLanes;
+    const typename A::V none = A::set1(-std::numeric_limits<T>::infinity());
+    typename A::V top = none;
+    int32_t i = 0;
+    for (; i + L <= n; i += L)
+        top = A::max(top, A::load(key + i));
+    if (i < n)
+        top = A::max(top, A::select(A::first(n - i), A::load_first(key + i, A::first(n - i)), none));
+    const T largest = A::largest(top);
+    const typename A::V want = A::set1(largest);
+    for (i = 0; i + L <= n; i += L) {
+        const int hits = A::mask_of(A::equal(A::load(key + i), want));
+        if (hits)
+            return i + __builtin_ctz(hits);
+    }
+    for (; i < n; ++i)
+        if (key[i] == largest)
+            return i;
+    return 0;  // unreachable: the largest is one of the keys
+}
+#endif
+
+template <class T>
+int32_t first_largest(const T* key, int32_t n, bool simd) {
+#ifdef OCCBENCH_X86
+    if (simd)
+        return first_largest_avx2(key, n);
+#endif
+    (void)simd;
+    return first_largest_scalar(key, n);
+}
+
+// The first position in [a, b) whose value is v (there is one).
+template <class T>
+int32_t first_equal_scalar(const T* values, int32_t a, T v) {
+    while (values[a] != v)
+        ++a;
+    return a;
+}
+
+#ifdef OCCBENCH_X86
+template <class T>
+__attribute__((target("avx2"))) int32_t first_equal_avx2(const T* values, int32_t a, int32_t b, T v) {
+    using A = Avx2<T>;
+    constexpr int L = A::kLanes;
+    const typename A::V want = A::set1(v);
+    for (; a + L <= b; a += L) {
+        const int hits = A::mask_of(A::equal(A::load(values + a), want));
+        if (hits)
+            return a + __builtin_ctz(hits);
+    }
+    return first_equal_scalar(values, a, v);
+}
+#endif
+
+template <class T>
+int32_t first_equal(const T* values, int32_t a, int32_t b, T v, bool simd) {
+#ifdef OCCBENCH_X86
+    if (simd)
+        return first_equal_avx2(values, a, b, v);
+#endif
+    (void)simd;
+    (void)b;
+    return first_equal_scalar(values, a, v);
+}
+
+// Lowers dist[a..b) by the squared distances to (px, py, pz) and returns the largest.
+template <class T>
+T lower_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, T px, T py, T pz) {
+    T top = -std::numeric_limits<T>::infinity();
+    for (int32_t j = a; j < b; ++j) {
+        const T dx = x[j] - px, dy = y[j] - py, dz = z[j] - pz;
+        const T d = (dx * dx + dy * dy) + dz * dz;
+        const T m = d < dist[j] ? d : dist[j];
+        dist[j] = m;
+        top = m > top ? m : top;
+    }
+    return top;
+}
+
+#ifdef OCCBENCH_X86
+// lower_scalar by lanes; the last, partial vector is loaded and stored under a mask.
+template <class T>
+__attribute__((target("avx2"))) T lower_avx2(T* dist, const T* x, const T* y, const T* z, int32_t a,
+                                             int32_t b, T px, T py, T pz) {
+    using A = Avx2<T>;
+    constexpr int L = A::kLanes;
+    const typename A::V vx = A::set1(px), vy = A::set1(py), vz = A::set1(pz);
+    typename A::V top = A::set1(-std::numeric_limits<T>::infinity());
+    int32_t j = a;
+    for (; j + L <= b; j += L) {
+        const typename A::V dx = A::sub(A::load(x + j), vx);
+        const typename A::V dy = A::sub(A::load(y + j), vy);
+        const typename A::V dz = A::sub(A::load(z + j), vz);
+        const typename A::V d = A::add(A::add(A::mul(dx, dx), A::mul(dy, dy)), A::mul(dz, dz));
+        const typename A::V m = A::min(d, A::load(dist + j));
+        A::store(dist + j, m);
+        top = A::max(top, m);
+    }
+    if (j < b) {
+        const __m256i mask = A::first(b - j);
+        const typename A::V dx = A::sub(A::load_first(x + j, mask), vx);
+        const typename A::V dy = A::sub(A::load_first(y + j, mask), vy);
+        const typename A::V dz = A::sub(A::load_first(z + j, mask), vz);
+        const typename A::V d = A::add(A::add(A::mul(dx, dx), A::mul(dy, dy)), A::mul(dz, dz));
+        const typename A::V m = A::min(d, A::load_first(dist + j, mask));
+        A::store_first(dist + j, mask, m);
+        top = A::max(top, A::select(mask, m, A::set1(-std::numeric_limits<T>::infinity())));
+    }
+    return A::largest(top);
+}
+#endif
+
+template <class T>
+T lower(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, T px, T py, T pz, bool simd) {
+#ifdef OCCBENCH_X86
+    if (simd && b - a >= 4)
+        return lower_avx2(dist, x, y, z, a, b, px, py, pz);
+#endif
+    (void)simd;
+    return lower_scalar(dist, x, y, z, a, b, px, py, pz);
+}
+
+// Lowers dist[a..b) by the squared distances to the points (px, py, pz)[0..count), count a
+// multiple of the lane width (padded with points at the largest coordinate, whose squared
+// distance is inf). Returns the largest distance.
+template <class T>
+T lower_by_all_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, const T* px,
+                      const T* py, const T* pz, int32_t count) {
+    T top = -std::numeric_limits<T>::infinity();
+    for (int32_t j = a; j < b; ++j) {
+        T d = dist[j];
+        for (int32_t q = 0; q < count; ++q) {
+            const T dx = x[j] - px[q], dy = y[j] - py[q], dz = z[j] - pz[q];
+            const T e = (dx * dx + dy * dy) + dz * dz;
+            d = e < d ? e : d;
+        }
+        dist[j] = d;
+        top = d > top ? d : top;
+    }
+    return top;
+}
+
+#ifdef OCCBENCH_X86
+template <class T>
+__attribute__((target("avx2"))) T lower_by_all_avx2(T* dist, const T* x, const T* y, const T* z, int32_t a,
+                                                    int32_t b, const T* px, const T* py, const T* pz,
+                                                    int32_t count) {
+    using A = Avx2<T>;
+    constexpr int L = A::kLanes;
+    T top = -std::numeric_limits<T>::infinity();
+    for (int32_t j = a; j < b; ++j) {
+        const typename A::V cx = A::set1(x[j]), cy = A::set1(y[j]), cz = A::set1(z[j]);
+        typename A::V d = A::set1(dist[j]);
+        for (int32_t q = 0; q < count; q += L) {
+            const typename A::V dx = A::sub(cx, A::load(px + q));
+            const typename A::V dy = A::sub(cy, A::load(py + q));
+            const typename A::V dz = A::sub(cz, A::load(pz + q));
+            d = A::min(d, A::add(A::add(A::mul(dx, dx), A::mul(dy, dy)), A::mul(dz, dz)));
+        }
+        // the smallest lane: the largest of the negated lanes
+        const T nearest = -A::largest(A::sub(A::zero(), d));
+        dist[j] = nearest;
+        top = nearest > top ? nearest : top;
+    }
+    return top;
+}
+#endif
+
+template <class T>
+T lower_by_all(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, const T* px, const T* py,
+               const T* pz, int32_t count, bool simd) {
+#ifdef OCCBENCH_X86
+    if (simd)
+        return lower_by_all_avx2(dist, x, y, z, a, b, px, py, pz, count);
+#endif
+    (void)simd;
+    return lower_by_all_scalar(dist, x, y, z, a, b, px, py, pz, count);
+}
+
+// Appends to (nx, ny, nz) the points (px, py, pz)[from..to) whose squared distance to the box
+// (lo xyz, hi xyz) is below `bound`.
+template <class T>
+void gather_near_scalar(const T* box, const T* px, const T* py, const T* pz, int32_t from, int32_t to,
+                        T bound, std::vector<T>& nx, std::vector<T>& ny, std::vector<T>& nz) {
+    for (int32_t j = from; j < to; ++j) {
+        const T gx = std::max({box[0] - px[j], px[j] - box[3], T(0)});
+        const T gy = std::max({box[1] - py[j], py[j] - box[4], T(0)});
+        const T gz = std::max({box[2] - pz[j], pz[j] - box[5], T(0)});
+        if ((gx * gx + gy * gy) + gz * gz < bound) {
+            nx.push_back(px[j]);
+            ny.push_back(py[j]);
+            nz.push_back(pz[j]);
+        }
+    }
+}
+
+#ifdef OCCBENCH_X86
+template <class T>
+__attribute__((target("avx2"))) void gather_near_avx2(const T* box, const T* px, const T* py, const T* pz,
+                                                      int32_t from, int32_t to, T bound, std::vector<T>& nx,
+                                                      std::vector<T>& ny, std::vector<T>& nz) {
+    using A = Avx2<T>;
+    constexpr int L = A::kLanes;
+    const typename A::V zero = A::zero(), limit = A::set1(bound);
+    const typename A::V lo[3] = {A::set1(box[0]), A::set1(box[1]), A::set1(box[2])};
+    const typename A::V hi[3] = {A::set1(box[3]), A::set1(box[4]), A::set1(box[5])};
+    int32_t j = from;
+    for (; j + L <= to; j += L) {
+        const typename A::V p[3] = {A::load(px + j), A::load(py + j), A::load(pz + j)};
+        typename A::V gap[3];
+        for (int a = 0; a < 3; ++a)
+            gap[a] = A::max(A::max(A::sub(lo[a], p[a]), A::sub(p[a], hi[a])), zero);
+        const typename A::V d2 =
+            A::add(A::add(A::mul(gap[0], gap[0]), A::mul(gap[1], gap[1])), A::mul(gap[2], gap[2]));
+        for (int hits = A::mask_of(A::less(d2, limit)); hits; hits &= hits - 1) {
+            const int l = __builtin_ctz(hits);
+            nx.push_back(px[j + l]);
+            ny.push_back(py[j + l]);
+            nz.push_back(pz[j + l]);
+        }
+    }
+    gather_near_scalar(box, px, py, pz, j, to, bound, nx, ny, nz);
+}
+#endif
+
+template <class T>
+void gather_near(const T* box, const T* px, const T* py, const T* pz, int32_t from, int32_t to, T bound,
+                 std::vector<T>& nx, std::vector<T>& ny, std::vector<T>& nz, bool simd) {
+#ifdef OCCBENCH_X86
+    if (simd && to - from >= Avx2<T>::kLanes)
+        return gather_near_avx2(box, px, py, pz, from, to, bound, nx, ny, nz);
+#endif
+    (void)simd;
+    gather_near_scalar(box, px, py, pz, from, to, bound, nx, ny, nz);
+}
+
+// The bounding box (lo xyz, hi xyz) of the points [from, to); lo > hi when there are none.
+template <class T>
+void bounding_box(const T* x, const T* y, const T* z, int32_t from, int32_t to, T out[6]) {
+    const T* axes[3] = {x, y, z};
+    for (int a = 0; a < 3; ++a) {
+        T lo = std::numeric_limits<T>::infinity(), hi = -lo;
+        T range[2];
+        if (to > from && range_of(axes[a] + from, to - from, range[0], range[1])) {
+            lo = range[0];
+            hi = range[1];
+        }
+        out[a] = lo;
+        out[3 + a] = hi;
+    }
+}
+
+}  // namespace occbench
