@@ -154,8 +154,9 @@ def _grid_shifts(batch: _clouds.Batch, seed: Any) -> list[tuple[float, float, fl
 
 
 # The share of k that cell sampling provides by default; farthest point steps add the rest.
-# 0.9 keeps Chamfer and coverage within a few percent of exact IFPS on LiDAR-like scans
-# (occbench bench sampling measures it); 1.0 is closest to the paper's procedure.
+# 0.75 keeps coverage within 10% and Chamfer within 5% of exact IFPS on LiDAR-like scans and
+# box surfaces at every size (occbench bench sampling measures it; 0.9 let the Chamfer of a
+# ring-structured scan drift to 1.06); 1.0 is closest to the paper's procedure.
 DEFAULT_FILL = 0.75
 
 
@@ -198,12 +199,13 @@ def cell_ifps(
     representative: "centroid" (default: the point nearest the mean of its cell, which keeps
         to the surface) or "centre" (the paper's rule: the point nearest the cell's centre).
 
-    How it works (native/cell_ifps.hpp has the details): a few counting passes choose the
-    cell size whose occupied-cell count lands in [fill*k - k/16, fill*k] by a power-law secant
-    search; cell sampling at that size gives one point per cell; the missing points are then
-    added by exact farthest point steps from the remainder, each the point farthest from all
-    chosen so far, evaluated lazily cell by cell. The count never overshoots k, so the removal
-    correction of the paper never has to run.
+    How it works (native/cell_ifps.hpp and native/farthest_steps.hpp have the details): a few
+    counting passes (on a subsample of a large cloud) choose the cell size whose occupied-cell
+    count lands in [fill*k - k/8, fill*k] by a power-law secant search; cell sampling at that
+    size gives one point per cell; the missing points are then added by exact farthest point
+    steps from the remainder, each the point farthest from all chosen so far. Only points far
+    enough from their own cell's representative to be picked are compared, bucket by bucket.
+    The count never overshoots k, so the removal correction of the paper never has to run.
     """
     batch, indices, _ = _cell_ifps_native(points, k, seed, threads, fill, representative)
     return _clouds.shape_result(batch, indices)
