@@ -20,11 +20,18 @@ def _at_most(points: np.ndarray, count: int) -> np.ndarray:
     return points[ifps(points, count)] if len(points) > count else points
 
 
+def farther_than(points: np.ndarray, reference: np.ndarray, gap: float) -> np.ndarray:
+    """(m,) bool: whether each of points (m, 3) lies farther than gap from every point of
+    reference (r, 3). The tree search stops at gap: a mirror image lies mostly far from the
+    scan, and a search for its exact nearest distances took 50 ms for 10,000 points."""
+    distance, _ = cKDTree(reference).query(points, distance_upper_bound=float(np.nextafter(gap, np.inf)))
+    return distance > gap
+
+
 def new_points(candidates: np.ndarray, partial: np.ndarray) -> np.ndarray:
     """The candidates not already covered by the partial (farther than 1.5% of its diagonal)."""
     gap = 0.015 * float(np.linalg.norm(np.ptp(partial, axis=0)))
-    distance, _ = cKDTree(partial).query(candidates)
-    new = candidates[distance > gap]
+    new = candidates[farther_than(candidates, partial, gap)]
     return new if len(new) else candidates
 
 

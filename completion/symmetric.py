@@ -24,9 +24,8 @@ Frames: everything in the partial's frame, metres, vehicle axes (x forward, y le
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
-from completion.baselines import mirror_plane, new_points
+from completion.baselines import farther_than, mirror_plane, new_points
 from completion.consistency import ScanContext, checker, on_ground
 from completion.sampling import ifps
 
@@ -54,11 +53,11 @@ def fuse(
         mirrored = mirrored[check(mirrored)]
     if len(mirrored) and len(predicted):
         gap = radius * float(np.linalg.norm(np.ptp(partial, axis=0)))
-        distance, _ = cKDTree(mirrored).query(predicted)
-        seen, _ = cKDTree(partial).query(predicted)
+        unmirrored = farther_than(predicted, mirrored, gap)
+        unseen = farther_than(predicted, partial, gap)
         both = np.concatenate([partial[:, 1], mirrored[:, 1]])
         inside = (predicted[:, 1] >= both.min() - gap) & (predicted[:, 1] <= both.max() + gap)
-        predicted = predicted[(distance > gap) & (seen > gap) & inside]
+        predicted = predicted[unmirrored & unseen & inside]
     fused = np.concatenate([mirrored, predicted])
     if len(fused) == 0:  # the scan contradicts every candidate: nothing better is known
         fused = original
