@@ -190,6 +190,69 @@ class Report:
     batch: BatchThroughput | None = None
 
 
+def _check_arguments(sizes, shapes, methods, repeats, batch_vehicles, table) -> list[str]:
+    """The methods to run; ValueError naming whatever cannot work."""
+    if repeats < 1:
+        raise ValueError(f"repeats must be at least 1, got {repeats}")
+    if batch_vehicles < 0 or batch_vehicles == 1:
+        raise ValueError(f"batch_vehicles must be 0 (no batch) or at least 2, got {batch_vehicles}")
+    unknown_shapes = set(shapes) - set(SHAPES)
+    if unknown_shapes:
+        raise ValueError(f"unknown shape(s) {sorted(unknown_shapes)}; choose from {sorted(SHAPES)}")
+    for n in sizes:
+        if n < STAGES[0]:
+            raise ValueError(f"every size must be at least {STAGES[0]} points, got {n}")
+    chosen = list(table) if methods is None else list(methods)
+    missing = [m for m in chosen if m not in table]
+    if missing:
+        raise ValueError(f"method(s) {missing} are not available here; available: {sorted(table)}")
+    if "cell_ifps" not in chosen or "ifps" not in chosen:
+        raise ValueError("the benchmark needs 'cell_ifps' (the ratios' base) and 'ifps' (the quality base)")
+    return chosen
+
+
+def _time_alternately(
+    runners: dict[str, Callable[[], Stages]], warmup: int, repeats: int
+) -> tuple[dict[str, list[float]], dict[str, Stages]]:
+    """Each method's timed runs (ms) and last output, the methods taking turns."""
+    times: dict[str, list[float]] = {m: [] for m in runners}
+    outputs: dict[str, Stages] = {}
+    for run in range(warmup + repeats):
+        for m, runner in runners.items():
+            if not times[m] or times[m][-1] < WARM_BELOW_MS:
+                runner()  # untimed: its own data in cache, not the last method's
+            start = time.perf_counter()
+            outputs[m] = runner()
+            elapsed = time.perf_counter() - start
+            if run >= warmup:
+                times[m].append(elapsed * 1e3)
+    return times, outputs
+
+
+def _rows(shape: str, points: np.ndarray, times: dict, outputs: dict, repeats: int) -> list[Row]:
+    """One row per method: its median time and its outputs' quality as ratios to exact IFPS."""
+    exact = [quality(points, s) for s in outputs["ifps"]]
+    base_ms = statistics.median(times["cell_ifps"])
+    rows = []
+    for m, out in outputs.items():
+        q = [quality(points, s) for s in out]
+        median = statistics.median(times[m])
+        rows.append(
+            Row(
+                shape=shape,
+                n=len(points),
+                method=m,
+                median_ms=median,
+                runs=repeats,
+                counts=(len(out[0]), len(out[1])),
+                coverage_ratio=tuple(a.coverage / b.coverage for a, b in zip(q, exact, strict=True)),
+                chamfer_ratio=tuple(a.chamfer / b.chamfer for a, b in zip(q, exact, strict=True)),
+                speedup_of_cell_ifps=median / base_ms,
+            )
+        )
+    return rows
+
+
 def run_sampling_benchmark(
     *,
     sizes: Sequence[int] = SIZES,
@@ -204,64 +267,17 @@ def run_sampling_benchmark(
     """Times every method on every (shape, n) and scores its output; see the module docstring.
     With batch_vehicles, also times a frame of that many 10048-point vehicles through the
     batch call on 1 and 2 threads (run_batch_benchmark)."""
-    if repeats < 1:
-        raise ValueError(f"repeats must be at least 1, got {repeats}")
-    if batch_vehicles < 0 or batch_vehicles == 1:
-        raise ValueError(f"batch_vehicles must be 0 (no batch) or at least 2, got {batch_vehicles}")
-    unknown_shapes = set(shapes) - set(SHAPES)
-    if unknown_shapes:
-        raise ValueError(f"unknown shape(s) {sorted(unknown_shapes)}; choose from {sorted(SHAPES)}")
-    for n in sizes:
-        if n < STAGES[0]:
-            raise ValueError(f"every size must be at least {STAGES[0]} points, got {n}")
     table = available_methods()
-    chosen = list(table) if methods is None else list(methods)
-    missing = [m for m in chosen if m not in table]
-    if missing:
-        raise ValueError(f"method(s) {missing} are not available here; available: {sorted(table)}")
-    if "cell_ifps" not in chosen or "ifps" not in chosen:
-        raise ValueError("the benchmark needs 'cell_ifps' (the ratios' base) and 'ifps' (the quality base)")
-
+    chosen = _check_arguments(sizes, shapes, methods, repeats, batch_vehicles, table)
+    rows: list[Row] = []
     with one_core() as pinned:
-        rows: list[Row] = []
         for shape in shapes:
             for n in sizes:
                 points = SHAPES[shape](n, seed=seed)
                 if progress:
                     progress(f"{shape} n={n}")
-                runners = {m: table[m](points) for m in chosen}
-                times: dict[str, list[float]] = {m: [] for m in chosen}
-                outputs: dict[str, Stages] = {}
-                for run in range(warmup + repeats):
-                    for m in chosen:
-                        if not times[m] or times[m][-1] < WARM_BELOW_MS:
-                            runners[m]()  # untimed: its own data in cache, not the last method's
-                        start = time.perf_counter()
-                        out = runners[m]()
-                        elapsed = time.perf_counter() - start
-                        if run >= warmup:
-                            times[m].append(elapsed * 1e3)
-                        outputs[m] = out
-                exact = [quality(points, s) for s in outputs["ifps"]]
-                base_ms = statistics.median(times["cell_ifps"])
-                for m in chosen:
-                    q = [quality(points, s) for s in outputs[m]]
-                    median = statistics.median(times[m])
-                    rows.append(
-                        Row(
-                            shape=shape,
-                            n=n,
-                            method=m,
-                            median_ms=median,
-                            runs=repeats,
-                            counts=(len(outputs[m][0]), len(outputs[m][1])),
-                            coverage_ratio=tuple(
-                                a.coverage / b.coverage for a, b in zip(q, exact, strict=True)
-                            ),
-                            chamfer_ratio=tuple(a.chamfer / b.chamfer for a, b in zip(q, exact, strict=True)),
-                            speedup_of_cell_ifps=median / base_ms,
-                        )
-                    )
+                times, outputs = _time_alternately({m: table[m](points) for m in chosen}, warmup, repeats)
+                rows += _rows(shape, points, times, outputs, repeats)
     environment = {
         "cores": pinned,
         "fps_kernel": fps_kernel(),
