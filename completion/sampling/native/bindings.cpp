@@ -16,7 +16,6 @@
 #include <exception>
 #include <stdexcept>
 #include <string>
-#include <thread>
 #include <tuple>
 #include <vector>
 
