@@ -95,15 +95,6 @@ def ifps(
     return _clouds.shape_result(batch, results)
 
 
-_REPRESENTATIVES = ("centre", "centroid")
-
-
-def _check_representative(representative: Any) -> str:
-    if representative not in _REPRESENTATIVES:
-        raise ValueError(f"representative must be 'centre' or 'centroid', got {representative!r}")
-    return representative
-
-
 def cell_sample(
     points: Any, cell_size: float, *, representative: str = "centre", threads: int | None = None
 ) -> np.ndarray | list[np.ndarray]:
@@ -118,12 +109,9 @@ def cell_sample(
     """
     batch = _clouds.as_batch(points)
     cell_size = _clouds.check_number(cell_size, "cell_size")
-    if not np.isfinite(cell_size) or cell_size <= 0:
-        raise ValueError(f"cell_size must be a finite positive number, got {cell_size}")
     native = getattr(_native, f"cell_sample_{batch.dtype_suffix}")
-    results = native(
-        batch.clouds, cell_size, _check_representative(representative), _clouds.thread_count(threads, batch)
-    )
+    # the native core checks the values (a finite positive size, a known representative)
+    results = native(batch.clouds, cell_size, str(representative), _clouds.thread_count(threads, batch))
     return results[0] if batch.form == "single" else results
 
 
@@ -165,14 +153,13 @@ def _cell_ifps_native(points: Any, k: int, seed: Any, threads: int | None, fill:
     k = _clouds.check_count(k)
     _clouds.check_k_fits(batch, k)
     fill = _clouds.check_number(fill, "fill")
-    if not 0.0 < fill <= 1.0:
-        raise ValueError(f"fill must lie in (0, 1], got {fill}")
     native = getattr(_native, f"cell_ifps_{batch.dtype_suffix}")
+    # the native core checks the values (fill in (0, 1], a known representative, the shifts)
     indices, infos = native(
         batch.clouds,
         k,
         fill,
-        _check_representative(representative),
+        str(representative),
         _grid_shifts(batch, seed),
         _clouds.thread_count(threads, batch),
     )
