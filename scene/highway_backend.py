@@ -81,6 +81,43 @@ def _place(world, vehicles: Sequence[VehicleSpec], ego_id: str, idm_class) -> tu
     return ego, names, meshes
 
 
+def _own_traffic(world, ego: str, seed: int, idm) -> tuple[object, dict[int, str], dict[int, str]]:
+    """The env's own traffic with an IDM-driven ego: the ego vehicle, and each vehicle's id
+    ("ego", "car_1", ... in the env's order) and mesh, by Python id."""
+    ego_vehicle = idm.create_from(world.vehicle)
+    world.road.vehicles[world.road.vehicles.index(world.vehicle)] = ego_vehicle
+    world.vehicle = ego_vehicle
+    names = {id(v): (ego if v is ego_vehicle else f"car_{i}") for i, v in enumerate(world.road.vehicles)}
+    rng = np.random.default_rng([seed, 1])  # the meshes, apart from the env's own randomness
+    meshes = {id(v): _mesh_for(v, rng) for v in world.road.vehicles}
+    return ego_vehicle, names, meshes
+
+
+def _road(length: float, width: float, speed_limit: float) -> Road:
+    """The env's straight two-way road in our frame (lanes east_0 and west_0)."""
+    params = RoadParams(length=length, lanes_per_direction=1, lane_width=width, speed_limit=speed_limit)
+    return Road(
+        params,
+        (
+            Lane("east_0", ((0.0, -_Y_SHIFT), (length, -_Y_SHIFT)), width),
+            Lane("west_0", ((length, _Y_SHIFT), (0.0, _Y_SHIFT)), width),
+        ),
+    )
+
+
+def _provenance(frequency: float, extra: dict[str, str] | None) -> dict[str, str]:
+    try:
+        env_version = version("highway-env")
+    except PackageNotFoundError:
+        env_version = "unknown"
+    return {
+        "env": "two-way-v0",
+        "highway_env_version": env_version,
+        "step": repr(1 / frequency),
+        **(extra or {}),
+    }
+
+
 def run_highway(
     *,
     seed: int,
@@ -107,14 +144,7 @@ def run_highway(
         env.reset(seed=seed)
         world = env.unwrapped
         if vehicles is None:
-            ego_vehicle = IDMVehicle.create_from(world.vehicle)
-            world.road.vehicles[world.road.vehicles.index(world.vehicle)] = ego_vehicle
-            world.vehicle = ego_vehicle
-            names = {
-                id(v): (ego if v is ego_vehicle else f"car_{i}") for i, v in enumerate(world.road.vehicles)
-            }
-            rng = np.random.default_rng([seed, 1])  # the meshes, apart from the env's own randomness
-            meshes = {id(v): _mesh_for(v, rng) for v in world.road.vehicles}
+            ego_vehicle, names, meshes = _own_traffic(world, ego, seed, IDMVehicle)
         else:
             if ego not in [v.id for v in vehicles]:
                 raise ValueError(f"the ego {ego!r} is not among the vehicles {[v.id for v in vehicles]}")
@@ -139,24 +169,10 @@ def run_highway(
             world.road.step(1 / frequency)
     finally:
         env.close()
-    params = RoadParams(
-        length=length, lanes_per_direction=1, lane_width=width, speed_limit=float(lane.speed_limit)
+    return Scenario(
+        _road(length, width, float(lane.speed_limit)),
+        tuple(frames),
+        seed=seed,
+        backend="highway",
+        provenance=_provenance(frequency, provenance),
     )
-    road = Road(
-        params,
-        (
-            Lane("east_0", ((0.0, -_Y_SHIFT), (length, -_Y_SHIFT)), width),
-            Lane("west_0", ((length, _Y_SHIFT), (0.0, _Y_SHIFT)), width),
-        ),
-    )
-    try:
-        env_version = version("highway-env")
-    except PackageNotFoundError:
-        env_version = "unknown"
-    info = {
-        "env": "two-way-v0",
-        "highway_env_version": env_version,
-        "step": repr(1 / frequency),
-        **(provenance or {}),
-    }
-    return Scenario(road, tuple(frames), seed=seed, backend="highway", provenance=info)

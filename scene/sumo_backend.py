@@ -130,6 +130,73 @@ def _check(
                 raise ValueError(f"vehicle {v.id!r}: {name} must be positive, got {getattr(v, name)}")
 
 
+def _start(libsumo, net: Path, step: float, seed: int) -> None:
+    libsumo.start(
+        [
+            "sumo",
+            "-n",
+            str(net),
+            "--step-length",
+            repr(float(step)),
+            "--seed",
+            str(int(seed)),
+            "--no-step-log",
+            "true",
+            "--no-warnings",
+            "true",
+            "--collision.action",
+            "warn",
+        ]
+    )
+
+
+def _insert(libsumo, vehicles: Sequence[VehicleSpec]) -> None:
+    """Adds each vehicle with its own type (its size and top speed) at its lane position."""
+    for direction in ("east", "west"):
+        libsumo.route.add(f"route_{direction}", [direction])
+    # leaders first: SUMO checks a new vehicle's gap to the ones already inserted
+    for v in sorted(vehicles, key=lambda v: (v.lane, -v.position)):
+        libsumo.vehicletype.copy("DEFAULT_VEHTYPE", f"type_{v.id}")
+        libsumo.vehicletype.setLength(f"type_{v.id}", v.length)
+        libsumo.vehicletype.setWidth(f"type_{v.id}", v.width)
+        libsumo.vehicletype.setHeight(f"type_{v.id}", v.height)
+        if v.max_speed is not None:
+            libsumo.vehicletype.setMaxSpeed(f"type_{v.id}", v.max_speed)
+        edge, index = v.lane.split("_")
+        libsumo.vehicle.add(
+            v.id,
+            f"route_{edge}",
+            typeID=f"type_{v.id}",
+            depart="now",
+            departLane=index,
+            departPos=repr(v.position + v.length / 2),
+            departSpeed=repr(float(v.speed)),
+        )
+
+
+def _frame(libsumo, present: set[str], specs: dict[str, VehicleSpec], ego: str, time: float) -> Frame:
+    """The vehicles SUMO has now, as actors posed at their footprint centres."""
+    actors = {}
+    for vid in sorted(present):
+        spec = specs[vid]
+        fx, fy = libsumo.vehicle.getPosition(vid)
+        x, y, yaw = centre_pose(fx, fy, libsumo.vehicle.getAngle(vid), spec.length)
+        actors[vid] = Actor(
+            id=vid,
+            kind="ego" if vid == ego else spec.kind,
+            x=x,
+            y=y,
+            yaw=yaw,
+            length=spec.length,
+            width=spec.width,
+            height=spec.height,
+            speed=libsumo.vehicle.getSpeed(vid),
+            mesh_id=spec.mesh_id,
+        )
+    others = tuple(a for vid, a in actors.items() if vid != ego)
+    return Frame(time=time, ego=actors[ego], others=others)
+
+
 def run_sumo(
     params: RoadParams,
     vehicles: Sequence[VehicleSpec],
@@ -153,47 +220,10 @@ def run_sumo(
     specs = {v.id: v for v in vehicles}
     frames: list[Frame] = []
     with tempfile.TemporaryDirectory(prefix="occbench-sumo-") as tmp:
-        net = build_network(params, Path(tmp))
-        libsumo.start(
-            [
-                "sumo",
-                "-n",
-                str(net),
-                "--step-length",
-                repr(float(step)),
-                "--seed",
-                str(int(seed)),
-                "--no-step-log",
-                "true",
-                "--no-warnings",
-                "true",
-                "--collision.action",
-                "warn",
-            ]
-        )
+        _start(libsumo, build_network(params, Path(tmp)), step, seed)
         try:
-            for direction in ("east", "west"):
-                libsumo.route.add(f"route_{direction}", [direction])
-            # leaders first: SUMO checks a new vehicle's gap to the ones already inserted
-            for v in sorted(vehicles, key=lambda v: (v.lane, -v.position)):
-                libsumo.vehicletype.copy("DEFAULT_VEHTYPE", f"type_{v.id}")
-                libsumo.vehicletype.setLength(f"type_{v.id}", v.length)
-                libsumo.vehicletype.setWidth(f"type_{v.id}", v.width)
-                libsumo.vehicletype.setHeight(f"type_{v.id}", v.height)
-                if v.max_speed is not None:
-                    libsumo.vehicletype.setMaxSpeed(f"type_{v.id}", v.max_speed)
-                edge, index = v.lane.split("_")
-                libsumo.vehicle.add(
-                    v.id,
-                    f"route_{edge}",
-                    typeID=f"type_{v.id}",
-                    depart="now",
-                    departLane=index,
-                    departPos=repr(v.position + v.length / 2),
-                    departSpeed=repr(float(v.speed)),
-                )
-            steps = math.floor(duration / step + 1e-9)
-            for i in range(steps + 1):
+            _insert(libsumo, vehicles)
+            for i in range(math.floor(duration / step + 1e-9) + 1):
                 libsumo.simulationStep()
                 present = set(libsumo.vehicle.getIDList())
                 if i == 0 and present != set(specs):
@@ -203,25 +233,7 @@ def run_sumo(
                     )
                 if ego not in present:
                     break
-                actors = {}
-                for vid in sorted(present):
-                    spec = specs[vid]
-                    fx, fy = libsumo.vehicle.getPosition(vid)
-                    x, y, yaw = centre_pose(fx, fy, libsumo.vehicle.getAngle(vid), spec.length)
-                    actors[vid] = Actor(
-                        id=vid,
-                        kind="ego" if vid == ego else spec.kind,
-                        x=x,
-                        y=y,
-                        yaw=yaw,
-                        length=spec.length,
-                        width=spec.width,
-                        height=spec.height,
-                        speed=libsumo.vehicle.getSpeed(vid),
-                        mesh_id=spec.mesh_id,
-                    )
-                others = tuple(a for vid, a in actors.items() if vid != ego)
-                frames.append(Frame(time=round(i * step, 9), ego=actors[ego], others=others))
+                frames.append(_frame(libsumo, present, specs, ego, round(i * step, 9)))
         finally:
             libsumo.close()
     info = {"sumo_version": _sumo_version(), "step": repr(float(step)), **(provenance or {})}
