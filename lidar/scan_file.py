@@ -25,6 +25,40 @@ from scene.model import Scenario
 from storage.atomic import written_whole
 
 
+def _scan_arrays(s) -> dict[str, np.ndarray]:
+    return {
+        "scan/points_world": s.points_world,
+        "scan/points_sensor": s.points_sensor,
+        "scan/label": s.label.astype(str),
+        "scan/ring": s.ring,
+        "scan/range": s.range,
+        "scan/origin": s.origin,
+    }
+
+
+def _target_arrays(vid: str, t) -> dict[str, np.ndarray]:
+    return {
+        f"{vid}/partial": t.partial,
+        f"{vid}/complete": t.complete,
+        f"{vid}/visible": t.visible,
+        f"{vid}/missing": t.missing,
+        f"{vid}/occlusion": np.float64(t.occlusion),
+        f"{vid}/sensor": t.sensor,
+        f"{vid}/context": t.context,
+    }
+
+
+def _check_frame(scenario: Scenario, frame_index: int, targets: Sequence[str] | None) -> None:
+    if not -len(scenario.frames) <= frame_index < len(scenario.frames):
+        raise ValueError(
+            f"frame {frame_index} is out of range: the scenario has {len(scenario.frames)} frames"
+        )
+    known = [a.id for a in scenario.frames[frame_index].others]
+    unknown = sorted(set(targets or ()) - set(known))
+    if unknown:
+        raise ValueError(f"no car {unknown} in frame {frame_index}; its cars are {known}")
+
+
 def scan_frame(
     scenario: Scenario,
     frame_index: int,
@@ -41,30 +75,12 @@ def scan_frame(
     (or only `targets`, by id); a car farther than `max_distance` metres from the ego, or one
     the sensor cannot hit `density` times, is skipped with its reason, unless it was asked for
     by name: then, or when no car is left, ValueError says why."""
-    if not -len(scenario.frames) <= frame_index < len(scenario.frames):
-        raise ValueError(
-            f"frame {frame_index} is out of range: the scenario has {len(scenario.frames)} frames"
-        )
+    _check_frame(scenario, frame_index, targets)
     spec = preset(sensor_name)
     frame = scenario.frames[frame_index]
-    known = [a.id for a in frame.others]
-    unknown = sorted(set(targets or ()) - set(known))
-    if unknown:
-        raise ValueError(f"no car {unknown} in frame {frame_index}; its cars are {known}")
-    arrays: dict[str, np.ndarray] = {}
     scanned, skipped, reasons = [], [], []
     with open_world(caster) as world:
-        s = scan(world, frame, spec, seed=seed)
-        arrays.update(
-            {
-                "scan/points_world": s.points_world,
-                "scan/points_sensor": s.points_sensor,
-                "scan/label": s.label.astype(str),
-                "scan/ring": s.ring,
-                "scan/range": s.range,
-                "scan/origin": s.origin,
-            }
-        )
+        arrays = _scan_arrays(scan(world, frame, spec, seed=seed))
         for i, actor in enumerate(frame.others):
             vid = actor.id
             if targets is not None and vid not in targets:
@@ -83,17 +99,7 @@ def scan_frame(
                 reasons.append(f"{distance:.0f} m away: {error}")
                 continue
             scanned.append(vid)
-            arrays.update(
-                {
-                    f"{vid}/partial": t.partial,
-                    f"{vid}/complete": t.complete,
-                    f"{vid}/visible": t.visible,
-                    f"{vid}/missing": t.missing,
-                    f"{vid}/occlusion": np.float64(t.occlusion),
-                    f"{vid}/sensor": t.sensor,
-                    f"{vid}/context": t.context,
-                }
-            )
+            arrays.update(_target_arrays(vid, t))
     if not scanned:
         why = (
             "; ".join(f"{v}: {r}" for v, r in zip(skipped, reasons, strict=True))
