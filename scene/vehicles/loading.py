@@ -100,20 +100,9 @@ def _surface_weights(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarra
     )
 
 
-def load_vehicle_mesh(
-    path: str | Path,
-    *,
-    up: str | None = None,
-    forward: str | None = None,
-    unit: float | str = "auto",
-    length: float | None = None,
-) -> VehicleMesh:
-    """Loads `path` into the vehicle frame (see the module docstring for detection)."""
-    path = Path(path)
-    vertices, faces = _read(path)
-    centres, areas = _surface_weights(vertices, faces)
-    if not areas.sum() > 0:
-        raise ValueError(f"{path}: every face of the mesh has zero area")
+def _up_and_forward(path, vertices, centres, areas, up, forward) -> tuple[int, float, int, float]:
+    """The axes (index, sign) pointing up and forward: as declared, else detected (module
+    docstring)."""
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     ext = hi - lo
     if forward is not None:
@@ -146,28 +135,49 @@ def load_vehicle_mesh(
         high_front = np.average(heights[front], weights=areas[front]) if front.any() else 0.0
         high_back = np.average(heights[~front], weights=areas[~front]) if (~front).any() else 0.0
         f_sign = 1.0 if high_front <= high_back else -1.0
+    return u_axis, u_sign, f_axis, f_sign
+
+
+def _scale(path, length_in_units: float, unit: float | str, length: float | None) -> float:
+    """Metres per unit of the file: declared, else from the vehicle's length, else 1 for a
+    car-sized mesh."""
+    if unit != "auto":
+        scale = float(unit)
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"{path}: unit must be a positive number of metres per unit, got {unit!r}")
+        return scale
+    if length is not None:
+        return float(length) / length_in_units
+    if SIZE_LIMITS["length"][0] <= length_in_units <= SIZE_LIMITS["length"][1]:
+        return 1.0
+    raise ValueError(
+        f"{path}: the mesh is {length_in_units:.3g} units long: declare its unit (metres per unit) "
+        "or the vehicle's length"
+    )
+
+
+def load_vehicle_mesh(
+    path: str | Path,
+    *,
+    up: str | None = None,
+    forward: str | None = None,
+    unit: float | str = "auto",
+    length: float | None = None,
+) -> VehicleMesh:
+    """Loads `path` into the vehicle frame (see the module docstring for detection)."""
+    path = Path(path)
+    vertices, faces = _read(path)
+    centres, areas = _surface_weights(vertices, faces)
+    if not areas.sum() > 0:
+        raise ValueError(f"{path}: every face of the mesh has zero area")
+    u_axis, u_sign, f_axis, f_sign = _up_and_forward(path, vertices, centres, areas, up, forward)
     # left = up x forward, so the frame stays right-handed
     basis_f, basis_u = np.zeros(3), np.zeros(3)
     basis_f[f_axis], basis_u[u_axis] = f_sign, u_sign
     basis_l = np.cross(basis_u, basis_f)
+    mid = (vertices.min(axis=0) + vertices.max(axis=0)) / 2
     rotated = (vertices - mid) @ np.stack([basis_f, basis_l, basis_u], axis=1)
-    rot_ext = rotated.max(axis=0) - rotated.min(axis=0)
-    if unit == "auto":
-        car_sized = SIZE_LIMITS["length"][0] <= rot_ext[0] <= SIZE_LIMITS["length"][1]
-        if length is not None:
-            scale = float(length) / rot_ext[0]
-        elif car_sized:
-            scale = 1.0
-        else:
-            raise ValueError(
-                f"{path}: the mesh is {rot_ext[0]:.3g} units long: declare its unit (metres per unit) "
-                "or the vehicle's length"
-            )
-    else:
-        scale = float(unit)
-        if not (np.isfinite(scale) and scale > 0):
-            raise ValueError(f"{path}: unit must be a positive number of metres per unit, got {unit!r}")
-    rotated *= scale
+    rotated *= _scale(path, float(rotated[:, 0].max() - rotated[:, 0].min()), unit, length)
     rotated[:, 2] -= rotated[:, 2].min()  # wheels on the ground
     rotated[:, :2] -= (rotated[:, :2].max(axis=0) + rotated[:, :2].min(axis=0)) / 2
     mesh = VehicleMesh(rotated, faces, f"file:{path}#sha256={file_digest(path)}")
