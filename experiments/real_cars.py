@@ -66,53 +66,52 @@ class View:
         return self.complete[~self.visible]
 
 
+def _placed(rng: np.random.Generator, mesh_id: str, dims: tuple[float, float, float], view: str):
+    """One draw of the view's set-up: a sensor preset (mount height jittered), the target at
+    the origin with a random heading, the sensor's car 6-30 m away facing it, and for an
+    occluded view one or two cars of the procedural fleet between them. Returns (sensor
+    spec, the sensor's car, the other cars)."""
+    from lidar.sensors import PRESETS
+    from scene.model import Actor
+    from scene.vehicle_types import BODY_TYPES, vehicle_dims
+
+    length, width, height = dims
+    spec = PRESETS[str(rng.choice(sorted(PRESETS)))]
+    spec = replace(spec, mount_height=spec.mount_height + float(rng.uniform(-0.15, 0.15)))
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    target = Actor("target", "car", 0.0, 0.0, yaw, length, width, height, 0.0, mesh_id)
+    distance, bearing = float(rng.uniform(6.0, 30.0)), float(rng.uniform(-math.pi, math.pi))
+    sx, sy = distance * math.cos(bearing), distance * math.sin(bearing)
+    ego = Actor("sensor", "car", sx, sy, bearing + math.pi, 4.5, 1.8, 1.5, 0.0, "")
+    others = [target]
+    if view == "occluded":
+        for k in range(int(rng.integers(1, 3))):
+            along, side = float(rng.uniform(0.3, 0.7)), float(rng.uniform(-1.5, 1.5))
+            ox, oy = along * sx - side * math.sin(bearing), along * sy + side * math.cos(bearing)
+            d = vehicle_dims(str(rng.choice(sorted(BODY_TYPES))), int(rng.integers(1 << 31)))
+            heading = float(rng.uniform(-math.pi, math.pi))
+            occluder = Actor(
+                f"occluder_{k}", "car", ox, oy, heading, d.length, d.width, d.height, 0.0, d.mesh_id
+            )
+            if all(math.hypot(ox - a.x, oy - a.y) > (a.length + d.length) / 2 + 0.3 for a in [*others, ego]):
+                others.append(occluder)
+    return spec, ego, others
+
+
 def make_view(mesh_id: str, view: str, density: int, index: int, *, caster: str = "embree") -> View:
     """View `index` of one mesh (module docstring): the same view for the same arguments."""
     from lidar.casters import open_world
-    from lidar.sensors import PRESETS
     from lidar.targets import Unscannable, target_clouds
-    from scene.model import Actor, Frame
-    from scene.vehicle_types import BODY_TYPES, vehicle_dims
+    from scene.model import Frame
     from scene.vehicles import resolve_mesh
 
     if view not in VIEWS:
         raise ValueError(f"unknown view {view!r}; choose from {VIEWS}")
     mesh = resolve_mesh(mesh_id)
     lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
-    length, width, height = mesh.dims
     rng = np.random.default_rng([SEED, VIEWS.index(view), density, index, *mesh_id.encode()])
     for _ in range(MAX_TRIES):
-        spec = PRESETS[str(rng.choice(sorted(PRESETS)))]
-        spec = replace(spec, mount_height=spec.mount_height + float(rng.uniform(-0.15, 0.15)))
-        target = Actor(
-            "target",
-            "car",
-            0.0,
-            0.0,
-            float(rng.uniform(-math.pi, math.pi)),
-            length,
-            width,
-            height,
-            0.0,
-            mesh_id,
-        )
-        distance, bearing = float(rng.uniform(6.0, 30.0)), float(rng.uniform(-math.pi, math.pi))
-        sx, sy = distance * math.cos(bearing), distance * math.sin(bearing)
-        ego = Actor("sensor", "car", sx, sy, bearing + math.pi, 4.5, 1.8, 1.5, 0.0, "")
-        others = [target]
-        if view == "occluded":
-            for k in range(int(rng.integers(1, 3))):
-                along, side = float(rng.uniform(0.3, 0.7)), float(rng.uniform(-1.5, 1.5))
-                ox, oy = along * sx - side * math.sin(bearing), along * sy + side * math.cos(bearing)
-                d = vehicle_dims(str(rng.choice(sorted(BODY_TYPES))), int(rng.integers(1 << 31)))
-                yaw = float(rng.uniform(-math.pi, math.pi))
-                occluder = Actor(
-                    f"occluder_{k}", "car", ox, oy, yaw, d.length, d.width, d.height, 0.0, d.mesh_id
-                )
-                if all(
-                    math.hypot(ox - a.x, oy - a.y) > (a.length + d.length) / 2 + 0.3 for a in [*others, ego]
-                ):
-                    others.append(occluder)
+        spec, ego, others = _placed(rng, mesh_id, mesh.dims, view)
         try:
             with open_world(caster) as world:
                 t = target_clouds(
