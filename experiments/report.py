@@ -143,20 +143,26 @@ def clearance_table(frame, by: str = "density"):
 
 
 def _figures(frame, run: Path) -> list[Path]:
+    """The paper's Figs. 6-9 as PNG files in run (Fig. 9 only where both PF-Nets ran)."""
     import matplotlib
 
     matplotlib.use("Agg")
+    scored = frame[frame["method"] != "ground_truth"]
+    written = [_error_figure(frame, scored, run), *_time_figures(scored, run)]
+    table = speedups(frame)
+    if not table.empty:
+        written.append(_speedup_figure(table, run))
+    return written
+
+
+def _error_figure(frame, scored, run: Path) -> Path:
+    """Fig. 6: both errors of every method against density, the paper's lines beside."""
     import matplotlib.pyplot as plt
 
-    written = []
-    scored = frame[frame["method"] != "ground_truth"]
-    densities = sorted(scored["density"].unique())
-    methods = sorted(scored["method"].unique())
     means = errors_by_density(frame)
-
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, column, title in ((axes[0], "pred_gt", "(a) Pred->GT"), (axes[1], "gt_pred", "(b) GT->Pred")):
-        for method in methods:
+        for method in sorted(scored["method"].unique()):
             line = means.loc[method, column]
             ax.plot(line.index, line.values, marker="o", label=method, color=method_colour(method))
         key = 0 if column == "pred_gt" else 1
@@ -165,9 +171,16 @@ def _figures(frame, run: Path) -> list[Path]:
         ax.set(xlabel="points", ylabel="error x 1000 (normalised)", title=title)
         ax.grid(alpha=0.3)
     axes[1].legend(fontsize=7)
-    written.append(_save(fig, run / "fig6_errors.png"))
+    return _save(fig, run / "fig6_errors.png")
 
-    timed = [m for m in (ORIGINAL, IMPROVED) if m in methods]
+
+def _time_figures(scored, run: Path) -> list[Path]:
+    """Figs. 7 and 8: the PF-Nets' times against density, the paper's lines beside."""
+    import matplotlib.pyplot as plt
+
+    densities = sorted(scored["density"].unique())
+    timed = [m for m in (ORIGINAL, IMPROVED) if m in set(scored["method"])]
+    written = []
     for name, columns, title in (
         ("fig7_times.png", ("t3_ms", "t1_ms"), ("(a) total time t3", "(b) sampling time t1")),
         ("fig8_generation.png", ("t2_ms",), ("generation time t2",)),
@@ -193,23 +206,26 @@ def _figures(frame, run: Path) -> list[Path]:
             if timed:  # a study without PF-Net has no times to plot
                 ax.legend(fontsize=7)
         written.append(_save(fig, run / name))
-
-    table = speedups(frame)
-    if not table.empty:
-        fig, ax = plt.subplots(figsize=(5.5, 4))
-        for column in ("t1 speedup", "t3 speedup", "paper t1 speedup", "paper t3 speedup"):
-            ax.plot(
-                table["density"],
-                table[column],
-                marker="o" if "paper" not in column else "x",
-                linestyle="-" if "paper" not in column else "--",
-                label=column,
-            )
-        ax.set(xlabel="points", ylabel="original / Cell-IFPS", title="Fig. 9: speedups")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-        written.append(_save(fig, run / "fig9_speedups.png"))
     return written
+
+
+def _speedup_figure(table, run: Path) -> Path:
+    """Fig. 9: the measured and the paper's t1 and t3 speedups against density."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for column in ("t1 speedup", "t3 speedup", "paper t1 speedup", "paper t3 speedup"):
+        ax.plot(
+            table["density"],
+            table[column],
+            marker="o" if "paper" not in column else "x",
+            linestyle="-" if "paper" not in column else "--",
+            label=column,
+        )
+    ax.set(xlabel="points", ylabel="original / Cell-IFPS", title="Fig. 9: speedups")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, run / "fig9_speedups.png")
 
 
 def _save(fig, path: Path) -> Path:
