@@ -487,6 +487,31 @@ struct CellSums {
     }
 };
 
+// Sums a run of consecutive points in one slot in registers and adds it to the slot's sums
+// once the run ends, so that no sum waits on the store before it.
+template <class T>
+struct RunSum {
+    int32_t slot = 0, run = 0;
+    T x = 0, y = 0, z = 0;
+
+    void add(int32_t s, T px, T py, T pz, CellSums<T>& sums) {
+        if (s != slot) {
+            end(sums);
+            slot = s;
+        }
+        x += px;
+        y += py;
+        z += pz;
+        ++run;
+    }
+    void end(CellSums<T>& sums) {
+        if (run)
+            sums.add(slot, x, y, z, run);
+        x = y = z = T(0);
+        run = 0;
+    }
+};
+
 // Numbers the occupied cells of grid g in first-seen order; the index then maps cells to
 // slots. With `sums`, also sums each slot's points (so that their centroids need no pass of
 // their own).
@@ -505,23 +530,7 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
     if (sums)
         sums->clear();
     int32_t* slot_of = out.of.data();
-    // A run of consecutive points in one cell is summed in registers and added to its slot
-    // once, so that no sum waits on the store before it.
-    int32_t cur = 0, run = 0;
-    T ax = 0, ay = 0, az = 0;
-    auto sum = [&](int64_t i, int32_t s) {
-        if (s != cur) {
-            if (run)
-                sums->add(cur, ax, ay, az, run);
-            cur = s;
-            ax = ay = az = T(0);
-            run = 0;
-        }
-        ax += p.x(i);
-        ay += p.y(i);
-        az += p.z(i);
-        ++run;
-    };
+    RunSum<T> run;
     if (g.dense) {
         alignas(64) int32_t lin[kBlock];
         uint32_t* stamp = index.stamp.data();
@@ -543,7 +552,7 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
             }
             if (sums)
                 for (int64_t i = from; i < to; ++i)
-                    sum(i, slot_of[i]);
+                    run.add(slot_of[i], p.x(i), p.y(i), p.z(i), *sums);
         }
     } else {
         for (int64_t i = 0; i < n; ++i) {
@@ -558,11 +567,11 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
             }
             slot_of[i] = s;
             if (sums)
-                sum(i, s);
+                run.add(s, p.x(i), p.y(i), p.z(i), *sums);
         }
     }
-    if (sums && run)
-        sums->add(cur, ax, ay, az, run);
+    if (sums)
+        run.end(*sums);
     const int64_t cells = out.count();
     if (sums)
         sums->grow(cells);  // every slot present (one past the last point's may have been made)
@@ -613,22 +622,10 @@ void representatives(const Points<T>& p, const Grid<T>& g, const Slots& slots, R
         if (!summed) {
             w.sums.clear();
             w.sums.grow(cells);
-            int32_t cur = slot_of[0], run = 0;
-            T ax = 0, ay = 0, az = 0;
-            for (int64_t i = 0; i < n; ++i) {
-                const int32_t s = slot_of[i];
-                if (s != cur) {
-                    w.sums.add(cur, ax, ay, az, run);
-                    cur = s;
-                    ax = ay = az = T(0);
-                    run = 0;
-                }
-                ax += p.x(i);
-                ay += p.y(i);
-                az += p.z(i);
-                ++run;
-            }
-            w.sums.add(cur, ax, ay, az, run);
+            RunSum<T> run;
+            for (int64_t i = 0; i < n; ++i)
+                run.add(slot_of[i], p.x(i), p.y(i), p.z(i), w.sums);
+            run.end(w.sums);
         }
         for (int64_t s = 0; s < cells; ++s) {
             const T inv = T(1) / T(w.sums.members[s]);

@@ -94,66 +94,9 @@ int32_t first_equal(const T* values, int32_t a, int32_t b, T v, bool simd) {
     return first_equal_scalar(values, a, v);
 }
 
-// Lowers dist[a..b) by the squared distances to (px, py, pz) and returns the largest.
-template <class T>
-T lower_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, T px, T py, T pz) {
-    T top = -std::numeric_limits<T>::infinity();
-    for (int32_t j = a; j < b; ++j) {
-        const T dx = x[j] - px, dy = y[j] - py, dz = z[j] - pz;
-        const T d = (dx * dx + dy * dy) + dz * dz;
-        const T m = d < dist[j] ? d : dist[j];
-        dist[j] = m;
-        top = m > top ? m : top;
-    }
-    return top;
-}
-
-#ifdef OCCBENCH_X86
-// lower_scalar by lanes; the last, partial vector is loaded and stored under a mask.
-template <class T>
-__attribute__((target("avx2"))) T lower_avx2(T* dist, const T* x, const T* y, const T* z, int32_t a,
-                                             int32_t b, T px, T py, T pz) {
-    using A = Avx2<T>;
-    constexpr int L = A::kLanes;
-    const typename A::V vx = A::set1(px), vy = A::set1(py), vz = A::set1(pz);
-    typename A::V top = A::set1(-std::numeric_limits<T>::infinity());
-    int32_t j = a;
-    for (; j + L <= b; j += L) {
-        const typename A::V dx = A::sub(A::load(x + j), vx);
-        const typename A::V dy = A::sub(A::load(y + j), vy);
-        const typename A::V dz = A::sub(A::load(z + j), vz);
-        const typename A::V d = A::add(A::add(A::mul(dx, dx), A::mul(dy, dy)), A::mul(dz, dz));
-        const typename A::V m = A::min(d, A::load(dist + j));
-        A::store(dist + j, m);
-        top = A::max(top, m);
-    }
-    if (j < b) {
-        const __m256i mask = A::first(b - j);
-        const typename A::V dx = A::sub(A::load_first(x + j, mask), vx);
-        const typename A::V dy = A::sub(A::load_first(y + j, mask), vy);
-        const typename A::V dz = A::sub(A::load_first(z + j, mask), vz);
-        const typename A::V d = A::add(A::add(A::mul(dx, dx), A::mul(dy, dy)), A::mul(dz, dz));
-        const typename A::V m = A::min(d, A::load_first(dist + j, mask));
-        A::store_first(dist + j, mask, m);
-        top = A::max(top, A::select(mask, m, A::set1(-std::numeric_limits<T>::infinity())));
-    }
-    return A::largest(top);
-}
-#endif
-
-template <class T>
-T lower(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, T px, T py, T pz, bool simd) {
-#ifdef OCCBENCH_X86
-    if (simd && b - a >= 4)
-        return lower_avx2(dist, x, y, z, a, b, px, py, pz);
-#endif
-    (void)simd;
-    return lower_scalar(dist, x, y, z, a, b, px, py, pz);
-}
-
-// Lowers dist[a..b) by the squared distances to the points (px, py, pz)[0..count), count a
-// multiple of the lane width (padded with points at the largest coordinate, whose squared
-// distance is inf). Returns the largest distance.
+// Lowers dist[a..b) by the squared distances to the points (px, py, pz)[0..count) and
+// returns the largest. The AVX2 kernel takes count a multiple of the lane width (padded with
+// points at the largest coordinate, whose squared distance is inf).
 template <class T>
 T lower_by_all_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, const T* px,
                       const T* py, const T* pz, int32_t count) {
@@ -206,6 +149,55 @@ T lower_by_all(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b
 #endif
     (void)simd;
     return lower_by_all_scalar(dist, x, y, z, a, b, px, py, pz, count);
+}
+
+// Lowers dist[a..b) by the squared distances to (px, py, pz) and returns the largest.
+template <class T>
+T lower_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, T px, T py, T pz) {
+    return lower_by_all_scalar(dist, x, y, z, a, b, &px, &py, &pz, 1);
+}
+
+#ifdef OCCBENCH_X86
+// lower_scalar by lanes; the last, partial vector is loaded and stored under a mask.
+template <class T>
+__attribute__((target("avx2"))) T lower_avx2(T* dist, const T* x, const T* y, const T* z, int32_t a,
+                                             int32_t b, T px, T py, T pz) {
+    using A = Avx2<T>;
+    constexpr int L = A::kLanes;
+    const typename A::V vx = A::set1(px), vy = A::set1(py), vz = A::set1(pz);
+    typename A::V top = A::set1(-std::numeric_limits<T>::infinity());
+    int32_t j = a;
+    for (; j + L <= b; j += L) {
+        const typename A::V dx = A::sub(A::load(x + j), vx);
+        const typename A::V dy = A::sub(A::load(y + j), vy);
+        const typename A::V dz = A::sub(A::load(z + j), vz);
+        const typename A::V d = A::add(A::add(A::mul(dx, dx), A::mul(dy, dy)), A::mul(dz, dz));
+        const typename A::V m = A::min(d, A::load(dist + j));
+        A::store(dist + j, m);
+        top = A::max(top, m);
+    }
+    if (j < b) {
+        const __m256i mask = A::first(b - j);
+        const typename A::V dx = A::sub(A::load_first(x + j, mask), vx);
+        const typename A::V dy = A::sub(A::load_first(y + j, mask), vy);
+        const typename A::V dz = A::sub(A::load_first(z + j, mask), vz);
+        const typename A::V d = A::add(A::add(A::mul(dx, dx), A::mul(dy, dy)), A::mul(dz, dz));
+        const typename A::V m = A::min(d, A::load_first(dist + j, mask));
+        A::store_first(dist + j, mask, m);
+        top = A::max(top, A::select(mask, m, A::set1(-std::numeric_limits<T>::infinity())));
+    }
+    return A::largest(top);
+}
+#endif
+
+template <class T>
+T lower(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, T px, T py, T pz, bool simd) {
+#ifdef OCCBENCH_X86
+    if (simd && b - a >= 4)
+        return lower_avx2(dist, x, y, z, a, b, px, py, pz);
+#endif
+    (void)simd;
+    return lower_scalar(dist, x, y, z, a, b, px, py, pz);
 }
 
 // Appends to (nx, ny, nz) the points (px, py, pz)[from..to) whose squared distance to the box
