@@ -242,8 +242,6 @@ struct Grid {
         return top > 0 ? top : 0;  // never off the grid, whatever the rounding
     }
     int32_t linear(int32_t ix, int32_t iy, int32_t iz) const { return ix + stride_y * iy + stride_z * iz; }
-    // The cell's extent along axis a, in relative coordinates: [lower, lower + size).
-    T lower(int32_t i, int a) const { return T(i) * size - shift[a]; }
 };
 
 // The grid of cell edge `size` over bounds b, its origin shifted down by shift[a] cells.
