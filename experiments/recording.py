@@ -83,7 +83,8 @@ class Recorder:
         self._pending.clear()
 
     def scene(self, situation: str, scenario, frame_index: int, revolution) -> None:
-        rr, rec = self._rr, self.stream
+        """The situation's studied frame, static: the road, every vehicle (box, label, mesh)
+        and the scan coloured by the actor each ray hit."""
         root = _path(situation)
         self._frame[situation] = frame_index
         frame = scenario.frames[frame_index]
@@ -91,9 +92,18 @@ class Recorder:
             np.column_stack([np.asarray(lane.centre), np.zeros(len(lane.centre))])
             for lane in scenario.road.lanes
         ]
-        rec.log(f"{root}/road", rr.LineStrips3D(lanes, colors=[(200, 200, 200)]), static=True)
+        self.stream.log(f"{root}/road", self._rr.LineStrips3D(lanes, colors=[(200, 200, 200)]), static=True)
         actors = (frame.ego, *frame.others)
         colours = {a.id: _colour(i) for i, a in enumerate(actors)}
+        self._vehicles(root, actors, colours)
+        self._scan(root, revolution, colours)
+        eye, look = eye_on(frame)
+        title = f"{situation}: frame {frame_index} (t = {frame.time:.1f} s)"
+        self._layouts[situation] = SituationLayout(root, title, eye, look, ())
+
+    def _vehicles(self, root: str, actors, colours: dict) -> None:
+        """Each actor's box and roof label in world coordinates, and its mesh where it has one."""
+        rr, rec = self._rr, self.stream
         rec.log(
             f"{root}/vehicles",
             rr.Boxes3D(
@@ -130,20 +140,22 @@ class Recorder:
                 ),
                 static=True,
             )
+
+    def _scan(self, root: str, revolution, colours: dict) -> None:
+        """The revolution's hits in world coordinates, in the colour of what each ray hit."""
         hit = np.isfinite(revolution.range)
-        labels = revolution.label[hit]
         scan_colours = np.array(
-            [colours.get(lab, GROUND_GREY if lab == "ground" else MISS_COLOUR) for lab in labels],
+            [
+                colours.get(lab, GROUND_GREY if lab == "ground" else MISS_COLOUR)
+                for lab in revolution.label[hit]
+            ],
             dtype=np.uint8,
         )
-        rec.log(
+        self.stream.log(
             f"{root}/scan",
-            rr.Points3D(revolution.points_world[hit], colors=scan_colours, radii=0.02),
+            self._rr.Points3D(revolution.points_world[hit], colors=scan_colours, radii=0.02),
             static=True,
         )
-        eye, look = eye_on(frame)
-        title = f"{situation}: frame {frame_index} (t = {frame.time:.1f} s)"
-        self._layouts[situation] = SituationLayout(root, title, eye, look, ())
 
     def target(
         self, situation: str, actor, density: int, clouds, predictions: dict, rows: list[dict]

@@ -22,6 +22,7 @@ import math
 import shutil
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -218,8 +219,6 @@ def run_situation(
 ) -> list[dict]:
     """Every row of one situation (module docstring). A target too far or too hidden to be
     hit `density` times is left out at that density (the paper's situations have none)."""
-    import torch
-
     from lidar.casters import open_world
     from lidar.scan import scan
     from lidar.sensors import sensor as preset
@@ -230,45 +229,55 @@ def run_situation(
     )
     index = study_frame(config, scenario)
     frame = scenario.frames[index]
-    spec = preset(config.sensor)
     ego = frame.ego
     near = [a for a in frame.others if math.hypot(a.x - ego.x, a.y - ego.y) <= config.max_distance]
-    step = 1.0 / max(1, len(near))
     rows = []
+    with _one_torch_thread(), open_world(config.caster) as world:
+        revolution = scan(world, frame, preset(config.sensor), seed=config.seed)
+        if recorder is not None:
+            recorder.scene(situation, scenario, index, revolution)
+        if progress and not near:
+            progress(len(config.densities))
+        for k, target in enumerate(frame.others):
+            if target not in near:
+                continue
+            base = {"run": run_id or situation, **_target_identity(config, situation, index, frame, target)}
+            for density in config.densities:
+                rows += _density_rows(config, completer, world, frame, k, density, recorder, base)
+                if progress:
+                    progress(1.0 / len(near))
+    return rows
+
+
+@contextmanager
+def _one_torch_thread():
+    """t2 of one vehicle at a time on one thread, as the paper times it; the caller's count after."""
+    import torch
+
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # t2 of one vehicle at a time, as the paper times it
+    torch.set_num_threads(1)
     try:
-        with open_world(config.caster) as world:
-            revolution = scan(world, frame, spec, seed=config.seed)
-            if recorder is not None:
-                recorder.scene(situation, scenario, index, revolution)
-            if progress and not near:
-                progress(len(config.densities))
-            for k, target in enumerate(frame.others):
-                if target not in near:
-                    continue
-                base = {
-                    "run": run_id or situation,
-                    "sensor": config.sensor,
-                    "situation": situation,
-                    "backend": config.backend,
-                    "seed": config.seed,
-                    "frame": index,
-                    "time": frame.time,
-                    "vehicle": target.id,
-                    "mesh_id": target.mesh_id,
-                    "length": target.length,
-                    "width": target.width,
-                    "height": target.height,
-                    "distance": math.hypot(target.x - ego.x, target.y - ego.y),
-                }
-                for density in config.densities:
-                    rows += _density_rows(config, completer, world, frame, k, density, recorder, base)
-                    if progress:
-                        progress(step)
+        yield
     finally:
         torch.set_num_threads(threads)
-    return rows
+
+
+def _target_identity(config: StudyConfig, situation: str, index: int, frame, target) -> dict:
+    """The columns that name a target's rows: the study's settings, the frame and the vehicle."""
+    return {
+        "sensor": config.sensor,
+        "situation": situation,
+        "backend": config.backend,
+        "seed": config.seed,
+        "frame": index,
+        "time": frame.time,
+        "vehicle": target.id,
+        "mesh_id": target.mesh_id,
+        "length": target.length,
+        "width": target.width,
+        "height": target.height,
+        "distance": math.hypot(target.x - frame.ego.x, target.y - frame.ego.y),
+    }
 
 
 def run_study(config: StudyConfig, out: str | Path, progress: Callable[[float], None] | None = None) -> Path:
