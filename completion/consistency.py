@@ -31,6 +31,7 @@ from scipy.spatial import cKDTree
 GROUND_TOLERANCE = 0.05  # m below the ground still taken as on it (range noise, a tilted road)
 FREE_MARGIN = 0.15  # m a ray must pass beyond a point to clear it (range noise, thin parts)
 NEIGHBOUR_RAYS = 3  # the rays nearest a point's direction that must all have passed it
+SEARCH_RAYS = 24  # the rays nearest a point's direction searched for one on each side of it
 GRAZING = 0.3  # a side seen at less than atan(0.3) = 17 degrees from edge-on is not seen whole
 EXTENT_MARGIN = 0.03  # m past the visible extent still taken as inside it (rounded corners)
 OCCLUDER_HEIGHT = 0.3  # m above the ground (or the partial's bottom) a return must be to occlude
@@ -85,6 +86,79 @@ def _rays(points: np.ndarray, sensor: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return offset / np.maximum(ranges, 1e-9)[:, None], ranges
 
 
+@dataclass(frozen=True, eq=False)
+class Rays:
+    """A scan's rays seen from its sensor, for finding those around a direction: sensor (3,),
+    ranges (n,) and unit directions (n, 3) of the hits, and the directions' tree. Any frame,
+    any unit (angles do not change with the scale)."""
+
+    sensor: np.ndarray
+    ranges: np.ndarray
+    directions: np.ndarray
+    tree: cKDTree
+
+    @classmethod
+    def of(cls, hits: np.ndarray, sensor: np.ndarray) -> Rays:
+        sensor = np.asarray(sensor, dtype=np.float64)
+        directions, ranges = _rays(np.asarray(hits, dtype=np.float64), sensor)
+        return cls(sensor, ranges, directions, cKDTree(directions))
+
+    def seen_through(self, points: np.ndarray) -> np.ndarray:
+        """(m,) bool, the filter's rule: every one of the NEIGHBOUR_RAYS rays nearest a point's
+        direction (all within MAX_ANGLE) went on past it by more than FREE_MARGIN."""
+        m, k = len(points), min(NEIGHBOUR_RAYS, self.tree.n)
+        if m == 0:
+            return np.zeros(0, dtype=bool)
+        directions, ranges = _rays(points, self.sensor)
+        distance, nearest = self.tree.query(directions, k=k, distance_upper_bound=MAX_ANGLE)
+        distance, nearest = distance.reshape(m, k), nearest.reshape(m, k)
+        found = np.isfinite(distance)
+        beyond = np.zeros(distance.shape, dtype=bool)
+        beyond[found] = (
+            self.ranges[nearest[found]] > np.broadcast_to(ranges[:, None], (m, k))[found] + FREE_MARGIN
+        )
+        return found.all(axis=1) & beyond.all(axis=1)
+
+    def surrounding_range(self, points: np.ndarray) -> np.ndarray:
+        """(m,) the range at which the rays around each point's direction hit, the training
+        loss's rule: the smallest over the nearest ray on each side of the point (above, below,
+        left and right) within MAX_ANGLE, among its SEARCH_RAYS nearest; -inf where a side has
+        none, so that the scan says nothing of the point. A point whose own range is below it
+        lies where those rays went through.
+
+        The filter's rule (`seen_through`) is quicker to call a point seen through: a point
+        beside a ring of a sparse sensor that went on past is dropped there, though the ring
+        may have passed above it (on the true hidden surface of the training set, 1% of the
+        points, up to 18% of a car, against 0.003% here). A dropped point costs the filter
+        little, the others stand in for it, and on real cars its prediction is the better for
+        it (Pred->GT 7-20% lower than with this rule); a loss that is not zero on the true
+        surface would teach the model to avoid it."""
+        m, k = len(points), min(SEARCH_RAYS, self.tree.n)
+        if m == 0:
+            return np.zeros(0)
+        directions, _ = _rays(points, self.sensor)
+        distance, nearest = self.tree.query(directions, k=k, distance_upper_bound=MAX_ANGLE)
+        distance, nearest = distance.reshape(m, k), nearest.reshape(m, k)
+        found = np.isfinite(distance)
+        nearest = np.where(found, nearest, 0)
+        # each ray's offset from the point's direction, along the direction's up and left axes
+        offset = self.directions[nearest] - directions[:, None, :]
+        left = np.stack([-directions[:, 1], directions[:, 0], np.zeros(m)], axis=1)
+        left /= np.maximum(np.linalg.norm(left, axis=1), 1e-9)[:, None]
+        up = np.cross(directions, left)
+        along_up = np.einsum("mkc,mc->mk", offset, up)
+        along_left = np.einsum("mkc,mc->mk", offset, left)
+        passing = np.full(m, np.inf)
+        rows = np.arange(m)
+        for side in (along_up >= 0, along_up <= 0, along_left >= 0, along_left <= 0):
+            side &= found
+            first = np.argmax(side, axis=1)  # the query's order: the nearest of that side
+            passing = np.minimum(
+                passing, np.where(side.any(axis=1), self.ranges[nearest[rows, first]], -np.inf)
+            )
+        return passing
+
+
 def consistent(prediction: np.ndarray, partial: np.ndarray, context: ScanContext) -> np.ndarray:
     """(m,) bool: which predicted points (m, 3) agree with the context (module docstring);
     partial (n, 3), same frame."""
@@ -92,32 +166,21 @@ def consistent(prediction: np.ndarray, partial: np.ndarray, context: ScanContext
 
 
 def checker(partial: np.ndarray, context: ScanContext) -> Callable[[np.ndarray], np.ndarray]:
-    """`consistent` for one partial and context, its ray tree and known extent built once, for
+    """`consistent` for one partial and context, its rays and known extent found once, for
     callers that check several sets of points against the same scan."""
-    tree = ray_range = None
+    rays = None
     if context.sensor is not None:
-        rays = partial if context.scan is None else np.concatenate([partial, context.scan])
-        ray_dir, ray_range = _rays(rays, context.sensor)
-        tree = cKDTree(ray_dir)
+        hits = partial if context.scan is None else np.concatenate([partial, context.scan])
+        rays = Rays.of(hits, context.sensor)
     lo, hi = known_extent(partial, context)
 
     def check(prediction: np.ndarray) -> np.ndarray:
         keep = np.ones(len(prediction), dtype=bool)
         if context.ground is not None:
             keep &= prediction[:, 2] >= context.ground - GROUND_TOLERANCE
-        if tree is None or len(prediction) == 0:
+        if rays is None or len(prediction) == 0:
             return keep
-        directions, ranges = _rays(prediction, context.sensor)
-        k = min(NEIGHBOUR_RAYS, tree.n)
-        distance, nearest = tree.query(directions, k=k, distance_upper_bound=MAX_ANGLE)
-        distance, nearest = distance.reshape(len(prediction), k), nearest.reshape(len(prediction), k)
-        found = np.isfinite(distance)
-        beyond = np.zeros(distance.shape, dtype=bool)
-        beyond[found] = (
-            ray_range[nearest[found]] > np.broadcast_to(ranges[:, None], distance.shape)[found] + FREE_MARGIN
-        )
-        # seen through: every ray around the point's direction went on past it
-        keep &= ~(found.all(axis=1) & beyond.all(axis=1))
+        keep &= ~rays.seen_through(prediction)
         keep &= ((prediction >= lo - EXTENT_MARGIN) & (prediction <= hi + EXTENT_MARGIN)).all(axis=1)
         return keep
 

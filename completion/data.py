@@ -6,7 +6,9 @@ Each sample becomes one example in the model's normalised frame (completion.inpu
 from its partial cloud: the three input scales from the chosen sampler, and the missing
 region (the complete surface's hidden samples) at the decoder's three point counts: exact
 IFPS of it down to `detail` points (repeated in turn when it has fewer), then IFPS of those
-down to `secondary` and `primary`, as the paper obtains Y'_gt and Y''_gt.
+down to `secondary` and `primary`, as the paper obtains Y'_gt and Y''_gt; and what the scan
+says is empty, for the training's scan-consistency loss: the sensor's position and the
+ground (z = 0 of the vehicle frame), in the model's frame.
 """
 
 from __future__ import annotations
@@ -26,10 +28,14 @@ from storage.dataset_layout import read_manifest, shard_path
 @dataclass(frozen=True, eq=False)
 class Examples:
     """scales: three (N, s_i, 3) float32 tensors; truth: (N, primary|secondary|detail, 3);
-    centre (N, 3) and scale (N,) undo the normalisation; occlusion (N,)."""
+    sensor (N, 3) and ground (N,) float32 tensors in the model's frame (the sensor NaN where
+    the dataset did not record it); centre (N, 3) and scale (N,) undo the normalisation;
+    occlusion (N,)."""
 
     scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
     truth: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+    sensor: torch.Tensor
+    ground: torch.Tensor
     centre: np.ndarray
     scale: np.ndarray
     occlusion: np.ndarray
@@ -44,6 +50,8 @@ class Examples:
         return Examples(
             tuple(s[t] for s in self.scales),
             tuple(g[t] for g in self.truth),
+            self.sensor[t],
+            self.ground[t],
             self.centre[index],
             self.scale[index],
             self.occlusion[index],
@@ -53,7 +61,8 @@ class Examples:
 
 def read_dataset(folder: str | Path) -> dict[str, np.ndarray]:
     """All samples of a dataset folder, concatenated: partial (N, n, 3), complete (N, m, 3),
-    visible (N, m), occlusion (N,), mesh_id (N,)... ValueError naming the problem."""
+    visible (N, m), occlusion (N,), mesh_id (N,), sensor_position (N, 3) (NaN in shards that
+    lack it)... ValueError naming the problem."""
     folder = Path(folder)
     _, shards = read_manifest(folder)
     if not shards:
@@ -63,7 +72,10 @@ def read_dataset(folder: str | Path) -> dict[str, np.ndarray]:
         path = shard_path(folder, s)
         try:
             with np.load(path, allow_pickle=False) as f:
-                parts.append({k: f[k] for k in ("partial", "complete", "visible", "occlusion", "mesh_id")})
+                part = {k: f[k] for k in ("partial", "complete", "visible", "occlusion", "mesh_id")}
+                unknown = np.full((len(part["partial"]), 3), np.nan, dtype=np.float32)
+                part["sensor_position"] = f["sensor_position"] if "sensor_position" in f else unknown
+                parts.append(part)
         except (OSError, KeyError, ValueError) as error:
             raise ValueError(f"{path}: unreadable shard ({error})") from None
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -89,9 +101,11 @@ def make_examples(
     """The examples of read_dataset's samples (module docstring); samples with no hidden
     surface sample are left out (nothing to predict)."""
     rng = np.random.default_rng(seed)
+    unknown = np.full((len(samples["partial"]), 3), np.nan)
+    sensor_positions = samples.get("sensor_position", unknown)
     scales = [[], [], []]
     truth = [[], [], []]
-    centres, sizes, kept = [], [], []
+    centres, sizes, sensors, grounds, kept = [], [], [], [], []
     for i in range(len(samples["partial"])):
         hidden = ~samples["visible"][i]
         if not hidden.any():
@@ -107,6 +121,8 @@ def make_examples(
             truth[j].append(g)
         centres.append(norm.centre)
         sizes.append(norm.scale)
+        sensors.append(norm.to_model(sensor_positions[i].astype(np.float64)))
+        grounds.append(norm.to_model(np.zeros(3))[2])
         kept.append(i)
     if not kept:
         raise ValueError("no sample has a hidden region to learn from")
@@ -115,6 +131,8 @@ def make_examples(
     return Examples(
         tuple(stack(s) for s in scales),
         tuple(stack(t) for t in truth),
+        stack(sensors),
+        stack(grounds),
         np.array(centres),
         np.array(sizes),
         samples["occlusion"][kept],

@@ -6,8 +6,11 @@ the points are given (the model's normalised frame during training).
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch.nn import functional as F
+
+from completion.consistency import FREE_MARGIN, Rays
 
 LAMBDA_C = 0.95  # weight of the completion loss (the official wtl2)
 LAMBDA_A = 0.05  # weight of the adversarial loss; lambda_c + lambda_a = 1
@@ -50,3 +53,32 @@ def completion_loss(
 def adversarial_loss(logits: torch.Tensor, real: bool) -> torch.Tensor:
     """Binary cross-entropy of discriminator logits against all-real or all-fake labels."""
     return F.binary_cross_entropy_with_logits(logits, torch.full_like(logits, 1.0 if real else 0.0))
+
+
+def scan_loss(
+    predicted: torch.Tensor,
+    partial: torch.Tensor,
+    sensor: torch.Tensor,
+    ground: torch.Tensor,
+    scale: torch.Tensor,
+) -> torch.Tensor:
+    """(b,) how far the predicted points lie where the scan says there is nothing, the training
+    side of completion.consistency: the mean over points of the squared depth below the ground,
+    plus that of the squared distance by which the rays around a point (`Rays.surrounding_range`
+    of the partial's points, its rays) went on past it, less FREE_MARGIN. Zero on the true
+    surface, and for whatever the scan cannot contradict.
+
+    predicted (b, k, 3) and partial (b, n, 3) points, sensor (b, 3) (a NaN row: not known, no
+    free-space term), ground (b,) heights, all in the model's frame; scale (b,) metres per
+    model unit (for the margin)."""
+    below = F.relu(ground[:, None] - predicted[..., 2]).pow(2).mean(dim=1)
+    points, hits, origins = (
+        t.detach().cpu().numpy().astype(np.float64) for t in (predicted, partial, sensor)
+    )
+    passing = np.full(points.shape[:2], -np.inf)
+    for i in np.flatnonzero(np.isfinite(origins).all(axis=1)):
+        passing[i] = Rays.of(hits[i], origins[i]).surrounding_range(points[i])
+    passing = torch.from_numpy(passing).to(predicted)
+    origin = torch.nan_to_num(sensor)[:, None, :]
+    through = passing - FREE_MARGIN / scale[:, None] - (predicted - origin).norm(dim=2)
+    return below + F.relu(through).pow(2).mean(dim=1)

@@ -2,7 +2,9 @@
 
 One epoch visits every training example once in a seeded order, in batches. Each batch
 takes a discriminator step (real missing regions against the generator's detail points) and
-a generator step on lambda_c * equation 1 + lambda_a * the adversarial loss, with Adam and
+a generator step on lambda_c * equation 1 + lambda_a * the adversarial loss (+ scan_weight
+times the scan-consistency loss: no point below the ground or where the partial's rays went
+through, the training side of what `complete` enforces given the sensor), with Adam and
 a step decay of the learning rate (x0.2 every 40/201 of the run, as the authors' 40 of 201
 epochs). After every epoch it scores the validation set (Pred->GT and GT->Pred of the detail
 points, normalised units), writes a checkpoint beside the output, and writes the weights when
@@ -15,13 +17,22 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from completion.data import Examples, make_examples, read_dataset
-from completion.losses import LAMBDA_A, LAMBDA_C, adversarial_loss, alpha, completion_loss, directed
+from completion.losses import (
+    LAMBDA_A,
+    LAMBDA_C,
+    adversarial_loss,
+    alpha,
+    completion_loss,
+    directed,
+    scan_loss,
+)
 from completion.pfnet import Discriminator, Generator, PFNetConfig
 from completion.train_config import TrainConfig
 from completion.weights import load_checkpoint, load_weights, save_checkpoint, save_weights
@@ -36,19 +47,42 @@ def epoch_path(out: Path, epoch: int) -> Path:
     return Path(out).with_name(f"{Path(out).stem}.epoch{epoch}.safetensors")
 
 
+@dataclass(frozen=True)
+class Batch:
+    """One batch on the device: the three input scales and the three truths (Examples), and
+    what the scan says (sensor (b, 3), ground (b,), scale (b,) metres per model unit)."""
+
+    scales: tuple[torch.Tensor, ...]
+    truth: tuple[torch.Tensor, ...]
+    sensor: torch.Tensor
+    ground: torch.Tensor
+    scale: torch.Tensor
+
+    @classmethod
+    def of(cls, examples: Examples, index: torch.Tensor, device: torch.device) -> Batch:
+        return cls(
+            tuple(s[index].to(device) for s in examples.scales),
+            tuple(t[index].to(device) for t in examples.truth),
+            examples.sensor[index].to(device),
+            examples.ground[index].to(device),
+            torch.from_numpy(examples.scale[index.numpy()]).float().to(device),
+        )
+
+
 def evaluate(generator: Generator, examples: Examples, device: torch.device, batch: int = 64) -> dict:
-    """Mean Pred->GT and GT->Pred of the detail points, normalised units (the partial's sphere)."""
+    """Mean Pred->GT and GT->Pred of the detail points, normalised units (the partial's sphere),
+    and their scan-consistency loss (`scan`, the same units squared)."""
     generator.eval()
-    pred_gt, gt_pred = [], []
+    pred_gt, gt_pred, scan = [], [], []
     with torch.inference_mode():
         for lo in range(0, len(examples), batch):
-            scales = tuple(s[lo : lo + batch].to(device) for s in examples.scales)
-            truth = examples.truth[2][lo : lo + batch].to(device)
-            detail = generator(scales)[2]
-            pred_gt.append(directed(detail, truth).cpu())
-            gt_pred.append(directed(truth, detail).cpu())
+            part = Batch.of(examples, torch.arange(lo, min(lo + batch, len(examples))), device)
+            detail = generator(part.scales)[2]
+            pred_gt.append(directed(detail, part.truth[2]).cpu())
+            gt_pred.append(directed(part.truth[2], detail).cpu())
+            scan.append(scan_loss(detail, part.scales[0], part.sensor, part.ground, part.scale).cpu())
     p, g = torch.cat(pred_gt).mean().item(), torch.cat(gt_pred).mean().item()
-    return {"pred_gt": p, "gt_pred": g, "chamfer": p + g}
+    return {"pred_gt": p, "gt_pred": g, "chamfer": p + g, "scan": torch.cat(scan).mean().item()}
 
 
 def _split(config: TrainConfig, model: PFNetConfig, log: Callable[[str], None]) -> tuple[Examples, Examples]:
@@ -82,19 +116,23 @@ def _batches(config: TrainConfig, epoch: int, count: int) -> list[torch.Tensor]:
     return [b for b in batches if len(b) > 1]
 
 
-def _step(generator, discriminator, optimizers, scales, truth, a: float) -> float:
+def _step(generator, discriminator, optimizers, batch: Batch, a: float, scan_weight: float) -> float:
     """One batch: a discriminator step (true missing regions against the detail points), then a
-    generator step on LAMBDA_C * equation 1 + LAMBDA_A * the adversarial loss; its loss."""
-    predicted = generator(scales)
-    d_loss = adversarial_loss(discriminator(truth[2]), True) + adversarial_loss(
+    generator step on LAMBDA_C * equation 1 + LAMBDA_A * the adversarial loss + scan_weight *
+    the scan-consistency loss of the detail points; its loss."""
+    predicted = generator(batch.scales)
+    d_loss = adversarial_loss(discriminator(batch.truth[2]), True) + adversarial_loss(
         discriminator(predicted[2].detach()), False
     )
     optimizers[1].zero_grad()
     d_loss.backward()
     optimizers[1].step()
-    g_loss = LAMBDA_C * completion_loss(predicted, truth, a) + LAMBDA_A * adversarial_loss(
+    g_loss = LAMBDA_C * completion_loss(predicted, batch.truth, a) + LAMBDA_A * adversarial_loss(
         discriminator(predicted[2]), True
     )
+    if scan_weight > 0:
+        scan = scan_loss(predicted[2], batch.scales[0], batch.sensor, batch.ground, batch.scale)
+        g_loss = g_loss + scan_weight * scan.mean()
     optimizers[0].zero_grad()
     g_loss.backward()
     optimizers[0].step()
@@ -140,9 +178,8 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
         batches = _batches(config, epoch, len(train_set))
         losses = []
         for b in batches if progress is None else progress(batches, f"epoch {epoch + 1}/{config.epochs}"):
-            scales = tuple(s[b].to(device) for s in train_set.scales)
-            truth = tuple(t[b].to(device) for t in train_set.truth)
-            losses.append(_step(generator, discriminator, optimizers, scales, truth, a))
+            batch = Batch.of(train_set, b, device)
+            losses.append(_step(generator, discriminator, optimizers, batch, a, config.scan_weight))
         scores = evaluate(generator, val_set, device)
         seconds = time.perf_counter() - started
         record = {"epoch": epoch + 1, "loss": float(np.mean(losses)), "seconds": seconds, "lr": lr, **scores}
@@ -150,7 +187,7 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
         summary["epoch"] = epoch + 1
         log(
             f"epoch {epoch + 1}: loss {record['loss']:.5f}  val Pred->GT {scores['pred_gt']:.5f}  "
-            f"GT->Pred {scores['gt_pred']:.5f}  ({record['seconds']:.0f} s)"
+            f"GT->Pred {scores['gt_pred']:.5f}  scan {scores['scan']:.6f}  ({record['seconds']:.0f} s)"
         )
         if summary["best"] is None or scores["chamfer"] < summary["best"]["chamfer"]:
             summary["best"] = record

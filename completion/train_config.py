@@ -36,6 +36,9 @@ class TrainConfig:
     device: str | None = None  # default: cuda when present, else cpu
     init: Path | None = None  # weights to start the generator from (fine-tuning); same width and unit
     keep_epochs: bool = False  # also write every epoch's weights, <out stem>.epoch<N>.safetensors
+    # weight of the scan-consistency loss (completion.losses.scan_loss: points below the ground
+    # or where the partial's rays went through, normalised units squared); 0: the paper's losses
+    scan_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2:
@@ -45,6 +48,8 @@ class TrainConfig:
             raise ValueError(f"val_share must lie in (0, 1), got {self.val_share}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"lr must be a finite positive number, got {self.lr}")
+        if not (math.isfinite(self.scan_weight) and self.scan_weight >= 0):
+            raise ValueError(f"scan_weight must be a finite number >= 0, got {self.scan_weight}")
         if self.threads is not None:
             check_threads(self.threads)
         if self.device is not None and self.device.startswith("cuda") and not _cuda_available():

@@ -448,6 +448,7 @@ def _train(args: argparse.Namespace) -> int:
             device=args.device,
             init=args.init,
             keep_epochs=args.keep_epochs,
+            scan_weight=args.scan_weight,
         )
         summary = train(
             config,
@@ -493,6 +494,13 @@ def _register_train(commands) -> None:
     )
     train.add_argument("--batch-size", type=_positive_int, default=_default(TrainConfig, "batch_size"))
     train.add_argument("--lr", type=float, default=_default(TrainConfig, "lr"))
+    train.add_argument(
+        "--scan-weight",
+        type=float,
+        default=_default(TrainConfig, "scan_weight"),
+        help="weight of the scan-consistency loss (no point below the ground or where the "
+        "partial's rays went through); 0: the paper's losses alone",
+    )
     train.add_argument("--sampler", choices=SAMPLERS, default=_default(TrainConfig, "sampler"))
     train.add_argument("--seed", type=int, default=_default(TrainConfig, "seed"))
     train.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: cores)")

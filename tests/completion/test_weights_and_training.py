@@ -68,13 +68,21 @@ def test_examples_hold_scales_and_missing_regions_in_the_partials_frame(tiny_dat
     hidden = samples["complete"][0][~samples["visible"][0]]
     gap = np.min(np.linalg.norm(missing[:, None] - hidden[None], axis=-1), axis=1)
     assert gap.max() < 1e-5
+    # what the scan says, in the same frame: the sensor where it stood, the ground at z = 0
+    sensor = ex.sensor.numpy() * ex.scale[:, None] + ex.centre
+    np.testing.assert_allclose(sensor, samples["sensor_position"], atol=1e-4)
+    np.testing.assert_allclose(ex.ground.numpy() * ex.scale + ex.centre[:, 2], 0.0, atol=1e-5)
+    # a dataset that did not record its sensors still trains, on the ground alone
+    unknown = make_examples({k: v for k, v in samples.items() if k != "sensor_position"}, config, "cell_ifps")
+    assert torch.isnan(unknown.sensor).all() and torch.equal(unknown.ground, ex.ground)
 
 
 def test_training_writes_weights_resumes_and_refuses_other_runs(tiny_data, tmp_path):
     out = tmp_path / "straight.safetensors"
     summary = train(TrainConfig(data=tiny_data, out=out, **TINY), log=lambda _: None)
     assert summary["epoch"] == 2 and len(summary["history"]) == 2
-    assert {"pred_gt", "gt_pred"} <= set(summary["history"][0])
+    assert {"pred_gt", "gt_pred", "scan"} <= set(summary["history"][0])
+    assert summary["config"]["scan_weight"] == 1.0 and summary["history"][0]["scan"] >= 0
     assert out.exists() and checkpoint_path(out).exists()
     _, _, stored = load_weights(out)
     assert stored["best"]["epoch"] in (1, 2)
@@ -115,6 +123,8 @@ def test_training_settings_that_cannot_work_are_refused_before_any_work(tmp_path
     for change, message in [
         ({"threads": 100000}, "threads must lie in 1.."),
         ({"lr": float("inf")}, "lr must be a finite positive"),
+        ({"scan_weight": -1.0}, "scan_weight must be a finite number >= 0"),
+        ({"scan_weight": float("nan")}, "scan_weight must be a finite number >= 0"),
         ({"out": tmp_path}, "it is a folder"),
         ({"out": tmp_path / "missing" / "w.safetensors"}, "not a writable folder"),
     ]:

@@ -103,7 +103,11 @@ def test_train_and_dataset_defaults_are_the_configs_own():
     train = parser.parse_args(["train", "--data", "d", "--out", "w.safetensors"])
     dataset = parser.parse_args(["dataset", "--samples", "3", "--out", "d"])
     for args, config, names in (
-        (train, TrainConfig, ("epochs", "width", "unit", "batch_size", "lr", "sampler", "seed")),
+        (
+            train,
+            TrainConfig,
+            ("epochs", "width", "unit", "batch_size", "lr", "sampler", "seed", "scan_weight"),
+        ),
         (dataset, DatasetConfig, ("seed", "shard_size", "points", "vehicles", "caster")),
     ):
         defaults = {f.name: f.default for f in dataclasses.fields(config)}

@@ -97,6 +97,9 @@ def test_train_command_writes_weights_that_complete(tmp_path, capsys):
     )
     assert np.load(tmp_path / "c.npy").shape == (2048 + 512, 3)
     assert main([*args[:-1], str(tmp_path / "missing" / "w.safetensors")]) == 2
+    capsys.readouterr()
+    assert main([*args, "--scan-weight", "-0.5"]) == 2
+    assert "scan_weight must be a finite number >= 0, got -0.5" in capsys.readouterr().err
 
 
 def test_a_yaw_that_is_not_a_number_is_named(tmp_path, capsys):

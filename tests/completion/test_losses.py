@@ -1,0 +1,98 @@
+"""completion.losses: the scan-consistency loss on real scans and on points placed by hand."""
+
+import numpy as np
+import pytest
+import torch
+
+from completion.consistency import FREE_MARGIN
+from completion.data import make_examples, read_dataset
+from completion.losses import scan_loss
+from completion.pfnet import PFNetConfig
+from lidar.dataset import DatasetConfig, make_dataset
+
+SENSOR = np.array([0.0, -10.0, 1.8])  # beside a car at the origin, looking along +y
+
+
+@pytest.fixture(scope="module")
+def scanned(tmp_path_factory):
+    """Examples of real scans: pybullet rays on the library's cars, their sensors recorded."""
+    folder = tmp_path_factory.mktemp("scans")
+    make_dataset(
+        DatasetConfig(samples=8, seed=3, shard_size=8, points=512, gt_points=2048), folder, workers=1
+    )
+    return make_examples(read_dataset(folder), PFNetConfig(width=0.0625), "cell_ifps")
+
+
+def _loss(points, partial, sensor=SENSOR, ground=0.0, scale=1.0):
+    as_batch = lambda a: torch.as_tensor(np.asarray(a, dtype=np.float32))[None]  # noqa: E731
+    return scan_loss(
+        as_batch(points), as_batch(partial), as_batch(sensor), as_batch([ground])[0], as_batch([scale])[0]
+    )[0].item()
+
+
+def _near_side(rng, n=3000):
+    """The near side (y = -0.9) of a 4.4 x 1.8 x 1.5 m box car at the origin, as seen hits."""
+    return np.column_stack([rng.uniform(-2.2, 2.2, n), np.full(n, -0.9), rng.uniform(0.3, 1.5, n)])
+
+
+def test_the_true_hidden_surface_of_real_scans_costs_nothing(scanned):
+    truth = scan_loss(
+        scanned.truth[2], scanned.scales[0], scanned.sensor, scanned.ground, torch.tensor(scanned.scale)
+    )
+    assert torch.isfinite(scanned.sensor).all()
+    assert truth.max().item() < 1e-5
+    # the partial's own points pushed towards the sensor by 0.5 m lie where their rays went on
+    towards = scanned.sensor[:, None, :] - scanned.scales[0]
+    towards = towards / towards.norm(dim=2, keepdim=True)
+    moved = (
+        scanned.scales[0] + towards * (0.5 / torch.tensor(scanned.scale, dtype=torch.float32))[:, None, None]
+    )
+    assert (
+        scan_loss(
+            moved[:, ::4], scanned.scales[0], scanned.sensor, scanned.ground, torch.tensor(scanned.scale)
+        )
+        > 1e-3
+    ).all()
+
+
+def test_points_in_front_of_the_seen_side_cost_their_squared_depth_past_the_margin():
+    rng = np.random.default_rng(0)
+    partial = _near_side(rng)
+    far_side = np.column_stack([rng.uniform(-1.8, 1.8, 100), np.full(100, 0.9), rng.uniform(0.6, 1.2, 100)])
+    assert _loss(far_side, partial) == 0.0
+    # 1 m in front of the side, inside its silhouette: the rays around each went on by ~1 m
+    in_front = far_side - (0.0, 2.8, 0.0)
+    depth = 1.0 - FREE_MARGIN
+    assert _loss(in_front, partial) == pytest.approx(depth**2, rel=0.1)
+    # the same in another unit: the margin scales with it
+    assert _loss(in_front / 2.5, partial / 2.5, SENSOR / 2.5, 0.0, 2.5) == pytest.approx(
+        (depth / 2.5) ** 2, rel=0.1
+    )
+    # beside the car, where no ray of the partial passed: the scan says nothing
+    beside = far_side + np.array([6.0, -2.8, 0.0])
+    assert _loss(beside, partial) == 0.0
+
+
+def test_points_below_the_ground_cost_their_squared_depth_and_an_unknown_sensor_only_that():
+    rng = np.random.default_rng(1)
+    partial = _near_side(rng)
+    in_front = np.column_stack([rng.uniform(-1.8, 1.8, 100), np.full(100, -1.9), rng.uniform(0.6, 1.2, 100)])
+    below = in_front * (1, 1, 0) - (0, 0, 0.2)
+    unknown = np.full(3, np.nan)
+    assert _loss(below, partial, unknown) == pytest.approx(0.04, rel=1e-5)
+    assert _loss(in_front, partial, unknown) == 0.0
+    assert _loss(in_front, partial) > 0.5
+
+
+def test_the_loss_moves_points_out_of_free_space_and_above_the_ground():
+    rng = np.random.default_rng(2)
+    partial = torch.tensor(_near_side(rng), dtype=torch.float32)[None]
+    start = np.column_stack([rng.uniform(-1.8, 1.8, 64), np.full(64, -1.9), rng.uniform(-0.3, 1.2, 64)])
+    points = torch.tensor(start, dtype=torch.float32)[None].requires_grad_(True)
+    sensor, ground, scale = torch.tensor(SENSOR, dtype=torch.float32)[None], torch.zeros(1), torch.ones(1)
+    first = scan_loss(points, partial, sensor, ground, scale)
+    first.sum().backward()
+    assert torch.isfinite(points.grad).all() and points.grad.abs().sum() > 0
+    with torch.no_grad():
+        points -= 20.0 * points.grad
+    assert scan_loss(points, partial, sensor, ground, scale).item() < 0.2 * first.item()
