@@ -14,6 +14,7 @@ from completion.sampling import ifps
 
 COUNT = 512  # points of a prediction, as PF-Net's detail level
 WIDTHS = (1.4, 2.6)  # m: the widths a car's mirror plane may imply
+BOUND_FACTOR = 3.0  # mirror_plane's searches stop at this times the best plane's score so far
 
 
 def _at_most(points: np.ndarray, count: int) -> np.ndarray:
@@ -28,18 +29,25 @@ def search_tree(points: np.ndarray) -> cKDTree:
     return cKDTree(points, compact_nodes=False, balanced_tree=False)
 
 
-def farther_than(points: np.ndarray, reference: np.ndarray, gap: float) -> np.ndarray:
+def farther_than(points: np.ndarray, reference: np.ndarray | cKDTree, gap: float) -> np.ndarray:
     """(m,) bool: whether each of points (m, 3) lies farther than gap from every point of
-    reference (r, 3). The tree search stops at gap: a mirror image lies mostly far from the
+    reference (r, 3), or of the points of its search_tree when a caller tests against one set
+    more than once. The tree search stops at gap: a mirror image lies mostly far from the
     scan, and a search for its exact nearest distances took 50 ms for 10,000 points."""
-    distance, _ = search_tree(reference).query(points, distance_upper_bound=float(np.nextafter(gap, np.inf)))
+    tree = reference if isinstance(reference, cKDTree) else search_tree(reference)
+    distance, _ = tree.query(points, distance_upper_bound=float(np.nextafter(gap, np.inf)))
     return distance > gap
 
 
-def new_points(candidates: np.ndarray, partial: np.ndarray) -> np.ndarray:
-    """The candidates not already covered by the partial (farther than 1.5% of its diagonal)."""
-    gap = 0.015 * float(np.linalg.norm(np.ptp(partial, axis=0)))
-    new = candidates[farther_than(candidates, partial, gap)]
+def coverage_gap(partial: np.ndarray) -> float:
+    """How near (1.5% of the partial's diagonal) a point must lie to the partial to be covered."""
+    return 0.015 * float(np.linalg.norm(np.ptp(partial, axis=0)))
+
+
+def new_points(candidates: np.ndarray, partial: np.ndarray, tree: cKDTree | None = None) -> np.ndarray:
+    """The candidates not already covered by the partial (farther than coverage_gap from it);
+    `tree`, the partial's search_tree where the caller has it."""
+    new = candidates[farther_than(candidates, partial if tree is None else tree, coverage_gap(partial))]
     return new if len(new) else candidates
 
 
@@ -63,17 +71,47 @@ def mirror_plane(points: np.ndarray, reference: np.ndarray | None = None) -> flo
         return (y_lo + y_hi) / 2
     tree = search_tree(points if reference is None else reference)
     subset = points[:: max(1, len(points) // 512)]
+    keep = max(1, len(subset) // 2)
+    scores: dict[float, float] = {}
 
     def score(c: float) -> float:
+        if c in scores:  # the fine grid's ends and middle are coarse planes
+            return scores[c]
         if y_hi - half_lo < c < y_lo + half_lo:  # implies a car narrower than WIDTHS
             return np.inf
-        distance, _ = tree.query(subset * (1, -1, 1) + (0, 2 * c, 0))
-        return float(np.sort(distance)[: len(distance) // 2].mean())
+        scores[c] = _trimmed_distance(
+            tree, subset * (1, -1, 1) + (0, 2 * c, 0), keep, min(scores.values(), default=np.inf)
+        )
+        return scores[c]
 
     coarse = np.linspace(lo, hi, 25)  # then a finer grid around the best coarse plane
+    # first the plane through the middle of what is scored against: likely near the best, it
+    # makes the bound of the other searches tight from the start
+    middle = (np.min(tree.data[:, 1]) + np.max(tree.data[:, 1])) / 2
+    score(float(coarse[np.argmin(np.abs(coarse - middle))]))
     best = float(min(coarse, key=score))
     step = (hi - lo) / 24
     return float(min(np.linspace(best - step, best + step, 11), key=score))
+
+
+def _trimmed_distance(tree: cKDTree, points: np.ndarray, keep: int, best: float) -> float:
+    """The mean of the `keep` smallest distances from points (m, 3) to their nearest in the
+    tree, or inf where that is sure to exceed `best` (the best plane's so far). The search
+    stops at a few times `best`: past it a mirror image is far off, and a bounded search
+    answers faster; the points past the bound are searched again unbounded only where the
+    bound alone does not rule the plane out and the smallest distances reach past it."""
+    if not np.isfinite(best):
+        distance, _ = tree.query(points)
+        return float(np.partition(distance, keep - 1)[:keep].mean())
+    bound = BOUND_FACTOR * best
+    distance, _ = tree.query(points, distance_upper_bound=bound)
+    far = ~np.isfinite(distance)
+    near = len(distance) - int(far.sum())
+    if near < keep:
+        if (distance[~far].sum() + (keep - near) * bound) / keep > best:
+            return np.inf
+        distance[far], _ = tree.query(points[far])
+    return float(np.partition(distance, keep - 1)[:keep].mean())
 
 
 def mirror(points: np.ndarray, count: int = COUNT) -> np.ndarray:

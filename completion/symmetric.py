@@ -6,11 +6,13 @@ the whole hidden region, blurred. The fusion keeps the best of each:
 - the plane is the one whose mirror image best overlaps the partial together with PF-Net's
   prediction (completion.baselines.mirror_plane): the prediction tells the car's width
   where a lone side seen flat cannot;
-- the mirrored points not already covered by the partial stand for the hidden side they land
-  on, and PF-Net's points farther than `radius` from them and from the partial fill what the
-  mirror cannot reach (the hidden ends of the car, or both sides when only a front or back
-  was seen), except those beyond the width the partial and its mirror image span: that
-  width is the car's. (PF-Net's points next to the seen surface mostly blur it, so dropping
+- the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
+  denser mirror image only costs time, as `count` points come out; on the real-car views
+  all 10048 points against 2512 change the errors by at most 3%) not already covered by the
+  partial stand for the hidden side they land on, and PF-Net's points farther than `radius`
+  from them and from the partial fill what the mirror cannot reach (the hidden ends of the
+  car, or both sides when only a front or back was seen), except those beyond the width the
+  partial and its mirror image span: that width is the car's. (PF-Net's points next to the seen surface mostly blur it, so dropping
   them lowers Pred->GT more than it raises GT->Pred: on the real-car views 267 -> 246 cm^2
   against 427 -> 461.);
 - with a scan context (completion.consistency), points of either that contradict it are left
@@ -25,11 +27,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from completion.baselines import farther_than, mirror_plane, new_points
+from completion.baselines import farther_than, mirror_plane, new_points, search_tree
 from completion.consistency import ScanContext, checker, on_ground
 from completion.sampling import ifps
 
 RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored one are dropped
+MIRRORED = 2048  # at most about this many of the partial's points are mirrored
 
 
 def fuse(
@@ -48,13 +51,15 @@ def fuse(
     if check is not None:  # what the scan contradicts tells nothing, not even the width
         predicted = predicted[check(predicted)]
     plane = mirror_plane(partial, reference=np.concatenate([partial, predicted]))
-    mirrored = new_points(partial * (1, -1, 1) + (0, 2 * plane, 0), partial)
+    seen = partial[:: max(1, len(partial) // MIRRORED)]
+    partial_tree = search_tree(partial)
+    mirrored = new_points(seen * (1, -1, 1) + (0, 2 * plane, 0), partial, partial_tree)
     if check is not None:
         mirrored = mirrored[check(mirrored)]
     if len(mirrored) and len(predicted):
         gap = radius * float(np.linalg.norm(np.ptp(partial, axis=0)))
         unmirrored = farther_than(predicted, mirrored, gap)
-        unseen = farther_than(predicted, partial, gap)
+        unseen = farther_than(predicted, partial_tree, gap)
         both = np.concatenate([partial[:, 1], mirrored[:, 1]])
         inside = (predicted[:, 1] >= both.min() - gap) & (predicted[:, 1] <= both.max() + gap)
         predicted = predicted[unmirrored & unseen & inside]

@@ -172,3 +172,34 @@ def test_complete_and_the_completer_take_the_weights_own_sampler_by_default(scan
     ):
         assert result.sampler == "ifps"
     assert complete(partial, method="pfnet", weights=path, sampler="cell_ifps").sampler == "cell_ifps"
+
+
+def _mirror_plane_by_exhaustive_search(points, reference):
+    """mirror_plane the slow way: every plane of both grids scored by an unbounded search."""
+    from scipy.spatial import cKDTree
+
+    from completion.baselines import WIDTHS
+
+    y_lo, y_hi = points[:, 1].min(), points[:, 1].max()
+    lo, hi = y_hi - WIDTHS[1] / 2, y_lo + WIDTHS[1] / 2
+    tree, subset = cKDTree(reference), points[:: max(1, len(points) // 512)]
+
+    def score(c):
+        if y_hi - WIDTHS[0] / 2 < c < y_lo + WIDTHS[0] / 2:
+            return np.inf
+        return np.sort(tree.query(subset * (1, -1, 1) + (0, 2 * c, 0))[0])[: len(subset) // 2].mean()
+
+    best = float(min(np.linspace(lo, hi, 25), key=score))
+    step = (hi - lo) / 24
+    return float(min(np.linspace(best - step, best + step, 11), key=score))
+
+
+def test_the_bounded_mirror_plane_search_finds_the_exhaustive_searchs_plane(completer):
+    for density in (2048, 10048):
+        for s in held_out("held-out", density, 4):
+            partial = s["partial"].astype(np.float64)
+            reference = np.concatenate([partial, completer.complete(partial).missing])
+            for against in (partial, reference):
+                assert mirror_plane(partial, reference=against) == _mirror_plane_by_exhaustive_search(
+                    partial, against
+                )
