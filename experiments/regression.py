@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from storage.atomic import written_whole
+from storage.json_files import read_json
 
 DEFAULT_BASELINE = Path(__file__).parent / "baselines" / "regress_default.json"
 FORMAT = "occbench-regress-1"
@@ -103,7 +104,9 @@ def _check_baseline(config: RegressConfig, bins: list[Bin]) -> None:
 
 def read_baseline(path: Path) -> tuple[RegressConfig, list[Bin], str]:
     try:
-        data = json.loads(Path(path).read_text())
+        data = read_json(path)
+        if not isinstance(data, dict):
+            raise ValueError("not a JSON object")
         if data.get("format") != FORMAT:
             raise ValueError(f"format {data.get('format')!r}, expected {FORMAT!r}")
         config = RegressConfig(**{**data["config"], "bins": tuple(data["config"]["bins"])})

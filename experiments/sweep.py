@@ -25,6 +25,7 @@ from experiments.result_files import write_json, write_table
 from experiments.study import StudyConfig
 from lidar.executors import EXECUTORS, completed
 from storage.atomic import written_whole
+from storage.json_files import read_json
 
 TIMING_COLUMNS = ("t1_ms", "t2_ms", "t3_ms")  # the only columns that differ from run to run
 
@@ -199,7 +200,14 @@ def _sweep_into(
     if manifest.exists():
         # a setting added since that sweep started is as it was then: its default
         defaults = {f.name: getattr(SweepConfig, f.name, None) for f in fields(SweepConfig)}
-        theirs = {**json.loads(json.dumps(defaults)), **json.loads(manifest.read_text())["config"]}
+        try:
+            stored = read_json(manifest)
+            if not (isinstance(stored, dict) and isinstance(stored.get("config"), dict)):
+                raise ValueError("no config object in it")
+        except ValueError as error:
+            raise ValueError(f"{manifest}: not a readable sweep manifest ({error})") from None
+        stored = stored["config"]
+        theirs = {**json.loads(json.dumps(defaults)), **stored}
         if mine != theirs:
             differ = sorted(k for k in mine if mine[k] != theirs.get(k))
             raise ValueError(f"{out} holds another sweep (its {', '.join(differ)} differ)")

@@ -18,6 +18,7 @@ from typing import Any
 
 from scene.model import Actor, Frame, Lane, Road, RoadParams, Scenario
 from storage.atomic import written_whole
+from storage.json_files import read_json
 
 FORMAT = "occbench-scenario/1"
 
@@ -54,6 +55,18 @@ def _keys(obj: Any, expected: set[str], where: str, source: str) -> dict[str, An
     return obj
 
 
+def _items(obj: Any, where: str, source: str) -> list:
+    if not isinstance(obj, list):
+        raise ValueError(f"{source}: {where} must be a JSON list, got {type(obj).__name__}")
+    return obj
+
+
+def _point(obj: Any, where: str, source: str) -> tuple[float, float]:
+    if not (isinstance(obj, list) and len(obj) == 2):
+        raise ValueError(f"{source}: {where} must be a point [x, y], got {obj!r}")
+    return tuple(obj)
+
+
 def _build(cls, obj: Any, where: str, source: str, **overrides: Any):
     names = {f.name for f in fields(cls)}
     values = _keys(obj, names, where, source)
@@ -70,16 +83,20 @@ def scenario_from_dict(data: Any, source: str = "<scenario>") -> Scenario:
     road = _keys(top["road"], {"params", "lanes"}, "road", source)
     params = _build(RoadParams, road["params"], "road.params", source)
     lanes = []
-    for i, lane in enumerate(road["lanes"]):
+    for i, lane in enumerate(_items(road["lanes"], "road.lanes", source)):
         lane = _keys(lane, {"id", "centre", "width"}, f"road.lanes[{i}]", source)
-        centre = tuple(tuple(p) for p in lane["centre"])
+        where = f"road.lanes[{i}].centre"
+        centre = tuple(
+            _point(p, f"{where}[{j}]", source) for j, p in enumerate(_items(lane["centre"], where, source))
+        )
         lanes.append(_build(Lane, lane, f"road.lanes[{i}]", source, centre=centre))
     frames = []
-    for i, frame in enumerate(top["frames"]):
+    for i, frame in enumerate(_items(top["frames"], "frames", source)):
         frame = _keys(frame, {"time", "ego", "others"}, f"frames[{i}]", source)
         ego = _build(Actor, frame["ego"], f"frames[{i}].ego", source)
         others = tuple(
-            _build(Actor, a, f"frames[{i}].others[{j}]", source) for j, a in enumerate(frame["others"])
+            _build(Actor, a, f"frames[{i}].others[{j}]", source)
+            for j, a in enumerate(_items(frame["others"], f"frames[{i}].others", source))
         )
         frames.append(_build(Frame, frame, f"frames[{i}]", source, ego=ego, others=others))
     provenance = top["provenance"]
@@ -106,11 +123,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     """Reads a scenario written by save_scenario; ValueError names the file and the problem."""
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as error:
-        raise ValueError(f"{path}: cannot read the scenario file ({error.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise ValueError(f"{path}: not valid JSON ({error.msg} at line {error.lineno})") from None
+        data = read_json(path)
+    except ValueError as error:
+        raise ValueError(f"{path}: not a readable scenario file: {error}") from None
     return scenario_from_dict(data, str(path))

@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from storage.json_files import read_json
+
 FORMAT = "occbench-dataset-1"
 MANIFEST = "manifest.json"
 SHARD_GLOB = "shard-*.npz"
@@ -30,11 +32,11 @@ def read_manifest(folder: Path) -> tuple[dict, list[int]]:
     manifest and what is wrong with it (missing, not JSON, another format, no shard list)."""
     path = Path(folder) / MANIFEST
     try:
-        data = json.loads(path.read_text())
+        data = read_json(path)
         if not isinstance(data, dict):
             raise ValueError("not a JSON object")
         if data.get("format") != FORMAT:
             raise ValueError(f"format {data.get('format')!r}, expected {FORMAT!r}")
         return data["config"], [int(s) for s in data["shards"]]
-    except (OSError, KeyError, TypeError, ValueError) as error:  # JSONDecodeError is a ValueError
+    except (KeyError, TypeError, ValueError) as error:
         raise ValueError(f"{path}: not a readable dataset manifest ({error})") from None

@@ -58,3 +58,16 @@ def test_a_baseline_that_could_never_fail_is_refused(tmp_path, capsys, change, m
     assert main(["regress", "--baseline", str(path)]) == 2
     err = capsys.readouterr().err
     assert message in err and "passed" not in err
+
+
+def test_a_baseline_that_is_not_json_text_is_named(tmp_path, capsys):
+    path = tmp_path / "base.json"
+    for content, reason in [
+        (b"[" * 100_000, "its JSON is nested too deeply"),
+        (b"\xff{}", "not UTF-8 text"),
+        (b"[]", "not a JSON object"),
+    ]:
+        path.write_bytes(content)
+        assert main(["regress", "--baseline", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert f"base.json: not a readable regression baseline ({reason}" in err and "Traceback" not in err

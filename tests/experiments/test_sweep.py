@@ -149,3 +149,16 @@ def test_a_sweep_that_cannot_run_leaves_no_folder_behind(tmp_path):
     with pytest.raises(ValueError, match=r"broken\.safetensors: not a readable safetensors file"):
         run_sweep(config, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_sweep_folder_whose_manifest_is_not_readable_is_named_and_kept(straight, tmp_path):
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(straight / "out", out)
+    parts = sorted(p.name for p in (out / "parts").iterdir())
+    for text, reason in [("{cut", "not valid JSON"), ("[" * 100_000, "nested too deeply"), ("[]", "config")]:
+        (out / "sweep.json").write_text(text)
+        with pytest.raises(ValueError, match=rf"sweep\.json: not a readable sweep manifest \(.*{reason}"):
+            run_sweep(load_sweep(straight / "grid.toml"), out)
+        assert sorted(p.name for p in (out / "parts").iterdir()) == parts

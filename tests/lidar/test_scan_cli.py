@@ -67,7 +67,7 @@ def test_scan_errors_leave_no_file(scene_file, tmp_path, capsys):
     assert main(["scan", "--scene", str(bad), "--out", str(out)]) == 2
     assert "bad.json: missing key" in capsys.readouterr().err
     assert main(["scan", "--scene", str(tmp_path / "none.json"), "--out", str(out)]) == 2
-    assert "cannot read the scenario file" in capsys.readouterr().err
+    assert "none.json: not a readable scenario file: cannot read it" in capsys.readouterr().err
     assert main(["scan", "--scene", str(scene_file), "--out", str(tmp_path / "no" / "x.npz")]) == 2
     with pytest.raises(SystemExit):
         main(["scan", "--scene", str(scene_file), "--sensor", "hdl128", "--out", str(out)])

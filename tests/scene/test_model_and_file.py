@@ -68,10 +68,12 @@ def test_unknown_and_missing_keys_name_the_key_and_the_file(tmp_path):
 
 
 def test_bad_files_and_values(tmp_path):
-    with pytest.raises(ValueError, match="cannot read the scenario file"):
+    with pytest.raises(
+        ValueError, match=r"missing\.json: not a readable scenario file: cannot read it \(No such file"
+    ):
         load_scenario(tmp_path / "missing.json")
     (tmp_path / "broken.json").write_text("{not json")
-    with pytest.raises(ValueError, match=r"broken\.json: not valid JSON"):
+    with pytest.raises(ValueError, match=r"broken\.json: not a readable scenario file: not valid JSON"):
         load_scenario(tmp_path / "broken.json")
     data = scenario_to_dict(scenario())
     data["frames"][0]["others"][0]["length"] = -4.5
@@ -85,6 +87,38 @@ def test_bad_files_and_values(tmp_path):
     data["format"] = "other/2"
     with pytest.raises(ValueError, match="format 'other/2'"):
         scenario_from_dict(data)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d.update(frames=5), r"x\.json: frames must be a JSON list, got int"),
+        (lambda d: d["frames"][1].update(others={}), r"frames\[1\]\.others must be a JSON list, got dict"),
+        (lambda d: d["road"].update(lanes="two"), r"road\.lanes must be a JSON list, got str"),
+        (
+            lambda d: d["road"]["lanes"][0].update(centre=[1.0, 2.0]),
+            r"road\.lanes\[0\]\.centre\[0\] must be a point",
+        ),
+    ],
+)
+def test_a_scenario_of_the_wrong_shape_names_the_part(change, message):
+    data = scenario_to_dict(scenario())
+    change(data)
+    with pytest.raises(ValueError, match=message):
+        scenario_from_dict(data, "x.json")
+
+
+def test_files_that_are_not_json_text_are_named(tmp_path):
+    nested = tmp_path / "nested.json"
+    nested.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(
+        ValueError, match=r"nested\.json: not a readable scenario file: its JSON is nested too deeply"
+    ):
+        load_scenario(nested)
+    latin = tmp_path / "latin.json"
+    latin.write_bytes(b'\xff\xfe{"a": 1}')
+    with pytest.raises(ValueError, match=r"latin\.json: .*not UTF-8 text \(byte 0xff at offset 0\)"):
+        load_scenario(latin)
 
 
 def test_model_checks_its_values():

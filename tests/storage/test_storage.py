@@ -27,6 +27,7 @@ def test_the_manifest_round_trips_and_names_what_is_wrong(tmp_path):
     for text, message in [
         ("{", "Expecting property name"),
         ("[1, 2]", "not a JSON object"),
+        ("[" * 100_000, "nested too deeply"),
         ('{"format": "other", "config": {}, "shards": []}', f"format 'other', expected '{FORMAT}'"),
         (f'{{"format": "{FORMAT}", "config": {{}}}}', "'shards'"),
     ]:
