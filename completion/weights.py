@@ -70,6 +70,11 @@ def _load_module(module: torch.nn.Module, state: dict[str, torch.Tensor], path: 
             if p
         )
         raise ValueError(f"{path}: the {what} tensors do not match its config ({detail})")
+    # load_state_dict casts silently: integer weights would load as whole numbers
+    cast = [k for k in own if state[k].dtype != own[k].dtype]
+    if cast:
+        found, needed = state[cast[0]].dtype, own[cast[0]].dtype
+        raise ValueError(f"{path}: the {what} tensor {cast[0]} is {found}, the model needs {needed}")
     module.load_state_dict(state)
 
 

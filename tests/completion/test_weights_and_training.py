@@ -43,6 +43,7 @@ def test_weights_round_trip_and_bad_files_are_named(tmp_path):
     torch.save(g.state_dict(), pickle)
     with pytest.raises(ValueError, match=r"model.pt: not a readable safetensors file"):
         load_weights(pickle)  # a pickled state dict is never unpickled
+    from safetensors import safe_open
     from safetensors.torch import load_file, save_file
 
     tensors = load_file(path)
@@ -53,6 +54,16 @@ def test_weights_round_trip_and_bad_files_are_named(tmp_path):
     save_file(tensors, tmp_path / "other.safetensors", metadata={"format": "something-else"})
     with pytest.raises(ValueError, match="not occbench PF-Net weights"):
         load_weights(tmp_path / "other.safetensors")
+    # integer weights would load, cast to whole numbers, and predict one point 512 times
+    with safe_open(str(path), framework="pt") as f:
+        own_metadata = f.metadata()
+    whole = {k: v.to(torch.int64) for k, v in tensors.items()}
+    save_file(whole, tmp_path / "int.safetensors", metadata=own_metadata)
+    with pytest.raises(
+        ValueError,
+        match=r"int.safetensors: the generator tensor .* is torch.int64, the model needs torch.float32",
+    ):
+        load_weights(tmp_path / "int.safetensors")
 
 
 def test_examples_hold_scales_and_missing_regions_in_the_partials_frame(tiny_data):
