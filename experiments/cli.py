@@ -360,7 +360,8 @@ def _dataset(args: argparse.Namespace) -> int:
             caster=args.caster,
         )
         start = time.perf_counter()
-        with tqdm(total=args.samples, unit="sample", desc="dataset", file=sys.stderr) as bar:
+        # delay: a run refused at its start (too large for the disk) prints its one line, no bar
+        with tqdm(total=args.samples, unit="sample", desc="dataset", file=sys.stderr, delay=1.0) as bar:
             made = make_dataset(
                 config,
                 args.out,
@@ -736,9 +737,10 @@ def _check_recording(rerun: str, target: Path) -> int:
     import subprocess
 
     done = subprocess.run([rerun, "rrd", "verify", str(target)], capture_output=True, text=True)
-    print(done.stdout + done.stderr, end="")
-    if done.returncode != 0:
-        return 2
+    if done.returncode != 0:  # rerun names the file, then says how many errors: keep the first
+        said = [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]
+        reason = said[0].split(": ", 1)[-1] if said else f"rerun rrd verify exited {done.returncode}"
+        return _error(f"{target}: not a readable recording ({reason})")
     listing = subprocess.run([rerun, "rrd", "print", str(target)], capture_output=True, text=True)
     logged = [
         line for line in listing.stdout.splitlines() if " - data columns: " in line and " - /__" not in line

@@ -158,6 +158,8 @@ def test_view_check_refuses_empty_cut_and_dataless_recordings(run, tmp_path, cap
     cut = tmp_path / "cut.rrd"
     cut.write_bytes((run / "recording.rrd").read_bytes()[:2000])  # a run interrupted while writing
     assert main(["view", str(cut), "--check"]) == 2
+    said = capsys.readouterr().err
+    assert said.count("\n") == 1 and "cut.rrd: not a readable recording (Missing RRD footer" in said
     blank = tmp_path / "blank.rrd"
     stream = rr.RecordingStream("occbench-test")
     stream.save(str(blank))

@@ -180,6 +180,23 @@ def test_what_a_dataset_cannot_be_is_said_before_any_work(tmp_path):
     assert not (tmp_path / "huge").exists()
 
 
+def test_a_dataset_too_large_for_the_disk_is_one_line_without_a_bar(tmp_path):
+    import shutil
+    import subprocess
+
+    command = [
+        shutil.which("occbench") or "occbench",
+        "dataset",
+        "--samples",
+        str(10**12),
+        "--out",
+        str(tmp_path / "d"),
+    ]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "GB free" in done.stderr and "sample/s" not in done.stderr
+
+
 def test_a_failed_start_leaves_nothing_that_blocks_the_fixed_rerun(tmp_path, capsys):
     out = tmp_path / "d"
     assert main(["dataset", "--samples", "2", "--seed", "-1", "--out", str(out)]) == 2
