@@ -12,9 +12,9 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   partial stand for the hidden side they land on, and PF-Net's points farther than `radius`
   from them and from the partial fill what the mirror cannot reach (the hidden ends of the
   car, or both sides when only a front or back was seen), except those beyond the width the
-  partial and its mirror image span: that width is the car's. (PF-Net's points next to the seen surface mostly blur it, so dropping
-  them lowers Pred->GT more than it raises GT->Pred: on the real-car views 267 -> 246 cm^2
-  against 427 -> 461.);
+  partial and its mirror image span: that width is the car's. (PF-Net's points next to the
+  seen surface mostly blur it, so dropping them lowers Pred->GT more than it raises
+  GT->Pred: on the real-car views 267 -> 246 cm^2 against 427 -> 461.);
 - with a scan context (completion.consistency), points of either that contradict it are left
   out first (PF-Net's before the plane is chosen); when the scan contradicts every one, the
   prediction is returned as it came;
