@@ -15,6 +15,12 @@ from itertools import pairwise
 from scene import pose
 
 
+def _text(name: str, value: str) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be a string, got {type(value).__name__} {value!r}")
+    return value
+
+
 def _finite(name: str, value: float) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
@@ -73,6 +79,7 @@ class Lane:
     width: float  # m
 
     def __post_init__(self) -> None:
+        _text("a lane id", self.id)
         if len(self.centre) < 2:
             raise ValueError(
                 f"lane {self.id!r}: a centre line needs at least 2 points, got {len(self.centre)}"
@@ -127,8 +134,10 @@ class Actor:
     mesh_id: str
 
     def __post_init__(self) -> None:
-        if not self.id:
+        if not _text("an actor id", self.id):
             raise ValueError("an actor needs a non-empty id")
+        for name in ("kind", "mesh_id"):
+            _text(f"actor {self.id!r} {name}", getattr(self, name))
         for name in ("x", "y", "yaw", "speed"):
             object.__setattr__(self, name, _finite(f"actor {self.id!r} {name}", getattr(self, name)))
         for name in ("length", "width", "height"):
@@ -184,3 +193,5 @@ class Scenario:
             raise ValueError("frame times must increase strictly")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise TypeError(f"seed must be an integer, got {self.seed!r}")
+        if not (isinstance(self.backend, str) and self.backend):
+            raise TypeError(f"backend must be the name of what made the scenario, got {self.backend!r}")
