@@ -126,6 +126,33 @@ def test_run_command_prints_where_the_report_is(tmp_path, capsys):
     assert "study sensor: unknown ['hdl128']" in capsys.readouterr().err
 
 
+def test_run_prints_its_progress_bar_and_result_lines_only(tmp_path):
+    import shutil
+    import subprocess
+
+    config = tmp_path / "study.toml"
+    config.write_text(
+        '[study]\nsituations = ["following"]\ndensities = [2048]\nsamplers = ["cell_ifps"]\n'
+        'baselines = ["none"]\nduration = 3.0\n'
+    )
+    command = [
+        shutil.which("occbench") or "occbench",
+        "run",
+        "--config",
+        str(config),
+        "--out",
+        str(tmp_path / "r"),
+    ]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0
+    # the bar redraws with carriage returns; pybullet's banner, warnings or tracebacks would not
+    stderr = [line for line in done.stderr.replace("\r", "\n").splitlines() if line.strip()]
+    assert stderr and all(line.startswith("study") for line in stderr), stderr[:5]
+    assert not any("<-" in line for line in stderr)  # a negative time left was printed once
+    stdout = done.stdout.splitlines()
+    assert len(stdout) == 3 and [line.split(" ")[0] for line in stdout] == ["study", "report:", "recording:"]
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [
