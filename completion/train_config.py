@@ -4,12 +4,12 @@ that reading the defaults imports no torch: the command line's help is built fro
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from completion.inputs import check_sampler
 from completion.sampling.clouds import check_threads
+from storage.atomic import check_writable
 
 
 def _cuda_available() -> bool:
@@ -54,11 +54,7 @@ class TrainConfig:
             check_threads(self.threads)
         if self.device is not None and self.device.startswith("cuda") and not _cuda_available():
             raise ValueError(f"device {self.device!r} was asked for, but this torch sees no CUDA device")
-        out = Path(self.out)
-        if out.is_dir():
-            raise ValueError(f"cannot write the weights to {out}: it is a folder; name a .safetensors file")
-        if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
-            raise ValueError(f"cannot write the weights to {out}: {out.parent} is not a writable folder")
+        check_writable(self.out, "the weights")
 
     def summary(self) -> dict:
         return {k: str(v) if isinstance(v, Path) else v for k, v in asdict(self).items()}

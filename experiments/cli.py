@@ -673,9 +673,11 @@ def _register_sweep(commands) -> None:
 def _regress(args: argparse.Namespace) -> int:
     from completion.api import DEFAULT_WEIGHTS
     from experiments import regression
+    from storage.atomic import check_writable
 
     try:
         if args.write_baseline:
+            check_writable(args.baseline, "the baseline")  # before minutes of measuring
             config = regression.RegressConfig()
             bins = regression.measure(config, args.weights)
             path = regression.write_baseline(args.baseline, config, bins, args.weights or DEFAULT_WEIGHTS)

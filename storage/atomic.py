@@ -24,3 +24,14 @@ def written_whole(path: str | Path, suffix: str = "") -> Iterator[Path]:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def check_writable(path: str | Path, what: str) -> Path:
+    """ValueError, before any work, unless a file can be written at `path`: it is no folder
+    and its folder exists and is writable. `what` names the file in the message."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"cannot write {what} to {path}: it is a folder; name a file")
+    if not path.parent.is_dir() or not os.access(path.parent, os.W_OK):
+        raise ValueError(f"cannot write {what} to {path}: {path.parent} is not a writable folder")
+    return path

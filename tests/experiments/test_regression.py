@@ -71,3 +71,19 @@ def test_a_baseline_that_is_not_json_text_is_named(tmp_path, capsys):
         assert main(["regress", "--baseline", str(path)]) == 2
         err = capsys.readouterr().err
         assert f"base.json: not a readable regression baseline ({reason}" in err and "Traceback" not in err
+
+
+def test_a_baseline_that_cannot_be_written_is_named_before_measuring(tmp_path, capsys, monkeypatch):
+    from experiments import regression
+
+    def measured(*_):
+        raise AssertionError("the gate measured before checking where its baseline goes")
+
+    monkeypatch.setattr(regression, "measure", measured)
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["regress", "--write-baseline", "--baseline", str(blocker / "base.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"cannot write the baseline to {blocker / 'base.json'}: " in err
+    assert main(["regress", "--write-baseline", "--baseline", str(tmp_path)]) == 2
+    assert "it is a folder" in capsys.readouterr().err
