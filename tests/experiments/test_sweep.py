@@ -162,3 +162,39 @@ def test_a_sweep_folder_whose_manifest_is_not_readable_is_named_and_kept(straigh
         with pytest.raises(ValueError, match=rf"sweep\.json: not a readable sweep manifest \(.*{reason}"):
             run_sweep(load_sweep(straight / "grid.toml"), out)
         assert sorted(p.name for p in (out / "parts").iterdir()) == parts
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signal_stops_the_sweep_and_its_workers_and_keeps_what_is_finished(straight, tmp_path, sig):
+    import shutil
+
+    grid = tmp_path / "grid.toml"
+    grid.write_text(TOML.replace("workers = 1", "workers = 2"))
+    out = tmp_path / "stopped"
+    command = [shutil.which("occbench") or "occbench", "sweep", str(grid), "--out", str(out)]
+    process = subprocess.Popen(
+        command, stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=tmp_path
+    )
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not list((out / "parts").glob("*.parquet")):
+        time.sleep(0.2)
+    os.killpg(process.pid, getattr(signal, sig))  # as a terminal's Ctrl-C reaches the whole group
+    start = time.monotonic()
+    _, err = process.communicate(timeout=60)
+    assert time.monotonic() - start < 10
+    assert process.returncode == 130 and "stopped" in err and "Traceback" not in err
+    gone = time.monotonic() + 5
+    while time.monotonic() < gone:  # no worker is left running
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    with pytest.raises(ProcessLookupError):
+        os.killpg(process.pid, 0)
+    done = list((out / "parts").glob("*.parquet"))
+    assert 1 <= len(done) <= 4
+    assert run_sweep(load_sweep(grid), out) == 4 - len(done)  # the rerun finishes the rest
+    assert same_results(
+        pd.read_parquet(straight / "out" / "results.parquet"), pd.read_parquet(out / "results.parquet")
+    )
