@@ -52,6 +52,17 @@ def test_a_busy_port_and_a_missing_browser_are_named(recording, monkeypatch):
         viewer.browser_command()
 
 
+def test_view_check_without_the_rerun_command_says_how_to_get_it(recording, tmp_path, monkeypatch, capsys):
+    import sys
+
+    # a Python with no rerun beside it, and none on PATH
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "python"))
+    monkeypatch.setenv("PATH", "/nonexistent")
+    assert main(["view", str(recording), "--check"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the rerun command is missing: pip install rerun-sdk" in err
+
+
 def test_view_refuses_a_screenshot_into_a_missing_folder(recording, tmp_path, capsys):
     assert main(["view", str(recording), "--screenshot", str(tmp_path / "no" / "x.png")]) == 2
     assert "its folder does not exist" in capsys.readouterr().err
