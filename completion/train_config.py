@@ -37,8 +37,10 @@ class TrainConfig:
     init: Path | None = None  # weights to start the generator from (fine-tuning); same width and unit
     keep_epochs: bool = False  # also write every epoch's weights, <out stem>.epoch<N>.safetensors
     # weight of the scan-consistency loss (completion.losses.scan_loss: points below the ground
-    # or where the partial's rays went through, normalised units squared); 0: the paper's losses
-    scan_weight: float = 1.0
+    # or where the partial's rays went through, normalised units squared); 0: the paper's losses.
+    # 1.0 raised both validation errors by 30-40% in a fine-tuning epoch; 0.1 left them as
+    # without it (README, "The scan-consistency loss, fine-tuned")
+    scan_weight: float = 0.1
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2:

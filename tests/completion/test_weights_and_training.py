@@ -93,7 +93,7 @@ def test_training_writes_weights_resumes_and_refuses_other_runs(tiny_data, tmp_p
     summary = train(TrainConfig(data=tiny_data, out=out, **TINY), log=lambda _: None)
     assert summary["epoch"] == 2 and len(summary["history"]) == 2
     assert {"pred_gt", "gt_pred", "scan"} <= set(summary["history"][0])
-    assert summary["config"]["scan_weight"] == 1.0 and summary["history"][0]["scan"] >= 0
+    assert summary["config"]["scan_weight"] == 0.1 and summary["history"][0]["scan"] >= 0
     assert out.exists() and checkpoint_path(out).exists()
     _, _, stored = load_weights(out)
     assert stored["best"]["epoch"] in (1, 2)
