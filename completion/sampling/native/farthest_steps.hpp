@@ -88,18 +88,22 @@ T candidate_floor(const Points<T>& r, const Slots& slots, const std::vector<int3
     const int64_t block = 64, every = n >= 8192 ? 4 : 1;
     constexpr int kBins = 128;
     int64_t histogram[kBins] = {};
-    const T per_bin = T(kBins) / (T(3) * size * size);
+    // In double: the square of a tiny cell (a float cloud 1e-30 wide) underflows in T, and
+    // 0 * inf is NaN, which no int cast may see (it gave a negative bin: a write before the
+    // histogram, found by the fuzz test).
+    const double per_bin = double(kBins) / (3.0 * double(size) * double(size));
     for (int64_t from = 0; from < n; from += block * every)
         for (int64_t i = from; i < std::min(n, from + block); ++i) {
-            const int b = static_cast<int>(own_distance(r, slots, f, i) * per_bin);
-            histogram[b < kBins ? b : kBins - 1] += rep[slots.of[i]] != i;
+            const double v = double(own_distance(r, slots, f, i)) * per_bin;
+            const int b = !(v > 0) ? 0 : v < double(kBins) ? static_cast<int>(v) : kBins - 1;
+            histogram[b] += rep[slots.of[i]] != i;
         }
     int64_t above = 0;
     for (int b = kBins - 1; b > 0; --b) {
         above += histogram[b] * every;
         if (double(above) >= wanted) {
             expected = double(above);
-            return T(b) / per_bin;
+            return static_cast<T>(double(b) / per_bin);
         }
     }
     return T(0);

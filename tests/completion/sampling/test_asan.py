@@ -29,6 +29,7 @@ DRIVER = textwrap.dedent(
         np.outer(rng.random(500), [1.0, 2.0, 3.0]),
         np.concatenate([rng.random((300, 3)), [[1e4, 1e4, 1e4]]]),
         rng.random((1, 3)),
+        np.repeat([[-1e-30, 0.0, 0.0], [0.0, 0.0, 0.0]], 150, axis=0),  # cells whose square underflows
     ]
     calls = 0
     for dtype, suffix in ((np.float32, "f32"), (np.float64, "f64")):

@@ -75,6 +75,15 @@ def test_ifps_and_cell_ifps_always_give_k_distinct_indices(points, data):
     assert_valid(got, n, k)
 
 
+def test_a_cloud_too_small_for_a_float_cells_square_is_sampled():
+    # found by the test above: two points 1e-30 apart in float32, so the squared cell size
+    # underflows to 0 and a histogram bin of 0 * inf (NaN) was written before the histogram
+    points = np.repeat(np.array([[-1e-30, -0.0, -0.0], [-0.0, -0.0, -0.0]], dtype=np.float32), 150, axis=0)
+    for seed in range(4):
+        for fill in (1.0, 0.5):
+            assert_valid(cell_ifps(points, 7, fill=fill, representative="centre", seed=seed), 300, 7)
+
+
 @SETTINGS
 @given(points=clouds(), size=st.floats(1e-6, 1e6))
 def test_cell_sample_gives_distinct_valid_indices_or_a_clear_error(points, size):
