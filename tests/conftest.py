@@ -1,4 +1,5 @@
-"""Slow, obviously correct numpy versions of the samplers, which the native core is held to."""
+"""Slow, obviously correct numpy versions of the samplers, which the native core is held to;
+and the check that a long command stops cleanly on a signal."""
 
 from __future__ import annotations
 
@@ -78,3 +79,32 @@ class Reference:
 @pytest.fixture
 def reference() -> type[Reference]:
     return Reference
+
+
+@pytest.fixture
+def stops_cleanly():
+    """check(process, sig): sends `sig` to the process group of a command started with
+    start_new_session (as a terminal's Ctrl-C reaches the whole group) and asserts that it
+    stops within 10 s with exit 130 and one "stopped" line, no traceback, and leaves no
+    process of its group (workers, multiprocessing's tracker) behind."""
+    import os
+    import signal
+    import time
+
+    def check(process, sig: str) -> None:
+        os.killpg(process.pid, getattr(signal, sig))
+        start = time.monotonic()
+        _, err = process.communicate(timeout=60)
+        assert time.monotonic() - start < 10
+        assert process.returncode == 130 and "stopped" in err and "Traceback" not in err
+        gone = time.monotonic() + 5
+        while time.monotonic() < gone:
+            try:
+                os.killpg(process.pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.1)
+        with pytest.raises(ProcessLookupError):
+            os.killpg(process.pid, 0)
+
+    return check

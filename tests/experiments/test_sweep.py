@@ -165,7 +165,9 @@ def test_a_sweep_folder_whose_manifest_is_not_readable_is_named_and_kept(straigh
 
 
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
-def test_a_signal_stops_the_sweep_and_its_workers_and_keeps_what_is_finished(straight, tmp_path, sig):
+def test_a_signal_stops_the_sweep_and_its_workers_and_keeps_what_is_finished(
+    straight, tmp_path, sig, stops_cleanly
+):
     import shutil
 
     grid = tmp_path / "grid.toml"
@@ -178,20 +180,7 @@ def test_a_signal_stops_the_sweep_and_its_workers_and_keeps_what_is_finished(str
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and not list((out / "parts").glob("*.parquet")):
         time.sleep(0.2)
-    os.killpg(process.pid, getattr(signal, sig))  # as a terminal's Ctrl-C reaches the whole group
-    start = time.monotonic()
-    _, err = process.communicate(timeout=60)
-    assert time.monotonic() - start < 10
-    assert process.returncode == 130 and "stopped" in err and "Traceback" not in err
-    gone = time.monotonic() + 5
-    while time.monotonic() < gone:  # no worker is left running
-        try:
-            os.killpg(process.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.1)
-    with pytest.raises(ProcessLookupError):
-        os.killpg(process.pid, 0)
+    stops_cleanly(process, sig)
     done = list((out / "parts").glob("*.parquet"))
     assert 1 <= len(done) <= 4
     assert run_sweep(load_sweep(grid), out) == 4 - len(done)  # the rerun finishes the rest

@@ -124,10 +124,8 @@ def test_the_sensor_position_is_in_the_vehicle_frame(straight):
 
 
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
-def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(tmp_path, sig):
-    import os
+def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(tmp_path, sig, stops_cleanly):
     import shutil
-    import signal
     import subprocess
     import time
 
@@ -151,20 +149,7 @@ def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(t
         if (tmp_path / "d" / "manifest.json").exists() and read_manifest(tmp_path / "d")[1]:
             break
         time.sleep(0.2)
-    os.killpg(process.pid, getattr(signal, sig))  # as a terminal's Ctrl-C reaches the whole group
-    start = time.monotonic()
-    _, err = process.communicate(timeout=30)
-    assert time.monotonic() - start < 10
-    assert process.returncode == 130 and "stopped" in err and "Traceback" not in err
-    gone = time.monotonic() + 5
-    while time.monotonic() < gone:  # no worker is left writing (nor multiprocessing's tracker)
-        try:
-            os.killpg(process.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.1)
-    with pytest.raises(ProcessLookupError):
-        os.killpg(process.pid, 0)
+    stops_cleanly(process, sig)
     _, shards = read_manifest(tmp_path / "d")
     assert sorted(p.name for p in (tmp_path / "d").glob("shard-*.npz")) == [
         shard_path(tmp_path / "d", s).name for s in shards
