@@ -39,15 +39,11 @@ def farther_than(points: np.ndarray, reference: np.ndarray | cKDTree, gap: float
     return distance > gap
 
 
-def coverage_gap(partial: np.ndarray) -> float:
-    """How near (1.5% of the partial's diagonal) a point must lie to the partial to be covered."""
-    return 0.015 * float(np.linalg.norm(np.ptp(partial, axis=0)))
-
-
 def new_points(candidates: np.ndarray, partial: np.ndarray, tree: cKDTree | None = None) -> np.ndarray:
-    """The candidates not already covered by the partial (farther than coverage_gap from it);
+    """The candidates not already covered by the partial (farther than 1.5% of its diagonal);
     `tree`, the partial's search_tree where the caller has it."""
-    new = candidates[farther_than(candidates, partial if tree is None else tree, coverage_gap(partial))]
+    gap = 0.015 * float(np.linalg.norm(np.ptp(partial, axis=0)))
+    new = candidates[farther_than(candidates, partial if tree is None else tree, gap)]
     return new if len(new) else candidates
 
 

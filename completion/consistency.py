@@ -103,17 +103,22 @@ class Rays:
         directions, ranges = _rays(np.asarray(hits, dtype=np.float64), sensor)
         return cls(sensor, ranges, directions, cKDTree(directions))
 
+    def _nearest(self, points: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
+        """The points' directions (m, 3) and ranges (m,) from the sensor, and their k nearest
+        rays (m, k): indices, and whether each lies within MAX_ANGLE."""
+        directions, ranges = _rays(points, self.sensor)
+        distance, nearest = self.tree.query(directions, k=k, distance_upper_bound=MAX_ANGLE)
+        m = len(points)
+        return directions, ranges, nearest.reshape(m, k), np.isfinite(distance.reshape(m, k))
+
     def seen_through(self, points: np.ndarray) -> np.ndarray:
         """(m,) bool, the filter's rule: every one of the NEIGHBOUR_RAYS rays nearest a point's
         direction (all within MAX_ANGLE) went on past it by more than FREE_MARGIN."""
         m, k = len(points), min(NEIGHBOUR_RAYS, self.tree.n)
         if m == 0:
             return np.zeros(0, dtype=bool)
-        directions, ranges = _rays(points, self.sensor)
-        distance, nearest = self.tree.query(directions, k=k, distance_upper_bound=MAX_ANGLE)
-        distance, nearest = distance.reshape(m, k), nearest.reshape(m, k)
-        found = np.isfinite(distance)
-        beyond = np.zeros(distance.shape, dtype=bool)
+        _, ranges, nearest, found = self._nearest(points, k)
+        beyond = np.zeros((m, k), dtype=bool)
         beyond[found] = (
             self.ranges[nearest[found]] > np.broadcast_to(ranges[:, None], (m, k))[found] + FREE_MARGIN
         )
@@ -136,10 +141,7 @@ class Rays:
         m, k = len(points), min(SEARCH_RAYS, self.tree.n)
         if m == 0:
             return np.zeros(0)
-        directions, _ = _rays(points, self.sensor)
-        distance, nearest = self.tree.query(directions, k=k, distance_upper_bound=MAX_ANGLE)
-        distance, nearest = distance.reshape(m, k), nearest.reshape(m, k)
-        found = np.isfinite(distance)
+        directions, _, nearest, found = self._nearest(points, k)
         nearest = np.where(found, nearest, 0)
         # each ray's offset from the point's direction, along the direction's up and left axes
         offset = self.directions[nearest] - directions[:, None, :]

@@ -61,8 +61,8 @@ class Examples:
 
 def read_dataset(folder: str | Path) -> dict[str, np.ndarray]:
     """All samples of a dataset folder, concatenated: partial (N, n, 3), complete (N, m, 3),
-    visible (N, m), occlusion (N,), mesh_id (N,), sensor_position (N, 3) (NaN in shards that
-    lack it)... ValueError naming the problem."""
+    visible (N, m), occlusion (N,), mesh_id (N,), and sensor_position (N, 3) where the shards
+    have it... ValueError naming the problem."""
     folder = Path(folder)
     _, shards = read_manifest(folder)
     if not shards:
@@ -73,8 +73,8 @@ def read_dataset(folder: str | Path) -> dict[str, np.ndarray]:
         try:
             with np.load(path, allow_pickle=False) as f:
                 part = {k: f[k] for k in ("partial", "complete", "visible", "occlusion", "mesh_id")}
-                unknown = np.full((len(part["partial"]), 3), np.nan, dtype=np.float32)
-                part["sensor_position"] = f["sensor_position"] if "sensor_position" in f else unknown
+                if "sensor_position" in f:  # make_examples takes a dataset without it
+                    part["sensor_position"] = f["sensor_position"]
                 parts.append(part)
         except (OSError, KeyError, ValueError) as error:
             raise ValueError(f"{path}: unreadable shard ({error})") from None
