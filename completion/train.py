@@ -14,10 +14,11 @@ same settings resumes after the last finished epoch.
 
 from __future__ import annotations
 
+
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -98,14 +99,19 @@ def _split(config: TrainConfig, model: PFNetConfig, log: Callable[[str], None]) 
     return train, val
 
 
-def _start_from(generator: Generator, init: Path, model: PFNetConfig) -> None:
+def _start_from(generator: Generator, init: Path, model: PFNetConfig, log: Callable[[str], None]) -> None:
+    """Loads init's generator weights. Its unit may differ from this run's: the layers have the
+    same shapes, and starting a fixed-unit model from a radius-scaled one (or another unit)
+    is how a run changes the frame without learning the features again."""
     start, _, _ = load_weights(init)
-    if start.config != model:
+    if replace(start.config, unit=model.unit) != model:
         raise ValueError(
             f"{init} is a model of another config ({start.config.to_json()}); "
-            f"this run trains {model.to_json()}: pass its --width and --unit"
+            f"this run trains {model.to_json()}: pass its --width"
         )
     generator.load_state_dict(start.state_dict())
+    if start.config.unit != model.unit:
+        log(f"{init} was trained at unit {start.config.unit}; this run trains at unit {model.unit}")
 
 
 def _batches(config: TrainConfig, epoch: int, count: int) -> list[torch.Tensor]:
@@ -154,7 +160,7 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
     step = max(1, round(config.epochs * 40 / 201))
     summary = {"config": config.summary(), "epoch": 0, "history": [], "best": None, "device": str(device)}
     if config.init is not None:
-        _start_from(generator, config.init, model)
+        _start_from(generator, config.init, model, log)
         log(f"generator starts from {config.init}")
     checkpoint = checkpoint_path(config.out)
     if checkpoint.exists():

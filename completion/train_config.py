@@ -34,7 +34,7 @@ class TrainConfig:
     val_share: float = 0.05
     threads: int | None = None  # torch threads (default: the cores)
     device: str | None = None  # default: cuda when present, else cpu
-    init: Path | None = None  # weights to start the generator from (fine-tuning); same width and unit
+    init: Path | None = None  # weights to start the generator from (fine-tuning); same width, any unit
     keep_epochs: bool = False  # also write every epoch's weights, <out stem>.epoch<N>.safetensors
     # weight of the scan-consistency loss (completion.losses.scan_loss: points below the ground
     # or where the partial's rays went through, normalised units squared); 0: the paper's losses.

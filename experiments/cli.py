@@ -511,7 +511,7 @@ def _register_train(commands) -> None:
         "--init",
         type=Path,
         default=None,
-        help="start the generator from these weights (fine-tuning; same --width and --unit)",
+        help="start the generator from these weights (fine-tuning; same --width, any --unit)",
     )
     train.add_argument(
         "--keep-epochs",

@@ -33,6 +33,16 @@ def test_weights_round_trip_and_bad_files_are_named(tmp_path):
     x = tuple(torch.randn(1, s, 3) for s in g.config.scales)
     with torch.no_grad():
         torch.testing.assert_close(g(x), loaded(x), rtol=0, atol=0)
+    # another unit keeps the layers' shapes: a radius-scaled start fine-tunes to a fixed unit
+    lines.clear()
+    train(
+        TrainConfig(
+            data=tiny_data, out=tmp_path / "u.safetensors", init=init, **{**TINY, "epochs": 1, "unit": 2.5}
+        ),
+        log=lines.append,
+    )
+    assert any("trained at unit 0.0; this run trains at unit 2.5" in line for line in lines)
+    assert load_weights(tmp_path / "u.safetensors")[0].config.unit == 2.5
     with pytest.raises(ValueError, match="no such weights file"):
         load_weights(tmp_path / "nope.safetensors")
     corrupt = tmp_path / "corrupt.safetensors"
@@ -159,13 +169,23 @@ def test_fine_tuning_starts_from_the_given_weights_and_refuses_another_config(ti
     tuned = dict(load_weights(checkpoint_path(out))[0].named_parameters())
     for name, value in start.named_parameters():
         torch.testing.assert_close(tuned[name], value, rtol=0, atol=1e-6)
-    with pytest.raises(ValueError, match=r"another config.*--width and --unit"):
+    with pytest.raises(ValueError, match=r"another config.*--width"):
         train(
             TrainConfig(
                 data=tiny_data, out=tmp_path / "x.safetensors", init=init, **{**TINY, "width": 0.0625}
             ),
             log=lambda _: None,
         )
+    # another unit keeps the layers' shapes: a radius-scaled start fine-tunes to a fixed unit
+    lines.clear()
+    train(
+        TrainConfig(
+            data=tiny_data, out=tmp_path / "u.safetensors", init=init, **{**TINY, "epochs": 1, "unit": 2.5}
+        ),
+        log=lines.append,
+    )
+    assert any("trained at unit 0.0; this run trains at unit 2.5" in line for line in lines)
+    assert load_weights(tmp_path / "u.safetensors")[0].config.unit == 2.5
     with pytest.raises(ValueError, match="no such weights file"):
         train(
             TrainConfig(
