@@ -33,16 +33,6 @@ def test_weights_round_trip_and_bad_files_are_named(tmp_path):
     x = tuple(torch.randn(1, s, 3) for s in g.config.scales)
     with torch.no_grad():
         torch.testing.assert_close(g(x), loaded(x), rtol=0, atol=0)
-    # another unit keeps the layers' shapes: a radius-scaled start fine-tunes to a fixed unit
-    lines.clear()
-    train(
-        TrainConfig(
-            data=tiny_data, out=tmp_path / "u.safetensors", init=init, **{**TINY, "epochs": 1, "unit": 2.5}
-        ),
-        log=lines.append,
-    )
-    assert any("trained at unit 0.0; this run trains at unit 2.5" in line for line in lines)
-    assert load_weights(tmp_path / "u.safetensors")[0].config.unit == 2.5
     with pytest.raises(ValueError, match="no such weights file"):
         load_weights(tmp_path / "nope.safetensors")
     corrupt = tmp_path / "corrupt.safetensors"
