@@ -125,6 +125,8 @@ class CellIfpsResult:
     cells: how many points came from cell sampling.
     added: how many farthest point steps completed the count (k - cells).
     passes: counting passes spent choosing the cell size.
+    tries: candidate floors the farthest point steps took (1 usually; a floor set too high is
+        lowered and the steps go on; 0 when none were added).
     """
 
     indices: np.ndarray
@@ -132,6 +134,7 @@ class CellIfpsResult:
     cells: int
     added: int
     passes: int
+    tries: int
 
 
 def _grid_shifts(batch: _clouds.Batch, seed: Any) -> list[tuple[float, float, float]]:
@@ -213,8 +216,8 @@ def cell_ifps_details(
             f"cell_ifps_details takes one cloud of shape (n, 3), got {what}; use cell_ifps for a batch"
         )
     _, indices, infos = _cell_ifps_native(points, k, seed, 1, fill, representative)
-    cell_size, cells, added, passes = infos[0]
-    return CellIfpsResult(indices[0], cell_size, cells, added, passes)
+    cell_size, cells, added, passes, tries = infos[0]
+    return CellIfpsResult(indices[0], cell_size, cells, added, passes, tries)
 
 
 def fps_kernel() -> str:

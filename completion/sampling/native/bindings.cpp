@@ -33,7 +33,7 @@ namespace {
 template <class T>
 using CloudArray = nb::ndarray<const T, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
 using IndexArray = nb::ndarray<nb::numpy, int64_t, nb::ndim<1>>;
-using Info = std::tuple<double, int64_t, int64_t, int>;
+using Info = std::tuple<double, int64_t, int64_t, int, int>;
 
 // The AVX2 float kernel keeps lane indices in int32, and slots are int32.
 constexpr int64_t kMaxPoints = (int64_t(1) << 31) - 64;
@@ -187,7 +187,7 @@ std::tuple<std::vector<IndexArray>, std::vector<Info>> cell_ifps_batch(
         const double shift[3] = {std::get<0>(shifts[i]), std::get<1>(shifts[i]), std::get<2>(shifts[i])};
         results[i].resize(k);
         const CellIfpsInfo info = cell_ifps_into(c, k, fill, how, shift, results[i].data());
-        infos[i] = {info.cell_size, info.cells, info.added, info.passes};
+        infos[i] = {info.cell_size, info.cells, info.added, info.passes, info.tries};
     });
     return {to_numpy_all(results), infos};
 }

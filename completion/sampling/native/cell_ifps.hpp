@@ -36,6 +36,7 @@ struct CellIfpsInfo {
     int64_t cells = 0;     // points taken by cell sampling
     int64_t added = 0;     // points added by farthest point steps
     int passes = 0;        // passes over points that counted or grouped cells
+    int tries = 0;         // candidate floors the farthest point steps needed (0: none added)
 };
 
 constexpr int kMaxSearchPasses = 6;
@@ -204,7 +205,7 @@ CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Represent
         out[s] = w.rep[s];
     info.added = k - info.cells;
     if (info.added > 0)
-        add_farthest(p, g, w.slots, w.rep, info.added, w.farthest, out + info.cells);
+        info.tries = add_farthest(p, g, w.slots, w.rep, info.added, w.farthest, out + info.cells);
     return info;
 }
 

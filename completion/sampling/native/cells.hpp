@@ -454,59 +454,58 @@ struct Slots {
     int64_t count() const { return static_cast<int64_t>(first.size()); }
 };
 
-// Per slot, the sums of its points' coordinates (input order, each run of consecutive points
-// in one cell summed first) and how many there are.
+// Per slot, the sums of its points' coordinates and how many there are. Point i adds to lane
+// i % 4 of its slot, and the four lanes are added in order at the end: consecutive points of
+// one cell (a scan's usual run) then never wait on each other's stores, and there is no branch
+// to mispredict where they change cells (a box surface's random order does so at every point).
 template <class T>
 struct CellSums {
-    std::vector<T> x, y, z;
-    std::vector<int32_t> members;
+    static constexpr int kLanes = 4;
+    std::vector<T> x, y, z;             // per slot, once finished
+    std::vector<int32_t> members;       // per slot, once finished
+    std::vector<T> lane_xyz;            // per slot and lane: x, y, z
+    std::vector<int32_t> lane_members;  // per slot and lane
 
-    // Adds one run, of `run` points summing to (ax, ay, az), to slot s (growing the slots, by
-    // doubling: slots appear one by one).
-    void add(int32_t s, T ax, T ay, T az, int32_t run) {
-        if (static_cast<size_t>(s) >= x.size())
-            grow(std::max<size_t>(2 * x.size(), s + 1));
-        x[s] += ax;
-        y[s] += ay;
-        z[s] += az;
-        members[s] += run;
-    }
-    void grow(size_t slots) {
-        x.resize(slots, T(0));
-        y.resize(slots, T(0));
-        z.resize(slots, T(0));
-        members.resize(slots, 0);
+    // Makes room for `slots` slots, the new ones empty (slots appear one by one).
+    void reserve_slots(int64_t slots) {
+        const int64_t have = static_cast<int64_t>(lane_members.size()) / kLanes;
+        if (have < slots) {
+            const int64_t grown = std::max<int64_t>(slots, 2 * have);
+            lane_xyz.resize(size_t(3 * kLanes) * grown, T(0));
+            lane_members.resize(size_t(kLanes) * grown, 0);
+        }
     }
     void clear() {
-        x.clear();
-        y.clear();
-        z.clear();
-        members.clear();
+        lane_xyz.clear();
+        lane_members.clear();
     }
-};
-
-// Sums a run of consecutive points in one slot in registers and adds it to the slot's sums
-// once the run ends, so that no sum waits on the store before it.
-template <class T>
-struct RunSum {
-    int32_t slot = 0, run = 0;
-    T x = 0, y = 0, z = 0;
-
-    void add(int32_t s, T px, T py, T pz, CellSums<T>& sums) {
-        if (s != slot) {
-            end(sums);
-            slot = s;
+    // Adds points [from, to) of p, whose slots are slot_of[from..to), to the lanes.
+    void add(const Points<T>& p, const int32_t* slot_of, int64_t from, int64_t to) {
+        T* __restrict xyz = lane_xyz.data();
+        int32_t* __restrict count = lane_members.data();
+        for (int64_t i = from; i < to; ++i) {
+            const int64_t at = int64_t(slot_of[i]) * kLanes + (i & (kLanes - 1));
+            xyz[3 * at] += p.xs[i];
+            xyz[3 * at + 1] += p.ys[i];
+            xyz[3 * at + 2] += p.zs[i];
+            ++count[at];
         }
-        x += px;
-        y += py;
-        z += pz;
-        ++run;
     }
-    void end(CellSums<T>& sums) {
-        if (run)
-            sums.add(slot, x, y, z, run);
-        x = y = z = T(0);
-        run = 0;
+    // Adds each slot's lanes into x, y, z and members.
+    void finish(int64_t slots) {
+        reserve_slots(slots);
+        x.resize(slots);
+        y.resize(slots);
+        z.resize(slots);
+        members.resize(slots);
+        for (int64_t s = 0; s < slots; ++s) {
+            const T* l = &lane_xyz[size_t(3 * kLanes) * s];
+            const int32_t* c = &lane_members[size_t(kLanes) * s];
+            x[s] = ((l[0] + l[3]) + l[6]) + l[9];
+            y[s] = ((l[1] + l[4]) + l[7]) + l[10];
+            z[s] = ((l[2] + l[5]) + l[8]) + l[11];
+            members[s] = ((c[0] + c[1]) + c[2]) + c[3];
+        }
     }
 };
 
@@ -528,7 +527,6 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
     if (sums)
         sums->clear();
     int32_t* slot_of = out.of.data();
-    RunSum<T> run;
     if (g.dense) {
         alignas(64) int32_t lin[kBlock];
         uint32_t* stamp = index.stamp.data();
@@ -548,9 +546,10 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
                 }
                 slot_of[i] = slots[l];
             }
-            if (sums)
-                for (int64_t i = from; i < to; ++i)
-                    run.add(slot_of[i], p.x(i), p.y(i), p.z(i), *sums);
+            if (sums) {
+                sums->reserve_slots(out.count());
+                sums->add(p, slot_of, from, to);
+            }
         }
     } else {
         for (int64_t i = 0; i < n; ++i) {
@@ -564,15 +563,15 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
                 out.first.push_back(static_cast<int32_t>(i));
             }
             slot_of[i] = s;
-            if (sums)
-                run.add(s, p.x(i), p.y(i), p.z(i), *sums);
+        }
+        if (sums) {
+            sums->reserve_slots(out.count());
+            sums->add(p, slot_of, 0, n);
         }
     }
-    if (sums)
-        run.end(*sums);
     const int64_t cells = out.count();
     if (sums)
-        sums->grow(cells);  // every slot present (one past the last point's may have been made)
+        sums->finish(cells);
     out.cx.resize(cells);
     out.cy.resize(cells);
     out.cz.resize(cells);
@@ -619,11 +618,9 @@ void representatives(const Points<T>& p, const Grid<T>& g, const Slots& slots, R
     } else {
         if (!summed) {
             w.sums.clear();
-            w.sums.grow(cells);
-            RunSum<T> run;
-            for (int64_t i = 0; i < n; ++i)
-                run.add(slot_of[i], p.x(i), p.y(i), p.z(i), w.sums);
-            run.end(w.sums);
+            w.sums.reserve_slots(cells);
+            w.sums.add(p, slot_of, 0, n);
+            w.sums.finish(cells);
         }
         for (int64_t s = 0; s < cells; ++s) {
             const T inv = T(1) / T(w.sums.members[s]);
@@ -636,7 +633,10 @@ void representatives(const Points<T>& p, const Grid<T>& g, const Slots& slots, R
     T* best = w.best.data();
     rep.assign(cells, 0);
     int32_t* out = rep.data();
-    // The nearest point of a run is kept in registers, as the sums are.
+    // The nearest point of a run of consecutive points in one cell is kept in registers. (Per
+    // lane, as CellSums splits the sums, was slower: its two stores a point cost more than the
+    // branch, which is well predicted both on a scan's long runs and where every point changes
+    // cells.)
     int32_t cur = slot_of[0], arg = 0;
     T near = best[cur], cx = tx[cur], cy = ty[cur], cz = tz[cur];
     for (int64_t i = 0; i < n; ++i) {

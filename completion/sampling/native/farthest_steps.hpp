@@ -5,8 +5,8 @@
 // distance to its own cell's representative bounds its distance to the chosen set from above,
 // so only points whose bound reaches a floor can be chosen while the largest distance stays
 // above it ("candidates"; the floor is set from a histogram of the bounds and lowered when
-// the steps fall below it). The candidates' distances are made exact once, against the
-// representatives near enough to beat their bounds; each added point then lowers the
+// the steps fall below it, keeping the steps taken: they were exact). The candidates' distances are made
+// exact once, against the representatives near enough to beat their bounds; each added point then lowers the
 // candidates within its own distance, the largest of all, so that only nearby buckets change.
 // Because Cell-IFPS's count never overshoots k, no point is ever removed.
 #pragma once
@@ -59,6 +59,7 @@ struct FarthestScratch {
     Buckets<T> buckets;
     std::vector<T> key;                     // per bucket: the largest dist of its candidates (-1: none)
     std::vector<T> near_x, near_y, near_z;  // the representatives near one bucket
+    std::vector<uint8_t> taken;             // per point: added by an earlier try (zero between calls)
 };
 
 // Squared distance of point i to its own cell's representative.
@@ -70,52 +71,77 @@ T own_distance(const Points<T>& r, const Slots& slots, const FarthestScratch<T>&
 }
 
 // The candidates' floor for m farthest point steps. Steps stop where the largest distance
-// falls below the floor (and are then run again from a lower one). Each step lowers its
-// neighbours, so the m-th step's distance lies well below the m-th largest distance; the
-// points above it grow with the points per cell, about as m * sqrt(n / cells), taken here
-// twice over. A histogram of the own distances (of every fourth point of a large
-// cloud), in units of the squared cell diagonal, places it.
+// falls below the floor (and go on from a lower one). Each step lowers its neighbours, so the
+// m-th step's distance lies well below the m-th largest distance; the points above it grow
+// with the points per cell, about as m * sqrt(n / cells), taken here kFloorMargin times over
+// and doubled at each further try. A histogram of the own distances (of every fourth point of
+// a large cloud), in units of the squared cell diagonal, places it.
+//
+// The margin trades candidates against tries: on 80 car scans and box surfaces of 2048 to
+// 100000 points sampled to 1024, the points the steps needed were 0.8 to 2.1 (median 1.04)
+// times the estimate. A further try keeps the steps already taken but reads every point again,
+// which at 100000 points costs more than the candidates a low margin saves; 1.5 (a second try
+// for 2 of the 80) was faster than 2 and than 1.25 on those clouds, small and large.
+constexpr double kFloorMargin = 1.5;
+
+// The histogram behind the floors: how many non-representative points have an own distance
+// in each bin.
+struct FloorHistogram {
+    static constexpr int kBins = 128;
+    int64_t count[kBins] = {};
+    double per_bin = 0;  // bins per unit of squared distance
+    int64_t points = 0;  // non-representative points in all
+};
+
 template <class T>
-T candidate_floor(const Points<T>& r, const Slots& slots, const std::vector<int32_t>& rep,
-                  const FarthestScratch<T>& f, int64_t m, T size, double& expected) {
-    const int64_t n = r.n, cells = slots.count();
-    const double wanted = 2.0 * double(m) * std::sqrt(double(n) / double(std::max<int64_t>(cells, 1)));
-    expected = double(n - cells);
-    if (wanted >= 0.5 * double(n))
-        return T(0);
+FloorHistogram own_distance_histogram(const Points<T>& r, const Slots& slots, const std::vector<int32_t>& rep,
+                                      const FarthestScratch<T>& f, T size) {
+    FloorHistogram h;
+    const int64_t n = r.n;
+    h.points = n - slots.count();
     // A large cloud is read in blocks of 64 points, one block in four, so that three quarters
     // of the memory stays untouched.
     const int64_t block = 64, every = n >= 8192 ? 4 : 1;
-    constexpr int kBins = 128;
-    int64_t histogram[kBins] = {};
     // In double: the square of a tiny cell (a float cloud 1e-30 wide) underflows in T, and
     // 0 * inf is NaN, which no int cast may see (it gave a negative bin: a write before the
     // histogram, found by the fuzz test).
-    const double per_bin = double(kBins) / (3.0 * double(size) * double(size));
+    h.per_bin = double(FloorHistogram::kBins) / (3.0 * double(size) * double(size));
     for (int64_t from = 0; from < n; from += block * every)
         for (int64_t i = from; i < std::min(n, from + block); ++i) {
-            const double v = double(own_distance(r, slots, f, i)) * per_bin;
-            const int b = !(v > 0) ? 0 : v < double(kBins) ? static_cast<int>(v) : kBins - 1;
-            histogram[b] += rep[slots.of[i]] != i;
+            const double v = double(own_distance(r, slots, f, i)) * h.per_bin;
+            const int b = !(v > 0)                            ? 0
+                          : v < double(FloorHistogram::kBins) ? static_cast<int>(v)
+                                                              : FloorHistogram::kBins - 1;
+            h.count[b] += (rep[slots.of[i]] != i) * every;
         }
+    return h;
+}
+
+// The floor above which about `wanted` points lie (0: all of them), and in `expected` how
+// many do.
+template <class T>
+T candidate_floor(const FloorHistogram& h, double wanted, double& expected) {
+    expected = double(h.points);
+    if (wanted >= 0.5 * double(h.points))
+        return T(0);
     int64_t above = 0;
-    for (int b = kBins - 1; b > 0; --b) {
-        above += histogram[b] * every;
+    for (int b = FloorHistogram::kBins - 1; b > 0; --b) {
+        above += h.count[b];
         if (double(above) >= wanted) {
             expected = double(above);
-            return static_cast<T>(double(b) / per_bin);
+            return static_cast<T>(double(b) / h.per_bin);
         }
     }
     return T(0);
 }
 
-// Fills the buckets: representatives and the points at or above `floor` that are not
-// representatives, each in input order within its bucket.
+// Fills the buckets: the chosen points (representatives, then `kept`: points an earlier try
+// added) and the other points at or above `floor`, each in input order within its bucket.
 template <class T>
 void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
-                  const FarthestScratch<T>& f, T floor, double expected, Buckets<T>& b) {
+                  const int64_t* kept, int64_t kept_count, FarthestScratch<T>& f, T floor, double expected,
+                  Buckets<T>& b) {
     const int64_t n = r.n, cells = slots.count();
-    const int32_t* slot_of = slots.of.data();
     // A bucket should hold a few dozen candidates.
     const double per_cell = expected / double(std::max<int64_t>(cells, 1));
     b.factor = 1;
@@ -149,21 +175,31 @@ void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
         b.of_slot[s] = id;
     }
     const int32_t buckets = b.count();
-    // Representatives by bucket.
+    // The chosen points by bucket (a kept point's bucket is its cell's).
+    const int32_t* slot_of = slots.of.data();
     b.rep_start.assign(buckets + 1, 0);
     for (int64_t s = 0; s < cells; ++s)
         ++b.rep_start[b.of_slot[s] + 1];
+    for (int64_t j = 0; j < kept_count; ++j)
+        ++b.rep_start[b.of_slot[slot_of[kept[j]]] + 1];
     for (int32_t k = 0; k < buckets; ++k)
         b.rep_start[k + 1] += b.rep_start[k];
     b.cursor.assign(b.rep_start.begin(), b.rep_start.end() - 1);
-    b.rx.resize(cells);
-    b.ry.resize(cells);
-    b.rz.resize(cells);
+    b.rx.resize(cells + kept_count);
+    b.ry.resize(cells + kept_count);
+    b.rz.resize(cells + kept_count);
     for (int64_t s = 0; s < cells; ++s) {
         const int32_t p = b.cursor[b.of_slot[s]]++;
         b.rx[p] = f.rx[s];
         b.ry[p] = f.ry[s];
         b.rz[p] = f.rz[s];
+    }
+    for (int64_t j = 0; j < kept_count; ++j) {
+        const int64_t i = kept[j];
+        const int32_t p = b.cursor[b.of_slot[slot_of[i]]]++;
+        b.rx[p] = r.x(i);
+        b.ry[p] = r.y(i);
+        b.rz[p] = r.z(i);
     }
     // The candidates, their buckets and own distances, compacted without a branch, and
     // counted by bucket.
@@ -188,6 +224,21 @@ void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
             picked_dist[candidates] = u;
             candidates += (u >= floor) & (reps[s] != i);
         }
+    }
+    if (kept_count > 0) {  // a later try: the kept points are chosen, no longer candidates
+        f.taken.resize(n, 0);
+        for (int64_t j = 0; j < kept_count; ++j)
+            f.taken[kept[j]] = 1;
+        int64_t left = 0;
+        for (int64_t c = 0; c < candidates; ++c) {
+            picked[left] = picked[c];
+            picked_bucket[left] = picked_bucket[c];
+            picked_dist[left] = picked_dist[c];
+            left += !f.taken[picked[c]];
+        }
+        candidates = left;
+        for (int64_t j = 0; j < kept_count; ++j)
+            f.taken[kept[j]] = 0;
     }
     int32_t* start = b.start.data();
     for (int64_t c = 0; c < candidates; ++c)
@@ -327,9 +378,10 @@ int64_t farthest_steps(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T
 }
 
 // Adds `m` points to the cell sample by exact farthest point steps, writing their input
-// indices to out[0..m). `rep` holds each slot's representative's input index.
+// indices to out[0..m). `rep` holds each slot's representative's input index. Returns the
+// tries it took (candidate floors).
 template <class T>
-void add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
+int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
                   int64_t m, FarthestScratch<T>& f, int64_t* out) {
     const int32_t cells = static_cast<int32_t>(slots.count());
     const bool simd = cpu_has_avx2();
@@ -344,16 +396,23 @@ void add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
     // Searches reach `pad` further, against the rounding of a point's cell coordinate.
     const T pad = g.size * T(1e-3) +
                   T(8) * std::numeric_limits<T>::epsilon() * (static_cast<T>(r.bounds.max_extent()) + g.size);
-    // A floor set too high shows as the largest distance falling below it: then it falls to a
-    // quarter, and after three tries to nothing. Each try is exact, so it repeats the steps
-    // the one before took.
-    double expected = 0;
-    T floor = candidate_floor(r, slots, rep, f, m, g.size, expected);
-    for (int attempt = 1;; ++attempt, floor = attempt < 4 ? floor / T(4) : T(0)) {
-        fill_buckets(r, g, slots, rep, f, floor, expected, f.buckets);
+    // A floor set too high shows as the largest distance falling below it: then it falls to
+    // where twice as many points lie above it, and after four tries to nothing. The steps a
+    // try took were exact (every point left out was nearer than the floor), so the next try
+    // keeps them and adds the rest.
+    const FloorHistogram histogram = own_distance_histogram(r, slots, rep, f, g.size);
+    double wanted = kFloorMargin * double(m) * std::sqrt(double(r.n) / double(std::max(cells, 1)));
+    int64_t added = 0;
+    T floor = std::numeric_limits<T>::infinity();
+    for (int attempt = 1;; ++attempt, wanted *= 2) {
+        double expected = 0;
+        // each try's floor lies below the last (the histogram's bins are coarse)
+        floor = attempt < 5 ? std::min(candidate_floor<T>(histogram, wanted, expected), floor / T(2)) : T(0);
+        fill_buckets(r, g, slots, rep, out, added, f, floor, expected, f.buckets);
         exact_distances(f.buckets, g, f, pad, simd);
-        if (farthest_steps(f.buckets, g, f, pad, floor, m, out, simd) == m)
-            return;
+        added += farthest_steps(f.buckets, g, f, pad, floor, m - added, out + added, simd);
+        if (added == m)
+            return attempt;
         if (floor == T(0))
             throw std::logic_error("cell_ifps: no point left to add");
     }

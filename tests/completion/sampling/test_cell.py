@@ -62,11 +62,21 @@ def test_cell_ifps_gives_exactly_k_distinct_indices(shape, n, k):
 def test_cell_ifps_is_cells_then_exact_farthest_point_steps(reference, representative, fill):
     points = scan(4000, np.float64)
     r = cell_ifps_details(points, 700, fill=fill, representative=representative)
-    assert r.cells + r.added == 700 and r.cells <= int(fill * 700)
+    assert r.cells + r.added == 700 and r.cells <= int(fill * 700) and r.tries >= (r.added > 0)
     assert r.cells >= int(fill * 700) - 700 // 8 or r.passes >= 6  # the search band, or gave up
     cells = cell_sample(points, r.cell_size, representative=representative)
     np.testing.assert_array_equal(r.indices[: r.cells], cells)
     np.testing.assert_array_equal(r.indices, reference.fps_continue(points, cells, 700))
+
+
+@pytest.mark.parametrize("n,k,seed,fill", [(3000, 300, 4, 0.5), (4000, 300, 1, 0.5), (3000, 1024, 0, 0.75)])
+def test_a_second_floor_keeps_the_steps_taken_and_stays_exact(reference, n, k, seed, fill):
+    # clouds whose first candidate floor was too high: the steps went on from a lower one
+    points = car_scan(n, seed=seed).astype(np.float64)
+    r = cell_ifps_details(points, k, fill=fill)
+    assert r.tries >= 2
+    cells = r.indices[: r.cells]
+    np.testing.assert_array_equal(r.indices, reference.fps_continue(points, cells, k))
 
 
 def test_cell_ifps_is_deterministic_and_seed_shifts_the_grid():
