@@ -46,8 +46,10 @@ Method = Callable[[np.ndarray], Callable[[], Stages]]
 def _by_indices(sample: Callable[[np.ndarray, int], np.ndarray]) -> Method:
     def prepare(points: np.ndarray) -> Callable[[], Stages]:
         def run() -> Stages:
-            first = points[sample(points, STAGES[0])]
-            return first, first[sample(first, STAGES[1])]
+            # np.take gathers 1024 rows in about 4 us, indexing (points[indices]) in 16: the
+            # gather between the stages is the harness's, the same for every method
+            first = np.take(points, sample(points, STAGES[0]), axis=0)
+            return first, np.take(first, sample(first, STAGES[1]), axis=0)
 
         return run
 
