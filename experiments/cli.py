@@ -46,6 +46,10 @@ def _positive_float(text: str) -> float:
 
 
 def _bench_sampling(args: argparse.Namespace) -> int:
+    # Before torch and Open3D load their OpenMP runtimes: their idle worker threads then sleep
+    # instead of spinning on the core the methods are timed on (spinning, they made every
+    # method 30-75% slower here, and by different amounts).
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     from experiments import sampling_benchmark as bench
 
     if args.json is not None and not args.json.parent.is_dir():

@@ -282,6 +282,8 @@ def run_sampling_benchmark(
                 rows += _rows(shape, points, times, outputs, repeats)
     environment = {
         "cores": pinned,
+        # read when the OpenMP runtimes load: `occbench bench sampling` sets PASSIVE first
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "unset"),
         "fps_kernel": fps_kernel(),
         **package_versions(("occbench", "numpy", "torch", "fpsample", "open3d")),
     }

@@ -1,6 +1,8 @@
 import json
+import os
 import shutil
 import subprocess
+import sys
 
 import pytest
 
@@ -30,6 +32,21 @@ def test_bench_sampling_prints_the_table_and_writes_json(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "car_scan, n = 2048" in printed and "cell_ifps" in printed and f"wrote {out}" in printed
     assert json.loads(out.read_text())["rows"][0]["n"] == 2048
+
+
+def test_bench_sampling_keeps_idle_openmp_threads_off_the_timed_core(tmp_path):
+    # a fresh process: the policy only counts if it is set before torch loads OpenMP
+    out = tmp_path / "bench.json"
+    args = ["bench", "sampling", "--sizes", "2048", "--shapes", "car_scan", "--methods", "cell_ifps", "ifps"]
+    code = "import sys; from experiments.cli import main; sys.exit(main(sys.argv[1:]))"
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    subprocess.run(
+        [sys.executable, "-c", code, *args, "--repeats", "1", "--batch", "0", "--json", str(out)],
+        check=True,
+        capture_output=True,
+        env=env,
+    )
+    assert json.loads(out.read_text())["environment"]["omp_wait_policy"] == "PASSIVE"
 
 
 def test_errors_are_a_message_and_a_non_zero_exit(tmp_path, capsys):
