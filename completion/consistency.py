@@ -18,6 +18,19 @@ points that agree with it:
 With the sensor alone, only the partial's own rays are used, which clears the space in front
 of the visible surface; the other returns (the ground behind the car, an occluder in front of
 it) also clear the space around it, past the bumpers and above the roof.
+
+The known extent (`known_extent`) bounds the prediction where rays alone cannot: behind the
+car's own body, past a bumper seen edge-on. A side seen whole, with nothing standing between
+the sensor and the car, bounds the other horizontal axis near the partial's extent, and the
+roof seen from above the height: GRAZING_EXTENT past it when seen at a slope of GRAZING from
+edge-on, more the flatter it is seen (the rounded far corner hides more), at most
+MAX_HIDDEN_END (on the real-car views this cut 0.5% of the true cars' points on average,
+where bounding at the extent itself, for sides seen steeper than GRAZING, cut 1.7%). And
+each end of either horizontal axis is bounded where the scan saw through the space just past
+it: a curtain of probes END_PROBE beyond the partial's extent there, END_ACROSS positions
+across the car by END_HEIGHTS heights from OCCLUDER_HEIGHT above the ground to just under the
+roof, seen through for END_SHARE of them (an occluder in front of that end, a hood under a
+raked windshield or a rounded nose past a corner keeps it open).
 """
 
 from __future__ import annotations
@@ -36,6 +49,13 @@ GRAZING = 0.3  # a side seen at less than atan(0.3) = 17 degrees from edge-on is
 EXTENT_MARGIN = 0.03  # m past the visible extent still taken as inside it (rounded corners)
 OCCLUDER_HEIGHT = 0.3  # m above the ground (or the partial's bottom) a return must be to occlude
 MAX_ANGLE = 0.03  # rad: rays farther from a point's direction say nothing of it (1.7 deg, a ring gap)
+GRAZING_EXTENT = 0.25  # m past a side seen at slope GRAZING still taken as inside (its far corner)
+MAX_HIDDEN_END = 1.0  # m: the most of a side's far end taken as hidden, however edge-on it is seen
+END_EDGE = 0.05  # m: the partial's points this near its extent along an axis stand for that end
+END_PROBE = 0.15  # m past an end where the scan must have seen through to bound it
+END_HEIGHTS = 5  # probe heights, from OCCLUDER_HEIGHT above the ground to under the roof
+END_ACROSS = 9  # probe positions across the end, over the partial's extent
+END_SHARE = 0.8  # share of an end's probes seen through that bounds it
 
 
 @dataclass(frozen=True, eq=False)
@@ -174,7 +194,7 @@ def checker(partial: np.ndarray, context: ScanContext) -> Callable[[np.ndarray],
     if context.sensor is not None:
         hits = partial if context.scan is None else np.concatenate([partial, context.scan])
         rays = Rays.of(hits, context.sensor)
-    lo, hi = known_extent(partial, context)
+    lo, hi = known_extent(partial, context, rays)
 
     def check(prediction: np.ndarray) -> np.ndarray:
         keep = np.ones(len(prediction), dtype=bool)
@@ -208,23 +228,67 @@ def unoccluded(partial: np.ndarray, context: ScanContext) -> bool:
     return not (np.linalg.norm(standing - context.sensor, axis=1) < nearest_hit).any()
 
 
-def known_extent(partial: np.ndarray, context: ScanContext) -> tuple[np.ndarray, np.ndarray]:
+def known_extent(
+    partial: np.ndarray, context: ScanContext, rays: Rays | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) (3,): the car's extent that the scan shows (module docstring), -inf and inf
-    where it shows none."""
+    where it shows none. rays: the partial's and the scan's rays, if the caller has them."""
     lo, hi = np.full(3, -np.inf), np.full(3, np.inf)
-    if not unoccluded(partial, context):
+    if context.sensor is None:
         return lo, hi
-    p_lo, p_hi = partial.min(axis=0), partial.max(axis=0)
-    outside = (context.sensor < p_lo) | (context.sensor > p_hi)
-    offset = np.abs(context.sensor[:2] - (p_lo[:2] + p_hi[:2]) / 2)
-    for seen, bounded in ((1, 0), (0, 1)):  # a side seen whole bounds the other axis
-        # ... unless it is seen at a grazing angle, where the rounded corner at its far end
-        # hides the last part of it
-        if outside[seen] and offset[seen] > GRAZING * offset[bounded]:
-            lo[bounded], hi[bounded] = p_lo[bounded], p_hi[bounded]
-    if context.sensor[2] > p_hi[2]:  # the roof is seen from above
-        hi[2] = p_hi[2]
+    if unoccluded(partial, context):
+        _bound_by_seen_sides(partial, context.sensor, lo, hi)
+    if rays is None:
+        hits = partial if context.scan is None else np.concatenate([partial, context.scan])
+        rays = Rays.of(hits, context.sensor)
+    _bound_by_ends_seen_past(partial, context, rays, lo, hi)
     return lo, hi
+
+
+def _hidden_past(slope: float) -> float:
+    """How far (m) a side seen at `slope` from edge-on may reach past its last seen point: the
+    rounded corner at its far end hides the more of it the nearer to edge-on it is seen."""
+    return min(GRAZING_EXTENT * GRAZING / max(slope, 1e-9), MAX_HIDDEN_END)
+
+
+def _bound_by_seen_sides(partial: np.ndarray, sensor: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    """A side seen whole bounds the other horizontal axis, the roof seen from above the height
+    (lo and hi in place)."""
+    p_lo, p_hi = partial.min(axis=0), partial.max(axis=0)
+    outside = (sensor < p_lo) | (sensor > p_hi)
+    offset = np.abs(sensor[:2] - (p_lo[:2] + p_hi[:2]) / 2)
+    for seen, bounded in ((1, 0), (0, 1)):
+        if outside[seen]:
+            past = _hidden_past(offset[seen] / max(offset[bounded], 1e-9))
+            lo[bounded], hi[bounded] = p_lo[bounded] - past, p_hi[bounded] + past
+    if sensor[2] > p_hi[2]:
+        hi[2] = p_hi[2] + _hidden_past((sensor[2] - p_hi[2]) / max(float(np.hypot(*offset)), 1e-9))
+
+
+def _bound_by_ends_seen_past(
+    partial: np.ndarray, context: ScanContext, rays: Rays, lo: np.ndarray, hi: np.ndarray
+) -> None:
+    """Each horizontal end past which the scan saw through a curtain of probes across the car's
+    whole width (or length) and height bounds that end (lo and hi in place): past a corner
+    seen alone, a rounded nose may still reach further in the middle."""
+    p_lo, p_hi = partial.min(axis=0), partial.max(axis=0)
+    floor = context.ground if context.ground is not None else float(p_lo[2])
+    top = max(p_hi[2] - 0.1, floor + OCCLUDER_HEIGHT)
+    heights = np.linspace(floor + OCCLUDER_HEIGHT, top, END_HEIGHTS)
+    for axis in (0, 1):
+        across = np.linspace(p_lo[1 - axis], p_hi[1 - axis], END_ACROSS)
+        for sign, end in ((-1.0, p_lo[axis]), (1.0, p_hi[axis])):
+            if (np.abs(partial[:, axis] - end) <= END_EDGE).sum() < NEIGHBOUR_RAYS:
+                continue  # a lone point out there is no end to speak of
+            probes = np.zeros((END_ACROSS * END_HEIGHTS, 3))
+            probes[:, axis] = end + sign * END_PROBE
+            probes[:, 1 - axis] = np.repeat(across, END_HEIGHTS)
+            probes[:, 2] = np.tile(heights, END_ACROSS)
+            if rays.seen_through(probes).mean() >= END_SHARE:
+                if sign < 0:
+                    lo[axis] = max(lo[axis], end)
+                else:
+                    hi[axis] = min(hi[axis], end)
 
 
 def enforce(prediction: np.ndarray, partial: np.ndarray, context: ScanContext | None) -> np.ndarray:

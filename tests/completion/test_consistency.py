@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from completion.consistency import ScanContext, consistent, enforce, known_extent
+from completion.consistency import (
+    EXTENT_MARGIN,
+    MAX_HIDDEN_END,
+    ScanContext,
+    consistent,
+    enforce,
+    known_extent,
+)
 
 SENSOR = np.array([0.0, -10.0, 1.8])  # beside a car at the origin, looking along +y
 
@@ -66,7 +73,10 @@ def test_a_side_seen_whole_bounds_the_length_unless_something_stands_in_front():
     lo, hi = known_extent(partial, clear)
     assert lo[0] == pytest.approx(partial[:, 0].min()) and hi[0] == pytest.approx(partial[:, 0].max())
     assert np.isinf(lo[1]) and np.isinf(hi[1])  # the width is not seen
-    assert hi[2] == pytest.approx(1.5)  # the roof is seen from above
+    # the roof is seen from above, but at 2 degrees: all of it only as far as MAX_HIDDEN_END
+    assert hi[2] == pytest.approx(1.5 + MAX_HIDDEN_END)
+    high = ScanContext.of(sensor=SENSOR + (0, 0, 4.0), ground=0.0, scan=ground)  # 24 degrees: 17 cm
+    assert 1.5 < known_extent(partial, high)[1][2] < 1.5 + 0.2
     assert not consistent(past_bumper, partial, clear).any()
     occluder = np.column_stack([rng.uniform(-1, 1, 50), np.full(50, -6.0), rng.uniform(0.5, 1.4, 50)])
     blocked = ScanContext.of(sensor=SENSOR, ground=0.0, scan=np.concatenate([ground, occluder]))
@@ -85,3 +95,43 @@ def test_enforce_keeps_the_count_and_drops_what_contradicts():
     assert out.shape == (200, 3)
     assert np.isin(out.view([("", out.dtype)] * 3), good.view([("", good.dtype)] * 3)).all()
     assert enforce(bad, partial, None) is bad  # no context: unchanged
+
+
+@pytest.fixture(scope="module")
+def real_views():
+    """A real car mesh (SUMO's), scanned by pybullet in self-occluded views and behind occluders."""
+    from experiments.real_cars import VIEWS, make_view
+
+    return [
+        make_view("builtin:car-normal", view, 2048, i, caster="pybullet") for view in VIEWS for i in range(3)
+    ]
+
+
+def test_the_known_extent_of_real_scans_keeps_the_whole_true_car(real_views):
+    for v in real_views:
+        lo, hi = known_extent(v.partial, ScanContext.of(v.sensor, 0.0, v.context))
+        inside = ((v.complete >= lo - EXTENT_MARGIN) & (v.complete <= hi + EXTENT_MARGIN)).all(axis=1)
+        assert inside.all(), (v.view, v.sensor, lo, hi)
+
+
+def test_the_ends_the_scan_saw_past_bound_the_car_even_behind_an_occluder(real_views):
+    for v in real_views:
+        lo, hi = known_extent(v.partial, ScanContext.of(v.sensor, 0.0, v.context))
+        if v.view == "self-occluded":  # nothing in front: the length is bounded at both ends
+            assert np.isfinite([lo[0], hi[0]]).all()
+            assert hi[0] - lo[0] < (v.hi[0] - v.lo[0]) + 0.5
+    # behind an occluder, the end past which the scan's rays went (the far side, seen over the
+    # car's roof and past its flank) is bounded, within centimetres of the true one
+    bounded = [
+        (lo, hi, v)
+        for v in real_views
+        if v.view == "occluded"
+        for lo, hi in [known_extent(v.partial, ScanContext.of(v.sensor, 0.0, v.context))]
+        if np.isfinite(np.concatenate([lo[:2], hi[:2]])).any()
+    ]
+    assert bounded
+    for lo, hi, v in bounded:
+        finite_lo, finite_hi = np.isfinite(lo[:2]), np.isfinite(hi[:2])
+        assert (np.abs(lo[:2] - v.lo[:2])[finite_lo] < 0.1).all() and (
+            np.abs(hi[:2] - v.hi[:2])[finite_hi] < 0.1
+        ).all()
