@@ -382,7 +382,7 @@ int64_t farthest_steps(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T
 // tries it took (candidate floors).
 template <class T>
 int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
-                  int64_t m, FarthestScratch<T>& f, int64_t* out) {
+                 int64_t m, FarthestScratch<T>& f, int64_t* out) {
     const int32_t cells = static_cast<int32_t>(slots.count());
     const bool simd = cpu_has_avx2();
     f.rx.resize(cells);
@@ -400,11 +400,19 @@ int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const
     // where twice as many points lie above it, and after four tries to nothing. The steps a
     // try took were exact (every point left out was nearer than the floor), so the next try
     // keeps them and adds the rest.
-    const FloorHistogram histogram = own_distance_histogram(r, slots, rep, f, g.size);
     double wanted = kFloorMargin * double(m) * std::sqrt(double(r.n) / double(std::max(cells, 1)));
+    // The histogram costs a pass over the points: it is made only where a floor can leave
+    // points out (a small cloud's steps usually take every point as a candidate).
+    FloorHistogram histogram;
+    histogram.points = r.n - cells;
+    bool counted = false;
     int64_t added = 0;
     T floor = std::numeric_limits<T>::infinity();
     for (int attempt = 1;; ++attempt, wanted *= 2) {
+        if (!counted && attempt < 5 && wanted < 0.5 * double(histogram.points)) {
+            histogram = own_distance_histogram(r, slots, rep, f, g.size);
+            counted = true;
+        }
         double expected = 0;
         // each try's floor lies below the last (the histogram's bins are coarse)
         floor = attempt < 5 ? std::min(candidate_floor<T>(histogram, wanted, expected), floor / T(2)) : T(0);
