@@ -14,7 +14,6 @@ same settings resumes after the last finished epoch.
 
 from __future__ import annotations
 
-
 import os
 import time
 from collections.abc import Callable
