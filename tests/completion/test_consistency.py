@@ -75,7 +75,9 @@ def test_a_side_seen_whole_bounds_the_length_unless_something_stands_in_front():
     assert np.isinf(lo[1]) and np.isinf(hi[1])  # the width is not seen
     # the roof is seen from above, but at 2 degrees: all of it only as far as MAX_HIDDEN_END
     assert hi[2] == pytest.approx(1.5 + MAX_HIDDEN_END)
-    high = ScanContext.of(sensor=SENSOR + np.array([0.0, 0.0, 4.0]), ground=0.0, scan=ground)  # 24 degrees: 17 cm
+    high = ScanContext.of(
+        sensor=SENSOR + np.array([0.0, 0.0, 4.0]), ground=0.0, scan=ground
+    )  # 24 degrees: 17 cm
     assert 1.5 < known_extent(partial, high)[1][2] < 1.5 + 0.2
     assert not consistent(past_bumper, partial, clear).any()
     occluder = np.column_stack([rng.uniform(-1, 1, 50), np.full(50, -6.0), rng.uniform(0.5, 1.4, 50)])
