@@ -11,8 +11,11 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   all 10048 points against 2512 change the errors by at most 3%) not already covered by the
   partial stand for the hidden side they land on, and PF-Net's points farther than `radius`
   from them and from the partial fill what the mirror cannot reach (the hidden ends of the
-  car, or both sides when only a front or back was seen), except those beyond the width the
-  partial and its mirror image span: that width is the car's. (PF-Net's points next to the
+  car, or both sides when only a front or back was seen), except those more than
+  EXTENT_MARGIN beyond the width the partial and its mirror image span: that width is the
+  car's (with `radius` there, about 10 cm, the completed footprint of `occbench run`'s lightly
+  occluded cars was 5.5 cm too wide against 3.1 cm now, the real cars' about the same or
+  narrower). (PF-Net's points next to the
   seen surface mostly blur it, so dropping them lowers Pred->GT more than it raises
   GT->Pred: on the real-car views 267 -> 246 cm^2 against 427 -> 461.);
 - with a scan context (completion.consistency), points of either that contradict it are left
@@ -28,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from completion.baselines import farther_than, mirror_plane, new_points, search_tree
-from completion.consistency import ScanContext, checker, on_ground
+from completion.consistency import EXTENT_MARGIN, ScanContext, checker, on_ground
 from completion.sampling import ifps
 
 RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored one are dropped
@@ -61,7 +64,9 @@ def fuse(
         unmirrored = farther_than(predicted, mirrored, gap)
         unseen = farther_than(predicted, partial_tree, gap)
         both = np.concatenate([partial[:, 1], mirrored[:, 1]])
-        inside = (predicted[:, 1] >= both.min() - gap) & (predicted[:, 1] <= both.max() + gap)
+        inside = (predicted[:, 1] >= both.min() - EXTENT_MARGIN) & (
+            predicted[:, 1] <= both.max() + EXTENT_MARGIN
+        )
         predicted = predicted[unmirrored & unseen & inside]
     fused = np.concatenate([mirrored, predicted])
     if len(fused) == 0:  # the scan contradicts every candidate: nothing better is known
