@@ -5,9 +5,10 @@
 // distance to its own cell's representative bounds its distance to the chosen set from above,
 // so only points whose bound reaches a floor can be chosen while the largest distance stays
 // above it ("candidates"; the floor is set from a histogram of the bounds and lowered when
-// the steps fall below it, keeping the steps taken: they were exact). The candidates' distances are made
-// exact once, against the representatives near enough to beat their bounds; each added point then lowers the
-// candidates within its own distance, the largest of all, so that only nearby buckets change.
+// the steps fall below it, keeping the steps taken: they were exact). The candidates'
+// distances are made exact once, against the representatives near enough to beat their
+// bounds; each added point then lowers the candidates within its own distance, the largest of
+// all, so that only nearby buckets change.
 // Because Cell-IFPS's count never overshoots k, no point is ever removed.
 #pragma once
 
