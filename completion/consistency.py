@@ -236,12 +236,13 @@ def known_extent(
     lo, hi = np.full(3, -np.inf), np.full(3, np.inf)
     if context.sensor is None:
         return lo, hi
+    p_lo, p_hi = partial.min(axis=0), partial.max(axis=0)
     if unoccluded(partial, context):
-        _bound_by_seen_sides(partial, context.sensor, lo, hi)
+        _bound_by_seen_sides(p_lo, p_hi, context.sensor, lo, hi)
     if rays is None:
         hits = partial if context.scan is None else np.concatenate([partial, context.scan])
         rays = Rays.of(hits, context.sensor)
-    _bound_by_ends_seen_past(partial, context, rays, lo, hi)
+    _bound_by_ends_seen_past(partial, p_lo, p_hi, context, rays, lo, hi)
     return lo, hi
 
 
@@ -251,10 +252,11 @@ def _hidden_past(slope: float) -> float:
     return min(GRAZING_EXTENT * GRAZING / max(slope, 1e-9), MAX_HIDDEN_END)
 
 
-def _bound_by_seen_sides(partial: np.ndarray, sensor: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+def _bound_by_seen_sides(
+    p_lo: np.ndarray, p_hi: np.ndarray, sensor: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> None:
     """A side seen whole bounds the other horizontal axis, the roof seen from above the height
-    (lo and hi in place)."""
-    p_lo, p_hi = partial.min(axis=0), partial.max(axis=0)
+    (lo and hi in place); p_lo, p_hi (3,): the partial's bounding box."""
     outside = (sensor < p_lo) | (sensor > p_hi)
     offset = np.abs(sensor[:2] - (p_lo[:2] + p_hi[:2]) / 2)
     for seen, bounded in ((1, 0), (0, 1)):
@@ -266,12 +268,18 @@ def _bound_by_seen_sides(partial: np.ndarray, sensor: np.ndarray, lo: np.ndarray
 
 
 def _bound_by_ends_seen_past(
-    partial: np.ndarray, context: ScanContext, rays: Rays, lo: np.ndarray, hi: np.ndarray
+    partial: np.ndarray,
+    p_lo: np.ndarray,
+    p_hi: np.ndarray,
+    context: ScanContext,
+    rays: Rays,
+    lo: np.ndarray,
+    hi: np.ndarray,
 ) -> None:
     """Each horizontal end past which the scan saw through a curtain of probes across the car's
     whole width (or length) and height bounds that end (lo and hi in place): past a corner
-    seen alone, a rounded nose may still reach further in the middle."""
-    p_lo, p_hi = partial.min(axis=0), partial.max(axis=0)
+    seen alone, a rounded nose may still reach further in the middle. p_lo, p_hi (3,): the
+    partial's bounding box."""
     floor = context.ground if context.ground is not None else float(p_lo[2])
     top = max(p_hi[2] - 0.1, floor + OCCLUDER_HEIGHT)
     heights = np.linspace(floor + OCCLUDER_HEIGHT, top, END_HEIGHTS)
