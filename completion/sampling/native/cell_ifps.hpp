@@ -13,6 +13,10 @@
 // aims a little lower, and the one pass that groups the whole cloud gives the exact count (a
 // count above fill * k, rare, grows the cells and groups again).
 //
+// Grouping. Once the cells are chosen, one counting sort puts each cell's points together (in
+// input order), so that the representatives, the points' distances to them and the choice of
+// candidates each read contiguous memory instead of gathering per-cell data point by point.
+//
 // Correction. The k - count missing points are added by exact farthest point steps
 // (farthest_steps.hpp). Because the count never overshoots k, no point is ever removed.
 #pragma once
@@ -49,8 +53,10 @@ struct Workspace {
     Coordinates<T> search;  // the subsample the cell size search counts on
     CellIndex index;
     Slots slots;
-    RepresentativeScratch<T> representatives;
-    std::vector<int32_t> rep;  // per slot: its representative's input index
+    CellOrder<T> order;           // the points grouped by slot
+    std::vector<int32_t> rep;     // per slot: its representative's input index
+    std::vector<int32_t> rep_at;  // per slot: its representative's place in the cell order
+    Scratch<T> own;               // by cell order: squared distance to the cell's representative
     FarthestScratch<T> farthest;
 };
 
@@ -69,8 +75,9 @@ std::vector<int64_t> cell_sample(const Cloud<T>& c, double size, Representative 
     const Points<T> p = checked_points(c, "cell_sample", w.points);
     const double no_shift[3] = {0, 0, 0};
     const Grid<T> g = make_grid<T>(p.bounds, size, no_shift, dense_cap_for(c.n), "cell_sample");
-    assign_slots(p, g, w.index, w.slots, std::numeric_limits<int64_t>::max(), &w.representatives.sums);
-    representatives(p, g, w.slots, how, w.representatives, true, w.rep);
+    assign_slots(p, g, w.index, w.slots);
+    group_by_cell(p, w.slots, w.order);
+    representatives<T>(w.order, g, w.slots, how, w.rep, w.rep_at, nullptr);
     return std::vector<int64_t>(w.rep.begin(), w.rep.end());
 }
 
@@ -145,11 +152,10 @@ double search_size(const Points<T>& r, int64_t k, int64_t target, int64_t accept
 }
 
 // Assigns the points to the cells of the chosen size, whose count is at most target (and at
-// least accept where the search found one). Returns that grid; `summed` says whether the cells'
-// sums were made on the way.
+// least accept where the search found one). Returns that grid.
 template <class T>
 Grid<T> assign_at_chosen_size(const Points<T>& r, Workspace<T>& w, int64_t k, int64_t target, int64_t accept,
-                              const double shift[3], CellIfpsInfo& info, bool& summed) {
+                              const double shift[3], CellIfpsInfo& info) {
     const double single = single_cell_size(r.bounds);
     const bool sub = r.n > 2 * kSearchPoints;
     const Points<T> searched = sub ? subsample(r, r.n / kSearchPoints, w.search) : r;
@@ -164,11 +170,8 @@ Grid<T> assign_at_chosen_size(const Points<T>& r, Workspace<T>& w, int64_t k, in
         // The single cell holds everything only on an unshifted grid.
         const Grid<T> g =
             make_grid<T>(r.bounds, size, size >= single ? no_shift : shift, dense_cap_for(r.n), "cell_ifps");
-        // The last assignment, of the whole cloud, also sums the cells for their centroids.
-        summed = !assigned;
         if (!assigned) {
-            assign_slots(r, g, w.index, w.slots, std::numeric_limits<int64_t>::max(),
-                         &w.representatives.sums);
+            assign_slots(r, g, w.index, w.slots);
             ++info.passes;
         }
         assigned = false;
@@ -195,17 +198,19 @@ CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Represent
     CellIfpsInfo info;
     const int64_t target = std::clamp<int64_t>(static_cast<int64_t>(std::floor(fill * double(k))), 1, k);
     const int64_t accept = std::max<int64_t>(1, target - std::max<int64_t>(1, k / 8));
-    bool summed = false;
-    const Grid<T> g = assign_at_chosen_size(p, w, k, target, accept, shift, info, summed);
-    representatives(p, g, w.slots, how, w.representatives, summed, w.rep);
+    const Grid<T> g = assign_at_chosen_size(p, w, k, target, accept, shift, info);
     info.cells = w.slots.count();
     if (info.cells > k)
         throw std::logic_error("cell_ifps: the chosen grid has more than k cells");
+    info.added = k - info.cells;
+    group_by_cell(p, w.slots, w.order);
+    // The own distances bound the farthest point steps; without steps they are not needed.
+    representatives(w.order, g, w.slots, how, w.rep, w.rep_at, info.added > 0 ? &w.own : nullptr);
     for (int64_t s = 0; s < info.cells; ++s)
         out[s] = w.rep[s];
-    info.added = k - info.cells;
     if (info.added > 0)
-        info.tries = add_farthest(p, g, w.slots, w.rep, info.added, w.farthest, out + info.cells);
+        info.tries =
+            add_farthest(p, g, w.slots, w.order, w.rep_at, w.own, info.added, w.farthest, out + info.cells);
     return info;
 }
 

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "cloud.hpp"
+#include "scratch.hpp"
 #include "simd.hpp"
 
 #ifdef __SSE2__
@@ -49,7 +50,7 @@ struct Points {
 // The storage of a Points, reused across calls.
 template <class T>
 struct Coordinates {
-    std::vector<T> x, y, z;
+    Scratch<T> x, y, z;
 
     Points<T> view(int64_t n, const Bounds& bounds) const {
         return {x.data(), y.data(), z.data(), n, bounds};
@@ -448,84 +449,26 @@ double count_cells(const Points<T>& p, const Grid<T>& g, int64_t stop_above, Cel
 
 // Occupied cells numbered in first-seen order ("slots").
 struct Slots {
-    std::vector<int32_t> of;          // per point: its cell's slot
+    Scratch<int32_t> of;              // per point: its cell's slot
     std::vector<int32_t> first;       // per slot: its first point
     std::vector<int32_t> cx, cy, cz;  // per slot: its cell's grid coordinates
     int64_t count() const { return static_cast<int64_t>(first.size()); }
 };
 
-// Per slot, the sums of its points' coordinates and how many there are. Point i adds to lane
-// i % 4 of its slot, and the four lanes are added in order at the end: consecutive points of
-// one cell (a scan's usual run) then never wait on each other's stores, and there is no branch
-// to mispredict where they change cells (a box surface's random order does so at every point).
-template <class T>
-struct CellSums {
-    static constexpr int kLanes = 4;
-    std::vector<T> x, y, z;             // per slot, once finished
-    std::vector<int32_t> members;       // per slot, once finished
-    std::vector<T> lane_xyz;            // per slot and lane: x, y, z
-    std::vector<int32_t> lane_members;  // per slot and lane
-
-    // Makes room for `slots` slots, the new ones empty (slots appear one by one).
-    void reserve_slots(int64_t slots) {
-        const int64_t have = static_cast<int64_t>(lane_members.size()) / kLanes;
-        if (have < slots) {
-            const int64_t grown = std::max<int64_t>(slots, 2 * have);
-            lane_xyz.resize(size_t(3 * kLanes) * grown, T(0));
-            lane_members.resize(size_t(kLanes) * grown, 0);
-        }
-    }
-    void clear() {
-        lane_xyz.clear();
-        lane_members.clear();
-    }
-    // Adds points [from, to) of p, whose slots are slot_of[from..to), to the lanes.
-    void add(const Points<T>& p, const int32_t* slot_of, int64_t from, int64_t to) {
-        T* __restrict xyz = lane_xyz.data();
-        int32_t* __restrict count = lane_members.data();
-        for (int64_t i = from; i < to; ++i) {
-            const int64_t at = int64_t(slot_of[i]) * kLanes + (i & (kLanes - 1));
-            xyz[3 * at] += p.xs[i];
-            xyz[3 * at + 1] += p.ys[i];
-            xyz[3 * at + 2] += p.zs[i];
-            ++count[at];
-        }
-    }
-    // Adds each slot's lanes into x, y, z and members.
-    void finish(int64_t slots) {
-        reserve_slots(slots);
-        x.resize(slots);
-        y.resize(slots);
-        z.resize(slots);
-        members.resize(slots);
-        for (int64_t s = 0; s < slots; ++s) {
-            const T* l = &lane_xyz[size_t(3 * kLanes) * s];
-            const int32_t* c = &lane_members[size_t(kLanes) * s];
-            x[s] = ((l[0] + l[3]) + l[6]) + l[9];
-            y[s] = ((l[1] + l[4]) + l[7]) + l[10];
-            z[s] = ((l[2] + l[5]) + l[8]) + l[11];
-            members[s] = ((c[0] + c[1]) + c[2]) + c[3];
-        }
-    }
-};
-
 // Numbers the occupied cells of grid g in first-seen order; the index then maps cells to
-// slots. With `sums`, also sums each slot's points (so that their centroids need no pass of
-// their own).
+// slots.
 //
 // Stops once more than stop_above cells are occupied and returns an estimate of the full
 // count, extrapolated from the share seen so far (the slots are then incomplete); otherwise
 // the exact count.
 template <class T>
 double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slots& out,
-                    int64_t stop_above = std::numeric_limits<int64_t>::max(), CellSums<T>* sums = nullptr) {
+                    int64_t stop_above = std::numeric_limits<int64_t>::max()) {
     const int64_t n = p.n;
     const bool bounded = stop_above != std::numeric_limits<int64_t>::max();
     index.reset(g, bounded ? std::min<int64_t>(n, stop_above + 1) : n);
     out.of.resize(n);
     out.first.clear();
-    if (sums)
-        sums->clear();
     int32_t* slot_of = out.of.data();
     if (g.dense) {
         alignas(64) int32_t lin[kBlock];
@@ -546,10 +489,6 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
                 }
                 slot_of[i] = slots[l];
             }
-            if (sums) {
-                sums->reserve_slots(out.count());
-                sums->add(p, slot_of, from, to);
-            }
         }
     } else {
         for (int64_t i = 0; i < n; ++i) {
@@ -564,14 +503,8 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
             }
             slot_of[i] = s;
         }
-        if (sums) {
-            sums->reserve_slots(out.count());
-            sums->add(p, slot_of, 0, n);
-        }
     }
     const int64_t cells = out.count();
-    if (sums)
-        sums->finish(cells);
     out.cx.resize(cells);
     out.cy.resize(cells);
     out.cz.resize(cells);
@@ -590,78 +523,116 @@ enum class Representative {
     kCentroid,  // the point nearest the mean of the cell's points (follows the surface)
 };
 
-// Scratch of representatives, per slot.
+// The points grouped by cell: slot s's points lie at [start[s], start[s + 1]), in input
+// order, so that everything done per cell after the grouping reads contiguous memory.
 template <class T>
-struct RepresentativeScratch {
-    CellSums<T> sums;
-    std::vector<T> tx, ty, tz, best;  // the point to be nearest to, and the nearest distance so far
+struct CellOrder {
+    Scratch<T> x, y, z;          // relative coordinates, by cell
+    Scratch<int32_t> index;      // input indices, by cell
+    std::vector<int32_t> start;  // per slot; start[cells] = n
+    std::vector<int32_t> lanes;  // scratch of the counting: per slot, four partial counts
 };
 
-// Per slot, the input index of its representative: the point nearest the cell's centre or
-// its points' mean (summed as CellSums does, in the input's precision), the lowest index among
-// ties. `summed` says that w.sums already holds the slots' sums (assign_slots made them).
+// Groups p's points by slot (a stable counting sort on the slots).
 template <class T>
-void representatives(const Points<T>& p, const Grid<T>& g, const Slots& slots, Representative how,
-                     RepresentativeScratch<T>& w, bool summed, std::vector<int32_t>& rep) {
+void group_by_cell(const Points<T>& p, const Slots& slots, CellOrder<T>& o) {
     const int64_t n = p.n, cells = slots.count();
     const int32_t* slot_of = slots.of.data();
-    w.tx.resize(cells);
-    w.ty.resize(cells);
-    w.tz.resize(cells);
-    T *tx = w.tx.data(), *ty = w.ty.data(), *tz = w.tz.data();
-    if (how == Representative::kCentre) {
-        for (int64_t s = 0; s < cells; ++s) {
-            tx[s] = (T(slots.cx[s]) + T(0.5)) * g.size - g.shift[0];
-            ty[s] = (T(slots.cy[s]) + T(0.5)) * g.size - g.shift[1];
-            tz[s] = (T(slots.cz[s]) + T(0.5)) * g.size - g.shift[2];
-        }
-    } else {
-        if (!summed) {
-            w.sums.clear();
-            w.sums.reserve_slots(cells);
-            w.sums.add(p, slot_of, 0, n);
-            w.sums.finish(cells);
-        }
-        for (int64_t s = 0; s < cells; ++s) {
-            const T inv = T(1) / T(w.sums.members[s]);
-            tx[s] = w.sums.x[s] * inv;
-            ty[s] = w.sums.y[s] * inv;
-            tz[s] = w.sums.z[s] * inv;
-        }
+    // Four partial counts per slot: consecutive points of one cell (a scan's usual run) then
+    // do not wait on each other's increments.
+    o.lanes.assign(4 * size_t(cells), 0);
+    int32_t* lanes = o.lanes.data();
+    for (int64_t i = 0; i < n; ++i)
+        ++lanes[4 * int64_t(slot_of[i]) + (i & 3)];
+    o.start.resize(cells + 1);
+    int32_t* start = o.start.data();
+    int32_t at = 0;
+    for (int64_t s = 0; s < cells; ++s) {
+        start[s] = at;
+        at += (lanes[4 * s] + lanes[4 * s + 1]) + (lanes[4 * s + 2] + lanes[4 * s + 3]);
     }
-    w.best.assign(cells, std::numeric_limits<T>::infinity());
-    T* best = w.best.data();
-    rep.assign(cells, 0);
-    int32_t* out = rep.data();
-    // The nearest point of a run of consecutive points in one cell is kept in registers. (Per
-    // lane, as CellSums splits the sums, was slower: its two stores a point cost more than the
-    // branch, which is well predicted both on a scan's long runs and where every point changes
-    // cells.)
-    int32_t cur = slot_of[0], arg = 0;
-    T near = best[cur], cx = tx[cur], cy = ty[cur], cz = tz[cur];
+    start[cells] = at;
+    o.x.resize(n);
+    o.y.resize(n);
+    o.z.resize(n);
+    o.index.resize(n);
+    T* __restrict x = o.x.data(), * __restrict y = o.y.data(), * __restrict z = o.z.data();
+    int32_t* __restrict index = o.index.data();
+    // The next free place of the current run's cell is kept in a register (the cell's count,
+    // reused as its cursor, is written back where the run ends).
+    int32_t* cursor = lanes;  // per slot, its first lane
+    for (int64_t s = 0; s < cells; ++s)
+        cursor[s] = start[s];
+    int32_t cur = slot_of[0], pos = cursor[cur];
     for (int64_t i = 0; i < n; ++i) {
         const int32_t s = slot_of[i];
         if (s != cur) {
-            if (near < best[cur]) {
-                best[cur] = near;
-                out[cur] = arg;
-            }
+            cursor[cur] = pos;
             cur = s;
-            near = best[s];
-            arg = out[s];
-            cx = tx[s];
-            cy = ty[s];
-            cz = tz[s];
+            pos = cursor[s];
         }
-        const T dx = p.x(i) - cx, dy = p.y(i) - cy, dz = p.z(i) - cz;
-        const T d = (dx * dx + dy * dy) + dz * dz;
-        const bool nearer = d < near;  // strict: the lowest index among ties
-        arg = nearer ? static_cast<int32_t>(i) : arg;
-        near = nearer ? d : near;
+        x[pos] = p.xs[i];
+        y[pos] = p.ys[i];
+        z[pos] = p.zs[i];
+        index[pos] = static_cast<int32_t>(i);
+        ++pos;
     }
-    if (near < best[cur]) {
-        best[cur] = near;
-        out[cur] = arg;
+}
+
+// Each slot's representative: the point nearest the cell's centre or its points' mean (summed
+// in cell order, in the input's precision), the lowest index among ties. Writes its input index
+// to rep and its place in the cell order to rep_at, per slot; with `own`, also each point's
+// squared distance to its cell's representative, by cell order, -1 for the representatives
+// themselves.
+template <class T>
+void representatives(const CellOrder<T>& o, const Grid<T>& g, const Slots& slots, Representative how,
+                     std::vector<int32_t>& rep, std::vector<int32_t>& rep_at, Scratch<T>* own) {
+    const int64_t cells = slots.count();
+    const T *x = o.x.data(), *y = o.y.data(), *z = o.z.data();
+    const int32_t* start = o.start.data();
+    rep.resize(cells);
+    rep_at.resize(cells);
+    if (own)
+        own->resize(o.x.size());
+    for (int64_t s = 0; s < cells; ++s) {
+        const int32_t a = start[s], b = start[s + 1];
+        T tx, ty, tz;
+        if (how == Representative::kCentre) {
+            tx = (T(slots.cx[s]) + T(0.5)) * g.size - g.shift[0];
+            ty = (T(slots.cy[s]) + T(0.5)) * g.size - g.shift[1];
+            tz = (T(slots.cz[s]) + T(0.5)) * g.size - g.shift[2];
+        } else {
+            T sx = 0, sy = 0, sz = 0;
+            for (int32_t j = a; j < b; ++j) {
+                sx += x[j];
+                sy += y[j];
+                sz += z[j];
+            }
+            const T inv = T(1) / T(b - a);
+            tx = sx * inv;
+            ty = sy * inv;
+            tz = sz * inv;
+        }
+        T near = std::numeric_limits<T>::infinity();
+        int32_t arg = a;
+        for (int32_t j = a; j < b; ++j) {
+            const T dx = x[j] - tx, dy = y[j] - ty, dz = z[j] - tz;
+            const T d = (dx * dx + dy * dy) + dz * dz;
+            const bool nearer = d < near;  // strict: the lowest index among ties
+            arg = nearer ? j : arg;
+            near = nearer ? d : near;
+        }
+        rep[s] = o.index[arg];
+        rep_at[s] = arg;
+        if (own) {
+            T* u = own->data();
+            const T rx = x[arg], ry = y[arg], rz = z[arg];
+            for (int32_t j = a; j < b; ++j) {
+                const T dx = x[j] - rx, dy = y[j] - ry, dz = z[j] - rz;
+                u[j] = (dx * dx + dy * dy) + dz * dz;
+            }
+            u[arg] = T(-1);
+        }
     }
 }
 

@@ -32,24 +32,25 @@ namespace occbench {
 // set than that) and the representatives, each grouped by bucket.
 template <class T>
 struct Buckets {
-    int32_t factor = 1;                  // cells per bucket edge
-    Grid<T> grid{};                      // the buckets as a grid (its coordinates: cell coordinates / factor)
-    CellIndex index;                     // bucket coordinates -> bucket
-    std::vector<int32_t> of_slot;        // per slot: its bucket
-    std::vector<int32_t> bx, by, bz;     // per bucket: its coordinates
-    std::vector<int32_t> start;          // per bucket: first candidate; start[buckets] = the candidates
-    std::vector<int32_t> index_of;       // per candidate: its input index
-    std::vector<T> x, y, z;              // per candidate: relative coordinates
-    std::vector<T> dist;                 // per candidate: squared distance to the chosen set, an upper
-                                         // bound until its bucket is exact; -1 marks a chosen point
-    std::vector<int32_t> rep_start;      // per bucket: first representative; rep_start[buckets] = cells
-    std::vector<T> rx, ry, rz;           // per representative, by bucket: relative coordinates
-    std::vector<T> box;                  // per bucket: its candidates' bounding box, then its
-                                         // representatives' (12 values: lo xyz, hi xyz, twice)
-    std::vector<int32_t> chosen;         // scratch: the candidates' input indices
-    std::vector<int32_t> chosen_bucket;  // scratch: their buckets
-    std::vector<T> chosen_dist;          // scratch: their own distances
-    std::vector<int32_t> cursor;         // scratch of the grouping
+    int32_t factor = 1;               // cells per bucket edge, a power of two
+    int factor_bits = 0;              // its log2: cell coordinates (>= 0) >> factor_bits give the bucket's
+                                      // (a division costs tens of cycles, on every step's search)
+    Grid<T> grid{};                   // the buckets as a grid
+    CellIndex index;                  // bucket coordinates -> bucket
+    std::vector<int32_t> of_slot;     // per slot: its bucket
+    std::vector<int32_t> bx, by, bz;  // per bucket: its coordinates
+    std::vector<int32_t> cell_start;  // per bucket: first of its slots in `cells`
+    std::vector<int32_t> cells;       // the slots, by bucket
+    std::vector<int32_t> start;       // per bucket: first candidate; start[buckets] = the candidates
+    Scratch<int32_t> index_of;        // per candidate: its input index
+    Scratch<T> x, y, z;               // per candidate: relative coordinates
+    Scratch<T> dist;                  // per candidate: squared distance to the chosen set, an upper
+                                      // bound until its bucket is exact; -1 marks a chosen point
+    std::vector<int32_t> rep_start;   // per bucket: first representative; rep_start[buckets] = cells
+    std::vector<T> rx, ry, rz;        // per representative, by bucket: relative coordinates
+    std::vector<T> box;               // per bucket: its candidates' bounding box, then its
+                                      // representatives' (12 values: lo xyz, hi xyz, twice)
+    std::vector<int32_t> cursor;      // scratch of the grouping
     int32_t count() const { return static_cast<int32_t>(bx.size()); }
 };
 
@@ -62,14 +63,6 @@ struct FarthestScratch {
     std::vector<T> near_x, near_y, near_z;  // the representatives near one bucket
     std::vector<uint8_t> taken;             // per point: added by an earlier try (zero between calls)
 };
-
-// Squared distance of point i to its own cell's representative.
-template <class T>
-T own_distance(const Points<T>& r, const Slots& slots, const FarthestScratch<T>& f, int64_t i) {
-    const int32_t s = slots.of[i];
-    const T dx = r.x(i) - f.rx[s], dy = r.y(i) - f.ry[s], dz = r.z(i) - f.rz[s];
-    return (dx * dx + dy * dy) + dz * dz;
-}
 
 // The candidates' floor for m farthest point steps. Steps stop where the largest distance
 // falls below the floor (and go on from a lower one). Each step lowers its neighbours, so the
@@ -94,26 +87,25 @@ struct FloorHistogram {
     int64_t points = 0;  // non-representative points in all
 };
 
+// The histogram of own distances (`own`, by cell order; -1 for a representative) of n points,
+// in cells of edge `size`.
 template <class T>
-FloorHistogram own_distance_histogram(const Points<T>& r, const Slots& slots, const std::vector<int32_t>& rep,
-                                      const FarthestScratch<T>& f, T size) {
+FloorHistogram own_distance_histogram(const T* own, int64_t n, int64_t cells, T size) {
     FloorHistogram h;
-    const int64_t n = r.n;
-    h.points = n - slots.count();
-    // A large cloud is read in blocks of 64 points, one block in four, so that three quarters
-    // of the memory stays untouched.
+    h.points = n - cells;
+    // A large cloud is read in blocks of 64 points, one block in four.
     const int64_t block = 64, every = n >= 8192 ? 4 : 1;
     // In double: the square of a tiny cell (a float cloud 1e-30 wide) underflows in T, and
     // 0 * inf is NaN, which no int cast may see (it gave a negative bin: a write before the
     // histogram, found by the fuzz test).
     h.per_bin = double(FloorHistogram::kBins) / (3.0 * double(size) * double(size));
     for (int64_t from = 0; from < n; from += block * every)
-        for (int64_t i = from; i < std::min(n, from + block); ++i) {
-            const double v = double(own_distance(r, slots, f, i)) * h.per_bin;
+        for (int64_t j = from; j < std::min(n, from + block); ++j) {
+            const double v = double(own[j]) * h.per_bin;
             const int b = !(v > 0)                            ? 0
                           : v < double(FloorHistogram::kBins) ? static_cast<int>(v)
                                                               : FloorHistogram::kBins - 1;
-            h.count[b] += (rep[slots.of[i]] != i) * every;
+            h.count[b] += (own[j] >= T(0)) * every;
         }
     return h;
 }
@@ -137,17 +129,21 @@ T candidate_floor(const FloorHistogram& h, double wanted, double& expected) {
 }
 
 // Fills the buckets: the chosen points (representatives, then `kept`: points an earlier try
-// added) and the other points at or above `floor`, each in input order within its bucket.
+// added) and the other points whose own distance is at or above `floor`, cell by cell in the
+// cell order.
 template <class T>
-void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
-                  const int64_t* kept, int64_t kept_count, FarthestScratch<T>& f, T floor, double expected,
-                  Buckets<T>& b) {
+void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, const CellOrder<T>& order,
+                  const Scratch<T>& own, const int64_t* kept, int64_t kept_count, FarthestScratch<T>& f,
+                  T floor, double expected, Buckets<T>& b) {
     const int64_t n = r.n, cells = slots.count();
     // A bucket should hold a few dozen candidates.
     const double per_cell = expected / double(std::max<int64_t>(cells, 1));
     b.factor = 1;
-    while (b.factor < 8 && per_cell * b.factor * b.factor < 24.0)
+    b.factor_bits = 0;
+    while (b.factor < 8 && per_cell * b.factor * b.factor < 24.0) {
         b.factor *= 2;
+        ++b.factor_bits;
+    }
     b.grid = g;
     b.grid.size = g.size * T(b.factor);
     b.grid.inv = T(1) / b.grid.size;
@@ -165,7 +161,8 @@ void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
     b.by.clear();
     b.bz.clear();
     for (int64_t s = 0; s < cells; ++s) {
-        const int32_t ix = slots.cx[s] / b.factor, iy = slots.cy[s] / b.factor, iz = slots.cz[s] / b.factor;
+        const int bits = b.factor_bits;
+        const int32_t ix = slots.cx[s] >> bits, iy = slots.cy[s] >> bits, iz = slots.cz[s] >> bits;
         int32_t id = b.index.find_or_insert(b.grid, ix, iy, iz, b.count());
         if (id < 0) {
             id = -1 - id;
@@ -176,92 +173,92 @@ void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
         b.of_slot[s] = id;
     }
     const int32_t buckets = b.count();
-    // The chosen points by bucket (a kept point's bucket is its cell's).
+    // The slots by bucket, in slot order within each.
+    b.cell_start.assign(buckets + 1, 0);
+    for (int64_t s = 0; s < cells; ++s)
+        ++b.cell_start[b.of_slot[s] + 1];
+    for (int32_t t = 0; t < buckets; ++t)
+        b.cell_start[t + 1] += b.cell_start[t];
+    b.cursor.assign(b.cell_start.begin(), b.cell_start.end() - 1);
+    b.cells.resize(cells);
+    for (int64_t s = 0; s < cells; ++s)
+        b.cells[b.cursor[b.of_slot[s]]++] = static_cast<int32_t>(s);
+    // The chosen points by bucket: its representatives, then its kept points (a kept point's
+    // bucket is its cell's).
     const int32_t* slot_of = slots.of.data();
     b.rep_start.assign(buckets + 1, 0);
-    for (int64_t s = 0; s < cells; ++s)
-        ++b.rep_start[b.of_slot[s] + 1];
+    for (int32_t t = 0; t < buckets; ++t)
+        b.rep_start[t + 1] = b.cell_start[t + 1] - b.cell_start[t];
     for (int64_t j = 0; j < kept_count; ++j)
         ++b.rep_start[b.of_slot[slot_of[kept[j]]] + 1];
-    for (int32_t k = 0; k < buckets; ++k)
-        b.rep_start[k + 1] += b.rep_start[k];
-    b.cursor.assign(b.rep_start.begin(), b.rep_start.end() - 1);
+    for (int32_t t = 0; t < buckets; ++t)
+        b.rep_start[t + 1] += b.rep_start[t];
     b.rx.resize(cells + kept_count);
     b.ry.resize(cells + kept_count);
     b.rz.resize(cells + kept_count);
-    for (int64_t s = 0; s < cells; ++s) {
-        const int32_t p = b.cursor[b.of_slot[s]]++;
-        b.rx[p] = f.rx[s];
-        b.ry[p] = f.ry[s];
-        b.rz[p] = f.rz[s];
+    for (int32_t t = 0; t < buckets; ++t) {
+        int32_t at = b.rep_start[t];
+        for (int32_t c = b.cell_start[t]; c < b.cell_start[t + 1]; ++c, ++at) {
+            const int32_t s = b.cells[c];
+            b.rx[at] = f.rx[s];
+            b.ry[at] = f.ry[s];
+            b.rz[at] = f.rz[s];
+        }
+        b.cursor[t] = at;
     }
     for (int64_t j = 0; j < kept_count; ++j) {
         const int64_t i = kept[j];
-        const int32_t p = b.cursor[b.of_slot[slot_of[i]]]++;
-        b.rx[p] = r.x(i);
-        b.ry[p] = r.y(i);
-        b.rz[p] = r.z(i);
+        const int32_t at = b.cursor[b.of_slot[slot_of[i]]]++;
+        b.rx[at] = r.x(i);
+        b.ry[at] = r.y(i);
+        b.rz[at] = r.z(i);
     }
-    // The candidates, their buckets and own distances, compacted without a branch, and
-    // counted by bucket.
-    b.chosen.resize(n);
-    b.chosen_bucket.resize(n);
-    b.chosen_dist.resize(n);
-    b.start.assign(buckets + 1, 0);
-    int32_t* picked = b.chosen.data();
-    int32_t* picked_bucket = b.chosen_bucket.data();
-    T* picked_dist = b.chosen_dist.data();
-    int64_t candidates = 0;
-    {
-        const T *rx = f.rx.data(), *ry = f.ry.data(), *rz = f.rz.data();
-        const int32_t* reps = rep.data();
-        const int32_t* bucket_of = b.of_slot.data();
-        for (int64_t i = 0; i < n; ++i) {
-            const int32_t s = slot_of[i];
-            const T dx = r.x(i) - rx[s], dy = r.y(i) - ry[s], dz = r.z(i) - rz[s];
-            const T u = (dx * dx + dy * dy) + dz * dz;
-            picked[candidates] = static_cast<int32_t>(i);
-            picked_bucket[candidates] = bucket_of[s];
-            picked_dist[candidates] = u;
-            candidates += (u >= floor) & (reps[s] != i);
-        }
-    }
+    // The candidates, bucket by bucket and cell by cell, compacted without a branch: each point
+    // is written and kept only if its own distance reaches the floor (a representative's is -1).
     if (kept_count > 0) {  // a later try: the kept points are chosen, no longer candidates
         f.taken.resize(n, 0);
         for (int64_t j = 0; j < kept_count; ++j)
             f.taken[kept[j]] = 1;
-        int64_t left = 0;
-        for (int64_t c = 0; c < candidates; ++c) {
-            picked[left] = picked[c];
-            picked_bucket[left] = picked_bucket[c];
-            picked_dist[left] = picked_dist[c];
-            left += !f.taken[picked[c]];
+    }
+    b.start.resize(buckets + 1);
+    b.index_of.resize(n);
+    b.x.resize(n);
+    b.y.resize(n);
+    b.z.resize(n);
+    b.dist.resize(n);
+    {
+        const T *ox = order.x.data(), *oy = order.y.data(), *oz = order.z.data(), *u = own.data();
+        const int32_t* oi = order.index.data();
+        const int32_t* cell_at = order.start.data();
+        int32_t* __restrict index_of = b.index_of.data();
+        T* __restrict x = b.x.data(), * __restrict y = b.y.data(), * __restrict z = b.z.data();
+        T* __restrict dist = b.dist.data();
+        const uint8_t* taken = kept_count > 0 ? f.taken.data() : nullptr;
+        int32_t candidates = 0;
+        for (int32_t t = 0; t < buckets; ++t) {
+            b.start[t] = candidates;
+            for (int32_t c = b.cell_start[t]; c < b.cell_start[t + 1]; ++c) {
+                const int32_t s = b.cells[c];
+                for (int32_t j = cell_at[s]; j < cell_at[s + 1]; ++j) {
+                    index_of[candidates] = oi[j];
+                    x[candidates] = ox[j];
+                    y[candidates] = oy[j];
+                    z[candidates] = oz[j];
+                    dist[candidates] = u[j];
+                    candidates += taken ? (u[j] >= floor) & !taken[oi[j]] : u[j] >= floor;
+                }
+            }
         }
-        candidates = left;
+        b.start[buckets] = candidates;
+        b.index_of.resize(candidates);
+        b.x.resize(candidates);
+        b.y.resize(candidates);
+        b.z.resize(candidates);
+        b.dist.resize(candidates);
+    }
+    if (kept_count > 0)
         for (int64_t j = 0; j < kept_count; ++j)
             f.taken[kept[j]] = 0;
-    }
-    int32_t* start = b.start.data();
-    for (int64_t c = 0; c < candidates; ++c)
-        ++start[picked_bucket[c] + 1];
-    for (int32_t k = 0; k < buckets; ++k)
-        start[k + 1] += start[k];
-    b.cursor.assign(b.start.begin(), b.start.end() - 1);
-    b.index_of.resize(candidates);
-    b.x.resize(candidates);
-    b.y.resize(candidates);
-    b.z.resize(candidates);
-    b.dist.resize(candidates);
-    int32_t* cursor = b.cursor.data();
-    for (int64_t c = 0; c < candidates; ++c) {
-        const int32_t i = picked[c];
-        const int32_t p = cursor[picked_bucket[c]]++;
-        b.index_of[p] = i;
-        b.x[p] = r.x(i);
-        b.y[p] = r.y(i);
-        b.z[p] = r.z(i);
-        b.dist[p] = picked_dist[c];
-    }
     // Bounding boxes: a point's distance to a box never exceeds its distance, as computed, to
     // any point in the box (rounding is monotonic), so boxes prune without error.
     b.box.resize(12 * size_t(buckets));
@@ -288,8 +285,8 @@ template <class T, class Visit>
 void for_buckets_in(const Buckets<T>& b, const Grid<T>& g, const T lo[3], const T hi[3], Visit&& visit) {
     int32_t from[3], to[3];
     for (int a = 0; a < 3; ++a) {
-        from[a] = g.coord(lo[a] > T(0) ? lo[a] : T(0), a) / b.factor;
-        to[a] = g.coord(hi[a] > T(0) ? hi[a] : T(0), a) / b.factor;
+        from[a] = g.coord(lo[a] > T(0) ? lo[a] : T(0), a) >> b.factor_bits;
+        to[a] = g.coord(hi[a] > T(0) ? hi[a] : T(0), a) >> b.factor_bits;
     }
     for (int32_t iz = from[2]; iz <= to[2]; ++iz)
         for (int32_t iy = from[1]; iy <= to[1]; ++iy)
@@ -379,20 +376,22 @@ int64_t farthest_steps(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T
 }
 
 // Adds `m` points to the cell sample by exact farthest point steps, writing their input
-// indices to out[0..m). `rep` holds each slot's representative's input index. Returns the
-// tries it took (candidate floors).
+// indices to out[0..m). `order` holds the points by cell, `rep_at` each slot's representative's
+// place in it and `own` each point's squared distance to its representative (by cell order, -1
+// for the representatives). Returns the tries it took (candidate floors).
 template <class T>
-int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
-                 int64_t m, FarthestScratch<T>& f, int64_t* out) {
+int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const CellOrder<T>& order,
+                 const std::vector<int32_t>& rep_at, const Scratch<T>& own, int64_t m, FarthestScratch<T>& f,
+                 int64_t* out) {
     const int32_t cells = static_cast<int32_t>(slots.count());
     const bool simd = cpu_has_avx2();
     f.rx.resize(cells);
     f.ry.resize(cells);
     f.rz.resize(cells);
     for (int32_t s = 0; s < cells; ++s) {
-        f.rx[s] = r.x(rep[s]);
-        f.ry[s] = r.y(rep[s]);
-        f.rz[s] = r.z(rep[s]);
+        f.rx[s] = order.x[rep_at[s]];
+        f.ry[s] = order.y[rep_at[s]];
+        f.rz[s] = order.z[rep_at[s]];
     }
     // Searches reach `pad` further, against the rounding of a point's cell coordinate.
     const T pad = g.size * T(1e-3) +
@@ -411,13 +410,13 @@ int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const
     T floor = std::numeric_limits<T>::infinity();
     for (int attempt = 1;; ++attempt, wanted *= 2) {
         if (!counted && attempt < 5 && wanted < 0.5 * double(histogram.points)) {
-            histogram = own_distance_histogram(r, slots, rep, f, g.size);
+            histogram = own_distance_histogram(own.data(), r.n, cells, g.size);
             counted = true;
         }
         double expected = 0;
         // each try's floor lies below the last (the histogram's bins are coarse)
         floor = attempt < 5 ? std::min(candidate_floor<T>(histogram, wanted, expected), floor / T(2)) : T(0);
-        fill_buckets(r, g, slots, rep, out, added, f, floor, expected, f.buckets);
+        fill_buckets(r, g, slots, order, own, out, added, f, floor, expected, f.buckets);
         exact_distances(f.buckets, g, f, pad, simd);
         added += farthest_steps(f.buckets, g, f, pad, floor, m - added, out + added, simd);
         if (added == m)
