@@ -76,7 +76,7 @@ std::vector<int64_t> cell_sample(const Cloud<T>& c, double size, Representative 
     const double no_shift[3] = {0, 0, 0};
     const Grid<T> g = make_grid<T>(p.bounds, size, no_shift, dense_cap_for(c.n), "cell_sample");
     assign_slots(p, g, w.index, w.slots);
-    group_by_cell(p, w.slots, w.order);
+    group_by_cell(p, w.slots, nullptr, w.order);
     representatives<T>(w.order, g, w.slots, how, w.rep, w.rep_at, nullptr);
     return std::vector<int64_t>(w.rep.begin(), w.rep.end());
 }
@@ -203,7 +203,11 @@ CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Represent
     if (info.cells > k)
         throw std::logic_error("cell_ifps: the chosen grid has more than k cells");
     info.added = k - info.cells;
-    group_by_cell(p, w.slots, w.order);
+    // The buckets of the farthest point steps are laid out first, so that grouping the points
+    // by cell also puts each bucket's points together.
+    if (info.added > 0)
+        plan_buckets(g, w.slots, p.n, info.added, w.farthest.buckets);
+    group_by_cell(p, w.slots, info.added > 0 ? w.farthest.buckets.cells.data() : nullptr, w.order);
     // The own distances bound the farthest point steps; without steps they are not needed.
     representatives(w.order, g, w.slots, how, w.rep, w.rep_at, info.added > 0 ? &w.own : nullptr);
     for (int64_t s = 0; s < info.cells; ++s)

@@ -523,19 +523,21 @@ enum class Representative {
     kCentroid,  // the point nearest the mean of the cell's points (follows the surface)
 };
 
-// The points grouped by cell: slot s's points lie at [start[s], start[s + 1]), in input
-// order, so that everything done per cell after the grouping reads contiguous memory.
+// The points grouped by cell: slot s's points lie at [start[s], end[s]), in input order, so
+// that everything done per cell after the grouping reads contiguous memory.
 template <class T>
 struct CellOrder {
     Scratch<T> x, y, z;          // relative coordinates, by cell
     Scratch<int32_t> index;      // input indices, by cell
-    std::vector<int32_t> start;  // per slot; start[cells] = n
+    std::vector<int32_t> start;  // per slot
+    std::vector<int32_t> end;    // per slot
     std::vector<int32_t> lanes;  // scratch of the counting: per slot, four partial counts
 };
 
-// Groups p's points by slot (a stable counting sort on the slots).
+// Groups p's points by slot (a stable counting sort on the slots), the slots laid out in the
+// order `slot_order` lists them (nullptr: slot order).
 template <class T>
-void group_by_cell(const Points<T>& p, const Slots& slots, CellOrder<T>& o) {
+void group_by_cell(const Points<T>& p, const Slots& slots, const int32_t* slot_order, CellOrder<T>& o) {
     const int64_t n = p.n, cells = slots.count();
     const int32_t* slot_of = slots.of.data();
     // Four partial counts per slot: consecutive points of one cell (a scan's usual run) then
@@ -544,14 +546,16 @@ void group_by_cell(const Points<T>& p, const Slots& slots, CellOrder<T>& o) {
     int32_t* lanes = o.lanes.data();
     for (int64_t i = 0; i < n; ++i)
         ++lanes[4 * int64_t(slot_of[i]) + (i & 3)];
-    o.start.resize(cells + 1);
+    o.start.resize(cells);
+    o.end.resize(cells);
     int32_t* start = o.start.data();
     int32_t at = 0;
-    for (int64_t s = 0; s < cells; ++s) {
+    for (int64_t c = 0; c < cells; ++c) {
+        const int64_t s = slot_order ? slot_order[c] : c;
         start[s] = at;
         at += (lanes[4 * s] + lanes[4 * s + 1]) + (lanes[4 * s + 2] + lanes[4 * s + 3]);
+        o.end[s] = at;
     }
-    start[cells] = at;
     o.x.resize(n);
     o.y.resize(n);
     o.z.resize(n);
@@ -589,13 +593,13 @@ void representatives(const CellOrder<T>& o, const Grid<T>& g, const Slots& slots
                      std::vector<int32_t>& rep, std::vector<int32_t>& rep_at, Scratch<T>* own) {
     const int64_t cells = slots.count();
     const T *x = o.x.data(), *y = o.y.data(), *z = o.z.data();
-    const int32_t* start = o.start.data();
+    const int32_t *start = o.start.data(), *end = o.end.data();
     rep.resize(cells);
     rep_at.resize(cells);
     if (own)
         own->resize(o.x.size());
     for (int64_t s = 0; s < cells; ++s) {
-        const int32_t a = start[s], b = start[s + 1];
+        const int32_t a = start[s], b = end[s];
         T tx, ty, tz;
         if (how == Representative::kCentre) {
             tx = (T(slots.cx[s]) + T(0.5)) * g.size - g.shift[0];

@@ -110,32 +110,38 @@ FloorHistogram own_distance_histogram(const T* own, int64_t n, int64_t cells, T 
     return h;
 }
 
-// The floor above which about `wanted` points lie (0: all of them), and in `expected` how
-// many do.
+// The floor above which about `wanted` points lie (0: all of them).
 template <class T>
-T candidate_floor(const FloorHistogram& h, double wanted, double& expected) {
-    expected = double(h.points);
+T candidate_floor(const FloorHistogram& h, double wanted) {
     if (wanted >= 0.5 * double(h.points))
         return T(0);
     int64_t above = 0;
     for (int b = FloorHistogram::kBins - 1; b > 0; --b) {
         above += h.count[b];
-        if (double(above) >= wanted) {
-            expected = double(above);
+        if (double(above) >= wanted)
             return static_cast<T>(double(b) / h.per_bin);
-        }
     }
     return T(0);
 }
 
-// Fills the buckets: the chosen points (representatives, then `kept`: points an earlier try
-// added) and the other points whose own distance is at or above `floor`, cell by cell in the
-// cell order.
+// The candidates a first try expects for m steps on n points in `cells` cells (see
+// kFloorMargin), and whether its floor can leave points out (else every point is a candidate).
+inline double first_wanted(int64_t m, int64_t n, int64_t cells) {
+    return kFloorMargin * double(m) * std::sqrt(double(n) / double(std::max<int64_t>(cells, 1)));
+}
+inline bool floor_can_leave_out(double wanted, int64_t n, int64_t cells) {
+    return wanted < 0.5 * double(n - cells);
+}
+
+// Lays out the buckets for m farthest point steps on the n points of `slots`' cells: their
+// grid, each slot's bucket, and the slots by bucket (b.cells, in slot order within a bucket).
+// Made before the points are grouped by cell, so that grouping the slots in b.cells' order
+// puts each bucket's points together; later tries keep it.
 template <class T>
-void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, const CellOrder<T>& order,
-                  const Scratch<T>& own, const int64_t* kept, int64_t kept_count, FarthestScratch<T>& f,
-                  T floor, double expected, Buckets<T>& b) {
-    const int64_t n = r.n, cells = slots.count();
+void plan_buckets(const Grid<T>& g, const Slots& slots, int64_t n, int64_t m, Buckets<T>& b) {
+    const int64_t cells = slots.count();
+    const double wanted = first_wanted(m, n, cells);
+    const double expected = floor_can_leave_out(wanted, n, cells) ? wanted : double(n - cells);
     // A bucket should hold a few dozen candidates.
     const double per_cell = expected / double(std::max<int64_t>(cells, 1));
     b.factor = 1;
@@ -160,8 +166,8 @@ void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
     b.bx.clear();
     b.by.clear();
     b.bz.clear();
+    const int bits = b.factor_bits;
     for (int64_t s = 0; s < cells; ++s) {
-        const int bits = b.factor_bits;
         const int32_t ix = slots.cx[s] >> bits, iy = slots.cy[s] >> bits, iz = slots.cz[s] >> bits;
         int32_t id = b.index.find_or_insert(b.grid, ix, iy, iz, b.count());
         if (id < 0) {
@@ -173,7 +179,6 @@ void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
         b.of_slot[s] = id;
     }
     const int32_t buckets = b.count();
-    // The slots by bucket, in slot order within each.
     b.cell_start.assign(buckets + 1, 0);
     for (int64_t s = 0; s < cells; ++s)
         ++b.cell_start[b.of_slot[s] + 1];
@@ -183,6 +188,17 @@ void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
     b.cells.resize(cells);
     for (int64_t s = 0; s < cells; ++s)
         b.cells[b.cursor[b.of_slot[s]]++] = static_cast<int32_t>(s);
+}
+
+// Fills the planned buckets: the chosen points (representatives, then `kept`: points an
+// earlier try added) and the other points whose own distance is at or above `floor`, in the
+// cell order (grouped in b.cells' order, so that each bucket's points lie together).
+template <class T>
+void fill_buckets(const Points<T>& r, const Slots& slots, const CellOrder<T>& order, const Scratch<T>& own,
+                  const int64_t* kept, int64_t kept_count, FarthestScratch<T>& f, T floor, bool simd,
+                  Buckets<T>& b) {
+    const int64_t n = r.n, cells = slots.count();
+    const int32_t buckets = b.count();
     // The chosen points by bucket: its representatives, then its kept points (a kept point's
     // bucket is its cell's).
     const int32_t* slot_of = slots.of.data();
@@ -196,6 +212,7 @@ void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
     b.rx.resize(cells + kept_count);
     b.ry.resize(cells + kept_count);
     b.rz.resize(cells + kept_count);
+    b.cursor.resize(buckets);
     for (int32_t t = 0; t < buckets; ++t) {
         int32_t at = b.rep_start[t];
         for (int32_t c = b.cell_start[t]; c < b.cell_start[t + 1]; ++c, ++at) {
@@ -213,52 +230,52 @@ void fill_buckets(const Points<T>& r, const Grid<T>& g, const Slots& slots, cons
         b.ry[at] = r.y(i);
         b.rz[at] = r.z(i);
     }
-    // The candidates, bucket by bucket and cell by cell, compacted without a branch: each point
-    // is written and kept only if its own distance reaches the floor (a representative's is -1).
+    // The candidates, bucket by bucket: each bucket's points are one range of the cell order.
+    constexpr int64_t kRoom = 8;  // the vector copy stores whole vectors
+    b.start.resize(buckets + 1);
+    b.index_of.resize(n + kRoom);
+    b.x.resize(n + kRoom);
+    b.y.resize(n + kRoom);
+    b.z.resize(n + kRoom);
+    b.dist.resize(n + kRoom);
+    const int32_t* cell_at = order.start.data();
+    int32_t candidates = 0;
+    for (int32_t t = 0; t < buckets; ++t) {
+        b.start[t] = candidates;
+        const int32_t from = cell_at[b.cells[b.cell_start[t]]];
+        const int32_t to = t + 1 < buckets ? cell_at[b.cells[b.cell_start[t + 1]]] : static_cast<int32_t>(n);
+        candidates = copy_at_least(own.data(), order.x.data(), order.y.data(), order.z.data(),
+                                   order.index.data(), from, to, floor, candidates, b.dist.data(), b.x.data(),
+                                   b.y.data(), b.z.data(), b.index_of.data(), simd);
+    }
+    b.start[buckets] = candidates;
     if (kept_count > 0) {  // a later try: the kept points are chosen, no longer candidates
         f.taken.resize(n, 0);
         for (int64_t j = 0; j < kept_count; ++j)
             f.taken[kept[j]] = 1;
-    }
-    b.start.resize(buckets + 1);
-    b.index_of.resize(n);
-    b.x.resize(n);
-    b.y.resize(n);
-    b.z.resize(n);
-    b.dist.resize(n);
-    {
-        const T *ox = order.x.data(), *oy = order.y.data(), *oz = order.z.data(), *u = own.data();
-        const int32_t* oi = order.index.data();
-        const int32_t* cell_at = order.start.data();
-        int32_t* __restrict index_of = b.index_of.data();
-        T* __restrict x = b.x.data(), * __restrict y = b.y.data(), * __restrict z = b.z.data();
-        T* __restrict dist = b.dist.data();
-        const uint8_t* taken = kept_count > 0 ? f.taken.data() : nullptr;
-        int32_t candidates = 0;
+        int32_t left = 0;
         for (int32_t t = 0; t < buckets; ++t) {
-            b.start[t] = candidates;
-            for (int32_t c = b.cell_start[t]; c < b.cell_start[t + 1]; ++c) {
-                const int32_t s = b.cells[c];
-                for (int32_t j = cell_at[s]; j < cell_at[s + 1]; ++j) {
-                    index_of[candidates] = oi[j];
-                    x[candidates] = ox[j];
-                    y[candidates] = oy[j];
-                    z[candidates] = oz[j];
-                    dist[candidates] = u[j];
-                    candidates += taken ? (u[j] >= floor) & !taken[oi[j]] : u[j] >= floor;
-                }
+            const int32_t from = b.start[t];
+            b.start[t] = left;
+            for (int32_t c = from; c < b.start[t + 1]; ++c) {
+                b.index_of[left] = b.index_of[c];
+                b.x[left] = b.x[c];
+                b.y[left] = b.y[c];
+                b.z[left] = b.z[c];
+                b.dist[left] = b.dist[c];
+                left += !f.taken[b.index_of[c]];
             }
         }
-        b.start[buckets] = candidates;
-        b.index_of.resize(candidates);
-        b.x.resize(candidates);
-        b.y.resize(candidates);
-        b.z.resize(candidates);
-        b.dist.resize(candidates);
-    }
-    if (kept_count > 0)
+        b.start[buckets] = left;
+        candidates = left;
         for (int64_t j = 0; j < kept_count; ++j)
             f.taken[kept[j]] = 0;
+    }
+    b.index_of.resize(candidates);
+    b.x.resize(candidates);
+    b.y.resize(candidates);
+    b.z.resize(candidates);
+    b.dist.resize(candidates);
     // Bounding boxes: a point's distance to a box never exceeds its distance, as computed, to
     // any point in the box (rounding is monotonic), so boxes prune without error.
     b.box.resize(12 * size_t(buckets));
@@ -376,9 +393,10 @@ int64_t farthest_steps(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T
 }
 
 // Adds `m` points to the cell sample by exact farthest point steps, writing their input
-// indices to out[0..m). `order` holds the points by cell, `rep_at` each slot's representative's
-// place in it and `own` each point's squared distance to its representative (by cell order, -1
-// for the representatives). Returns the tries it took (candidate floors).
+// indices to out[0..m). f.buckets holds the plan_buckets layout, `order` the points by cell in
+// its order, `rep_at` each slot's representative's place in it and `own` each point's squared
+// distance to its representative (by cell order, -1 for the representatives). Returns the
+// tries it took (candidate floors).
 template <class T>
 int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const CellOrder<T>& order,
                  const std::vector<int32_t>& rep_at, const Scratch<T>& own, int64_t m, FarthestScratch<T>& f,
@@ -400,7 +418,7 @@ int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const
     // where twice as many points lie above it, and after four tries to nothing. The steps a
     // try took were exact (every point left out was nearer than the floor), so the next try
     // keeps them and adds the rest.
-    double wanted = kFloorMargin * double(m) * std::sqrt(double(r.n) / double(std::max(cells, 1)));
+    double wanted = first_wanted(m, r.n, cells);
     // The histogram costs a pass over the points: it is made only where a floor can leave
     // points out (a small cloud's steps usually take every point as a candidate).
     FloorHistogram histogram;
@@ -409,14 +427,13 @@ int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const
     int64_t added = 0;
     T floor = std::numeric_limits<T>::infinity();
     for (int attempt = 1;; ++attempt, wanted *= 2) {
-        if (!counted && attempt < 5 && wanted < 0.5 * double(histogram.points)) {
+        if (!counted && attempt < 5 && floor_can_leave_out(wanted, r.n, cells)) {
             histogram = own_distance_histogram(own.data(), r.n, cells, g.size);
             counted = true;
         }
-        double expected = 0;
         // each try's floor lies below the last (the histogram's bins are coarse)
-        floor = attempt < 5 ? std::min(candidate_floor<T>(histogram, wanted, expected), floor / T(2)) : T(0);
-        fill_buckets(r, g, slots, order, own, out, added, f, floor, expected, f.buckets);
+        floor = attempt < 5 ? std::min(candidate_floor<T>(histogram, wanted), floor / T(2)) : T(0);
+        fill_buckets(r, slots, order, own, out, added, f, floor, simd, f.buckets);
         exact_distances(f.buckets, g, f, pad, simd);
         added += farthest_steps(f.buckets, g, f, pad, floor, m - added, out + added, simd);
         if (added == m)

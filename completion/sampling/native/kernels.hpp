@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #include "cells.hpp"
@@ -255,6 +256,77 @@ void gather_near(const T* box, const T* px, const T* py, const T* pz, int32_t fr
 #endif
     (void)simd;
     gather_near_scalar(box, px, py, pz, from, to, bound, nx, ny, nz);
+}
+
+// The candidates of one bucket: copies point j of [a, b) (input index, coordinates, own
+// distance) to place `at` onward wherever u[j] >= floor, in order, and returns the end. The
+// arrays written must have room for 8 values past the last point copied.
+template <class T>
+int32_t copy_at_least_scalar(const T* u, const T* x, const T* y, const T* z, const int32_t* index, int32_t a,
+                             int32_t b, T floor, int32_t at, T* ux, T* ox, T* oy, T* oz, int32_t* oindex) {
+    // Every point is written and only the ones that qualify move the end on: no branch.
+    for (int32_t j = a; j < b; ++j) {
+        oindex[at] = index[j];
+        ox[at] = x[j];
+        oy[at] = y[j];
+        oz[at] = z[j];
+        ux[at] = u[j];
+        at += u[j] >= floor;
+    }
+    return at;
+}
+
+#ifdef OCCBENCH_X86
+// Per 8-bit mask, the lanes that are set, first: the permutation that packs them.
+struct PackingTable {
+    alignas(32) int32_t lanes[256][8];
+    constexpr PackingTable() : lanes() {
+        for (int mask = 0; mask < 256; ++mask) {
+            int at = 0;
+            for (int l = 0; l < 8; ++l)
+                if (mask & (1 << l))
+                    lanes[mask][at++] = l;
+            for (; at < 8; ++at)
+                lanes[mask][at] = 0;
+        }
+    }
+};
+inline constexpr PackingTable kPacking{};
+
+// Eight points at a time: the qualifying lanes are packed to the front of each vector and the
+// whole vector is stored, the end moving on by their count.
+__attribute__((target("avx2"))) inline int32_t copy_at_least_avx2(
+    const float* u, const float* x, const float* y, const float* z, const int32_t* index, int32_t a,
+    int32_t b, float floor, int32_t at, float* ux, float* ox, float* oy, float* oz, int32_t* oindex) {
+    const __m256 limit = _mm256_set1_ps(floor);
+    int32_t j = a;
+    for (; j + 8 <= b; j += 8) {
+        const __m256 d = _mm256_loadu_ps(u + j);
+        const int mask = _mm256_movemask_ps(_mm256_cmp_ps(d, limit, _CMP_GE_OQ));
+        const __m256i pack = _mm256_load_si256(reinterpret_cast<const __m256i*>(kPacking.lanes[mask]));
+        _mm256_storeu_ps(ux + at, _mm256_permutevar8x32_ps(d, pack));
+        _mm256_storeu_ps(ox + at, _mm256_permutevar8x32_ps(_mm256_loadu_ps(x + j), pack));
+        _mm256_storeu_ps(oy + at, _mm256_permutevar8x32_ps(_mm256_loadu_ps(y + j), pack));
+        _mm256_storeu_ps(oz + at, _mm256_permutevar8x32_ps(_mm256_loadu_ps(z + j), pack));
+        const __m256i i = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(index + j));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(oindex + at), _mm256_permutevar8x32_epi32(i, pack));
+        at += __builtin_popcount(static_cast<unsigned>(mask));
+    }
+    return copy_at_least_scalar(u, x, y, z, index, j, b, floor, at, ux, ox, oy, oz, oindex);
+}
+#endif
+
+template <class T>
+int32_t copy_at_least(const T* u, const T* x, const T* y, const T* z, const int32_t* index, int32_t a,
+                      int32_t b, T floor, int32_t at, T* ux, T* ox, T* oy, T* oz, int32_t* oindex,
+                      bool simd) {
+#ifdef OCCBENCH_X86
+    if constexpr (std::is_same_v<T, float>)
+        if (simd)
+            return copy_at_least_avx2(u, x, y, z, index, a, b, floor, at, ux, ox, oy, oz, oindex);
+#endif
+    (void)simd;
+    return copy_at_least_scalar(u, x, y, z, index, a, b, floor, at, ux, ox, oy, oz, oindex);
 }
 
 // The bounding box (lo xyz, hi xyz) of the points [from, to); lo > hi when there are none.
