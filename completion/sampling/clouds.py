@@ -78,6 +78,8 @@ def as_batch(points: Any) -> Batch:
 
 def check_count(k: Any, name: str = "k") -> int:
     """k as a Python int; a bool, float or other type is a TypeError, k <= 0 a ValueError."""
+    if type(k) is int and k > 0:  # the common case, checked first: samplers run per vehicle
+        return k
     if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
         raise TypeError(f"{name} must be an integer, got {type(k).__name__} {k!r}")
     if k <= 0:
@@ -87,6 +89,8 @@ def check_count(k: Any, name: str = "k") -> int:
 
 def check_number(value: Any, name: str) -> float:
     """value as a float; a bool, string or other non-number is a TypeError."""
+    if type(value) is float:
+        return value
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
     return float(value)
@@ -119,6 +123,8 @@ def thread_count(threads: int | None, batch: Batch) -> int:
     """Threads for a batch: as asked (no more than the clouds: each is one thread's work),
     else one per cloud up to the machine's cores (check_threads bounds what is asked)."""
     if threads is None:
+        if len(batch.clouds) == 1:  # no need to ask the system for the cores
+            return 1
         return max(1, min(len(batch.clouds), len(os.sched_getaffinity(0))))
     threads = check_threads(check_count(threads, "threads"))
     return max(1, min(threads, len(batch.clouds)))
