@@ -89,6 +89,25 @@ def test_cell_ifps_is_deterministic_and_seed_shifts_the_grid():
     assert len(np.unique(c)) == 512
 
 
+def test_cell_ifps_does_not_depend_on_what_the_thread_sampled_before():
+    # The native scratch arrays grow without being cleared and are reused across calls: a
+    # large cloud after a small one (a pipeline's two stages), a second floor's retry, the
+    # other precision. Any value left from an earlier call would change some call's indices.
+    calls = [
+        (car_scan(10048, seed=3), 1024, 0.75),
+        (box_surface(700, seed=4), 300, 0.75),
+        (car_scan(4000, seed=1).astype(np.float64), 300, 0.5),  # takes a second floor
+        (car_scan(2048, seed=6), 512, 0.75),
+        (box_surface(10048, seed=7).astype(np.float64), 1024, 0.75),
+    ]
+    assert cell_ifps_details(calls[2][0], 300, fill=0.5).tries >= 2
+    first = [cell_ifps(p, k, fill=fill) for p, k, fill in calls]
+    for order in ([4, 3, 2, 1, 0], [1, 0, 3, 2, 4, 0, 1]):
+        for i in order:
+            p, k, fill = calls[i]
+            np.testing.assert_array_equal(cell_ifps(p, k, fill=fill), first[i], err_msg=f"call {i}")
+
+
 def test_cell_ifps_handles_duplicates():
     same = np.zeros((100, 3), dtype=np.float32)
     assert sorted(cell_ifps(same, 100).tolist()) == list(range(100))
