@@ -44,6 +44,7 @@ struct CellIfpsInfo {
 };
 
 constexpr int kMaxSearchPasses = 6;
+constexpr int kMaxGrowths = 6;           // full-cloud passes that grow a subsample's size before one cell
 constexpr int64_t kSearchPoints = 8192;  // clouds above twice this are searched on a subsample
 
 // Everything one thread's sampling reuses from call to call, so that it allocates nothing.
@@ -180,11 +181,15 @@ Grid<T> assign_at_chosen_size(const Points<T>& r, Workspace<T>& w, int64_t k, in
             info.cell_size = size;
             return g;
         }
-        // Only a subsample's search gets here: grow the cells by the power law, then give up
-        // on cells altogether (one cell always fits).
+        // Only a subsample's search gets here: grow the cells by the power law, at least by
+        // a step that widens with each attempt (a ring-structured scan's count jitters with
+        // the size by more than the power law's step: 800, 830, 783 cells at sizes 5% and 8%
+        // apart, where the subsample counted 691), then give up on cells altogether (one
+        // cell always fits, but leaves k - 1 farthest point steps, 15 times slower).
+        const double step = 1.02 + 0.04 * attempt;
         const double grown =
-            size * std::max(1.02, std::pow(double(cells) / (0.5 * double(accept + target)), 1.0 / dim));
-        size = attempt < 2 && grown < single ? grown : single;
+            size * std::max(step, std::pow(double(cells) / (0.5 * double(accept + target)), 1.0 / dim));
+        size = attempt < kMaxGrowths && grown < single ? grown : single;
     }
 }
 

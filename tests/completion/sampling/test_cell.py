@@ -79,6 +79,16 @@ def test_a_second_floor_keeps_the_steps_taken_and_stays_exact(reference, n, k, s
     np.testing.assert_array_equal(r.indices, reference.fps_continue(points, cells, k))
 
 
+def test_a_jittery_large_scan_keeps_its_cells():
+    # A 100000-point ring scan whose subsample undercounts the cells and whose full count
+    # jitters with the size (800, 830, 783 cells as the size grew 5% and 8%): the search grows
+    # on until the cells fit instead of falling back to one cell and 1023 farthest steps.
+    points = car_scan(100000, seed=4).astype(np.float32)
+    r = cell_ifps_details(points, 1024)
+    assert 512 <= r.cells <= 768 and r.passes <= 12
+    assert len(np.unique(r.indices)) == 1024
+
+
 def test_cell_ifps_is_deterministic_and_seed_shifts_the_grid():
     points = scan()
     np.testing.assert_array_equal(cell_ifps(points, 512), cell_ifps(points, 512))
