@@ -11,11 +11,13 @@
 // Counting stops early past 2k cells and extrapolates. A large cloud is searched on every
 // s-th point only (about kSearchPoints of them): a subsample misses a few sparse cells, so it
 // aims a little lower, and the one pass that groups the whole cloud gives the exact count (a
-// count above fill * k, rare, grows the cells and groups again).
+// count above fill * k grows the cells by a widening step and groups again: on ring scans the
+// subsample can count a third too few).
 //
 // Grouping. Once the cells are chosen, one counting sort puts each cell's points together (in
-// input order), so that the representatives, the points' distances to them and the choice of
-// candidates each read contiguous memory instead of gathering per-cell data point by point.
+// input order), the cells in the order of the farthest steps' buckets (plan_buckets), so that
+// the representatives, the points' distances to them and each bucket's candidates read
+// contiguous memory instead of gathering per-cell data point by point.
 //
 // Correction. The k - count missing points are added by exact farthest point steps
 // (farthest_steps.hpp). Because the count never overshoots k, no point is ever removed.
