@@ -60,6 +60,7 @@ def _bench_sampling(args: argparse.Namespace) -> int:
             shapes=args.shapes,
             methods=args.methods,
             repeats=args.repeats,
+            seed=args.seed,
             batch_vehicles=args.batch,
             progress=lambda what: print(f"timing {what} ...", file=sys.stderr, flush=True),
         )
@@ -87,6 +88,13 @@ def _register_bench_sampling(benches) -> None:
         "--methods", nargs="+", default=None, help="methods to run (default: all available)"
     )
     sampling.add_argument("--repeats", type=_positive_int, default=21, help="timed runs per method (median)")
+    sampling.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the generated clouds (the scan's rings and the box's points move with it, "
+        "and so do the size search's passes and the quality ratios)",
+    )
     sampling.add_argument(
         "--batch",
         type=int,

@@ -281,6 +281,7 @@ def run_sampling_benchmark(
                 times, outputs = _time_alternately({m: table[m](points) for m in chosen}, warmup, repeats)
                 rows += _rows(shape, points, times, outputs, repeats)
     environment = {
+        "clouds": f"seed {seed}",
         "cores": pinned,
         # read when the OpenMP runtimes load: `occbench bench sampling` sets PASSIVE first
         "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "unset"),

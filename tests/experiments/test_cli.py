@@ -31,7 +31,21 @@ def test_bench_sampling_prints_the_table_and_writes_json(tmp_path, capsys):
     assert code == 0
     printed = capsys.readouterr().out
     assert "car_scan, n = 2048" in printed and "cell_ifps" in printed and f"wrote {out}" in printed
-    assert json.loads(out.read_text())["rows"][0]["n"] == 2048
+    report = json.loads(out.read_text())
+    assert report["rows"][0]["n"] == 2048 and report["environment"]["clouds"] == "seed 0"
+
+
+def test_bench_sampling_times_the_clouds_of_another_seed(tmp_path):
+    runs = {}
+    args = ["bench", "sampling", "--sizes", "2048", "--shapes", "car_scan", "--methods", "cell_ifps", "ifps"]
+    for seed in (0, 5):
+        out = tmp_path / f"bench{seed}.json"
+        assert main([*args, "--repeats", "1", "--batch", "0", "--seed", str(seed), "--json", str(out)]) == 0
+        runs[seed] = json.loads(out.read_text())
+    assert runs[5]["environment"]["clouds"] == "seed 5"
+    # other clouds: the quality ratios of cell_ifps against IFPS differ
+    ratio = {seed: r["rows"][0]["chamfer_ratio"] for seed, r in runs.items()}
+    assert ratio[0] != ratio[5]
 
 
 def test_bench_sampling_keeps_idle_openmp_threads_off_the_timed_core(tmp_path):
