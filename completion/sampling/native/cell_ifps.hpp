@@ -57,7 +57,6 @@ struct Workspace {
     CellIndex index;
     Slots slots;
     CellOrder<T> order;           // the points grouped by slot
-    std::vector<int32_t> rep;     // per slot: its representative's input index
     std::vector<int32_t> rep_at;  // per slot: its representative's place in the cell order
     Scratch<T> own;               // by cell order: squared distance to the cell's representative
     FarthestScratch<T> farthest;
@@ -80,8 +79,11 @@ std::vector<int64_t> cell_sample(const Cloud<T>& c, double size, Representative 
     const Grid<T> g = make_grid<T>(p.bounds, size, no_shift, dense_cap_for(c.n), "cell_sample");
     assign_slots(p, g, w.index, w.slots);
     group_by_cell(p, w.slots, nullptr, w.order);
-    representatives<T>(w.order, g, w.slots, how, w.rep, w.rep_at, nullptr);
-    return std::vector<int64_t>(w.rep.begin(), w.rep.end());
+    representatives<T>(w.order, g, w.slots, how, w.rep_at, nullptr);
+    std::vector<int64_t> out(w.rep_at.size());
+    for (size_t s = 0; s < out.size(); ++s)
+        out[s] = w.order.index[w.rep_at[s]];
+    return out;
 }
 
 // A size that surely gives a single cell on an unshifted grid (coordinates are clamped onto
@@ -216,9 +218,9 @@ CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Represent
         plan_buckets(g, w.slots, p.n, info.added, w.farthest.buckets);
     group_by_cell(p, w.slots, info.added > 0 ? w.farthest.buckets.cells.data() : nullptr, w.order);
     // The own distances bound the farthest point steps; without steps they are not needed.
-    representatives(w.order, g, w.slots, how, w.rep, w.rep_at, info.added > 0 ? &w.own : nullptr);
+    representatives(w.order, g, w.slots, how, w.rep_at, info.added > 0 ? &w.own : nullptr);
     for (int64_t s = 0; s < info.cells; ++s)
-        out[s] = w.rep[s];
+        out[s] = w.order.index[w.rep_at[s]];
     if (info.added > 0)
         info.tries =
             add_farthest(p, g, w.slots, w.order, w.rep_at, w.own, info.added, w.farthest, out + info.cells);

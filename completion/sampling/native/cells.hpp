@@ -584,17 +584,16 @@ void group_by_cell(const Points<T>& p, const Slots& slots, const int32_t* slot_o
 }
 
 // Each slot's representative: the point nearest the cell's centre or its points' mean (summed
-// in cell order, in the input's precision), the lowest index among ties. Writes its input index
-// to rep and its place in the cell order to rep_at, per slot; with `own`, also each point's
-// squared distance to its cell's representative, by cell order, -1 for the representatives
-// themselves.
+// in cell order, in the input's precision), the lowest index among ties. Writes its place in
+// the cell order to rep_at, per slot (its input index is o.index of that); with `own`, also
+// each point's squared distance to its cell's representative, by cell order, -1 for the
+// representatives themselves.
 template <class T>
 void representatives(const CellOrder<T>& o, const Grid<T>& g, const Slots& slots, Representative how,
-                     std::vector<int32_t>& rep, std::vector<int32_t>& rep_at, Scratch<T>* own) {
+                     std::vector<int32_t>& rep_at, Scratch<T>* own) {
     const int64_t cells = slots.count();
     const T *x = o.x.data(), *y = o.y.data(), *z = o.z.data();
     const int32_t *start = o.start.data(), *end = o.end.data();
-    rep.resize(cells);
     rep_at.resize(cells);
     if (own)
         own->resize(o.x.size());
@@ -626,7 +625,6 @@ void representatives(const CellOrder<T>& o, const Grid<T>& g, const Slots& slots
             arg = nearer ? j : arg;
             near = nearer ? d : near;
         }
-        rep[s] = o.index[arg];
         rep_at[s] = arg;
         if (own) {
             T* u = own->data();
