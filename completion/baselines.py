@@ -8,8 +8,8 @@ points (exact IFPS of a larger set).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from completion.nearest import NearestTree
 from completion.sampling import ifps
 
 COUNT = 512  # points of a prediction, as PF-Net's detail level
@@ -21,25 +21,22 @@ def _at_most(points: np.ndarray, count: int) -> np.ndarray:
     return points[ifps(points, count)] if len(points) > count else points
 
 
-def search_tree(points: np.ndarray) -> cKDTree:
-    """A k-d tree for nearest-neighbour searches of points (n, 3). Neither balanced nor with
-    nodes shrunk to their points: on car scans and their mirror images that builds in half
-    the time and answers 2-4x faster (the same answers; 100 to 23 ms for one mirror-plane
-    search of a 10048-point scan)."""
-    return cKDTree(points, compact_nodes=False, balanced_tree=False)
+def search_tree(points: np.ndarray) -> NearestTree:
+    """A k-d tree for nearest-neighbour searches of points (n, 3) (completion.nearest: the
+    same distances as scipy's cKDTree, about twice as fast on a mirror-plane search)."""
+    return NearestTree(points)
 
 
-def farther_than(points: np.ndarray, reference: np.ndarray | cKDTree, gap: float) -> np.ndarray:
+def farther_than(points: np.ndarray, reference: np.ndarray | NearestTree, gap: float) -> np.ndarray:
     """(m,) bool: whether each of points (m, 3) lies farther than gap from every point of
     reference (r, 3), or of the points of its search_tree when a caller tests against one set
     more than once. The tree search stops at gap: a mirror image lies mostly far from the
     scan, and a search for its exact nearest distances took 50 ms for 10,000 points."""
-    tree = reference if isinstance(reference, cKDTree) else search_tree(reference)
-    distance, _ = tree.query(points, distance_upper_bound=float(np.nextafter(gap, np.inf)))
-    return distance > gap
+    tree = reference if isinstance(reference, NearestTree) else search_tree(reference)
+    return tree.distances(points, float(np.nextafter(gap, np.inf))) > gap
 
 
-def new_points(candidates: np.ndarray, partial: np.ndarray, tree: cKDTree | None = None) -> np.ndarray:
+def new_points(candidates: np.ndarray, partial: np.ndarray, tree: NearestTree | None = None) -> np.ndarray:
     """The candidates not already covered by the partial (farther than 1.5% of its diagonal);
     `tree`, the partial's search_tree where the caller has it."""
     gap = 0.015 * float(np.linalg.norm(np.ptp(partial, axis=0)))
@@ -90,23 +87,23 @@ def mirror_plane(points: np.ndarray, reference: np.ndarray | None = None) -> flo
     return float(min(np.linspace(best - step, best + step, 11), key=score))
 
 
-def _trimmed_distance(tree: cKDTree, points: np.ndarray, keep: int, best: float) -> float:
+def _trimmed_distance(tree: NearestTree, points: np.ndarray, keep: int, best: float) -> float:
     """The mean of the `keep` smallest distances from points (m, 3) to their nearest in the
     tree, or inf where that is sure to exceed `best` (the best plane's so far). The search
     stops at a few times `best`: past it a mirror image is far off, and a bounded search
     answers faster; the points past the bound are searched again unbounded only where the
     bound alone does not rule the plane out and the smallest distances reach past it."""
     if not np.isfinite(best):
-        distance, _ = tree.query(points)
+        distance = tree.distances(points)
         return float(np.partition(distance, keep - 1)[:keep].mean())
     bound = BOUND_FACTOR * best
-    distance, _ = tree.query(points, distance_upper_bound=bound)
+    distance = tree.distances(points, bound)
     far = ~np.isfinite(distance)
     near = len(distance) - int(far.sum())
     if near < keep:
         if (distance[~far].sum() + (keep - near) * bound) / keep > best:
             return np.inf
-        distance[far], _ = tree.query(points[far])
+        distance[far] = tree.distances(points[far])
     return float(np.partition(distance, keep - 1)[:keep].mean())
 
 

@@ -23,6 +23,7 @@
 #include "cells.hpp"
 #include "cloud.hpp"
 #include "fps.hpp"
+#include "nearest.hpp"
 #include "worker_pool.hpp"
 
 namespace nb = nanobind;
@@ -96,6 +97,9 @@ void run_batch(size_t count, int threads, Work&& work) {
         }
     }
 }
+
+using Coordinates64 = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+using DistanceArray = nb::ndarray<nb::numpy, double, nb::ndim<1>>;
 
 IndexArray to_numpy(std::vector<int64_t>&& v) {
     auto* owned = new std::vector<int64_t>(std::move(v));
@@ -206,12 +210,45 @@ void bind_dtype(nb::module_& m, const char* suffix) {
           "Cell-IFPS of each cloud: (indices, (cell_size, cells, added, passes)) per cloud.");
 }
 
+// The nearest-neighbour tree's entry points; completion.nearest checks shapes and values.
+void bind_nearest(nb::module_& m) {
+    nb::class_<NearestTree>(m, "NearestTree", "A k-d tree over a fixed (n, 3) float64 cloud.")
+        .def(
+            "__init__",
+            [](NearestTree* t, const Coordinates64& points) {
+                nb::gil_scoped_release release;
+                new (t) NearestTree(points.data(), static_cast<int64_t>(points.shape(0)));
+            },
+            nb::arg("points").noconvert())
+        .def_prop_ro("size", &NearestTree::size)
+        .def(
+            "distances",
+            [](const NearestTree& t, const Coordinates64& queries, double bound) {
+                if (!(bound > 0))
+                    throw std::invalid_argument("NearestTree.distances: the bound must be positive, got " +
+                                                std::to_string(bound));
+                const int64_t m = static_cast<int64_t>(queries.shape(0));
+                auto* out = new std::vector<double>(m);
+                {
+                    nb::gil_scoped_release release;
+                    const double* q = queries.data();
+                    for (int64_t i = 0; i < m; ++i)
+                        (*out)[i] = t.nearest(q[3 * i], q[3 * i + 1], q[3 * i + 2], bound);
+                }
+                nb::capsule owner(out, [](void* p) noexcept { delete static_cast<std::vector<double>*>(p); });
+                return DistanceArray(out->data(), {size_t(m)}, owner);
+            },
+            nb::arg("queries").noconvert(), nb::arg("bound"),
+            "Per query point, the distance to its nearest point, +inf where none is nearer than bound.");
+}
+
 }  // namespace
 
 NB_MODULE(_native, m) {
     m.doc() = "Native point samplers of occbench (see completion.sampling for the Python API).";
     bind_dtype<float>(m, "f32");
     bind_dtype<double>(m, "f64");
+    bind_nearest(m);
     m.def(
         "fps_kernel", []() { return std::string(fps_kernel_name()); },
         "The FPS kernel this CPU runs: 'avx2' or 'scalar'.");

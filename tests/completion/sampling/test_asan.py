@@ -1,4 +1,5 @@
-"""The native sampler built once under AddressSanitizer and driven through every entry point."""
+"""The native module (samplers, nearest-neighbour tree) built once under AddressSanitizer and
+driven through every entry point."""
 
 import os
 import shutil
@@ -52,6 +53,12 @@ DRIVER = textwrap.dedent(
                     cell_sample([c], size, "centroid", 1)
                 except ValueError:
                     pass
+            if dtype == np.float64:  # the nearest-neighbour tree, on the same clouds
+                tree = native.NearestTree(c)
+                for bound in (1e-6, 0.1, float("inf")):
+                    assert len(tree.distances(batch[0][:100], bound)) == 100
+                tree.distances(np.zeros((0, 3)), 1.0)
+                calls += 1
         ifps(batch, 1, [0] * len(batch), 3)
         cell_ifps(batch, 1, 0.9, "centroid", [(0.0, 0.0, 0.0)] * len(batch), 3)
         bad = batch[0].copy()

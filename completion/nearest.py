@@ -1,0 +1,52 @@
+"""Nearest-neighbour distances to a fixed cloud, for the completions' repeated searches.
+
+The symmetric completion scores each candidate mirror plane by the distances of a mirror
+image to the same cloud, about 33 searches of 512 points per vehicle; this k-d tree (C++ in
+completion/sampling/native/nearest.hpp, beside the samplers' core) answers them about twice
+as fast as scipy's cKDTree, with the same distances, and builds faster. Frames and units are
+the caller's: only distances between points are computed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from completion.sampling import _native
+
+
+def _checked(points, name: str) -> np.ndarray:
+    try:
+        array = np.ascontiguousarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an (n, 3) array of numbers") from None
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3), got {array.shape}")
+    if not np.isfinite(array).all():
+        bad = int(np.flatnonzero(~np.isfinite(array).all(axis=1))[0])
+        raise ValueError(f"{name} has NaN or infinite coordinates (point {bad})")
+    return array
+
+
+class NearestTree:
+    """A k-d tree over points (n, 3), n >= 1, any float or int dtype (kept as float64 in `data`)."""
+
+    def __init__(self, points) -> None:
+        data = _checked(points, "points")
+        if len(data) == 0:
+            raise ValueError("points is empty (0 points): there is nothing to be near")
+        data.flags.writeable = False  # the tree holds its own copy: edits would not reach it
+        self.data = data
+        self._tree = _native.NearestTree(data)
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    def distances(self, queries, upper_bound: float = np.inf) -> np.ndarray:
+        """(m,) float64: for each of queries (m, 3) the distance to its nearest point of the
+        tree, +inf where none lies nearer than upper_bound (> 0; a bounded search stops there
+        and answers faster), as scipy's cKDTree.query(queries, distance_upper_bound=...)[0]."""
+        q = _checked(queries, "queries")
+        bound = float(upper_bound)
+        if not bound > 0:
+            raise ValueError(f"upper_bound must be positive, got {upper_bound!r}")
+        return self._tree.distances(q, bound)

@@ -1,0 +1,103 @@
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from completion.nearest import NearestTree
+from experiments.benchmark_clouds import box_surface, car_scan
+
+
+def brute_force(points: np.ndarray, queries: np.ndarray, bound: float = np.inf) -> np.ndarray:
+    """The nearest distances the slow, obvious way: ((dx*dx + dy*dy) + dz*dz), then sqrt."""
+    p = np.asarray(points, dtype=np.float64)
+    out = np.empty(len(queries))
+    for i, q in enumerate(np.asarray(queries, dtype=np.float64)):
+        d = p - q
+        d2 = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2]
+        best = d2.min()
+        out[i] = np.sqrt(best) if best < bound * bound else np.inf
+    return out
+
+
+def mirrored(points: np.ndarray, plane: float) -> np.ndarray:
+    return points[:: max(1, len(points) // 512)] * (1, -1, 1) + (0, 2 * plane, 0)
+
+
+@pytest.mark.parametrize("shape", [car_scan, box_surface])
+@pytest.mark.parametrize("n", [1, 5, 17, 300, 10048])
+def test_distances_equal_the_brute_force_exactly(shape, n):
+    points = shape(max(n, 2), seed=3)[:n].astype(np.float64)
+    queries = np.concatenate([mirrored(shape(2048, seed=4).astype(np.float64), 0.1), points[:50]])
+    tree = NearestTree(points)
+    np.testing.assert_array_equal(tree.distances(queries), brute_force(points, queries))
+    # the points themselves are at distance 0
+    assert (tree.distances(points[:50]) == 0).all()
+
+
+@pytest.mark.parametrize("bound, within", [(1e-3, 0.0), (0.02, 0.34), (0.1, 0.45), (1.0, 0.78)])
+def test_a_bounded_search_answers_as_the_brute_force_and_cKDTree(bound, within):
+    points = car_scan(10048, seed=1).astype(np.float64)
+    queries = mirrored(points, -0.05)
+    got = NearestTree(points).distances(queries, bound)
+    np.testing.assert_array_equal(got, brute_force(points, queries, bound))
+    np.testing.assert_array_equal(got, cKDTree(points).query(queries, distance_upper_bound=bound)[0])
+    assert np.isfinite(got).mean() == pytest.approx(within, abs=0.01)  # the share the bound keeps
+
+
+def test_a_point_exactly_at_the_bound_is_not_within_it():
+    tree = NearestTree(np.array([[0.0, 0.0, 0.0]]))
+    assert tree.distances([[0.5, 0.0, 0.0]], 0.5)[0] == np.inf
+    assert tree.distances([[0.5, 0.0, 0.0]], np.nextafter(0.5, 1.0))[0] == 0.5
+
+
+def test_degenerate_clouds_duplicates_a_line_and_clusters(rng):
+    same = np.full((100, 3), 2.5)  # every point the same: one leaf, whatever its size
+    line = np.column_stack([np.linspace(0, 1, 1000), np.zeros(1000), np.zeros(1000)])
+    # exponentially spaced clusters: splits at the middle would leave one side nearly empty
+    clusters = np.concatenate([rng.normal(scale=10.0**-e, size=(200, 3)) + 10.0**-e for e in range(8)])
+    queries = rng.normal(size=(300, 3))
+    for points in (same, line, clusters, np.concatenate([line, line])):
+        np.testing.assert_array_equal(NearestTree(points).distances(queries), brute_force(points, queries))
+
+
+def test_large_coordinates_and_integer_input():
+    points = car_scan(2048, seed=2).astype(np.float64) + np.array([6.5e6, 4.2e5, 30.0])  # a UTM frame
+    queries = points[::7] + 0.01
+    np.testing.assert_array_equal(NearestTree(points).distances(queries), brute_force(points, queries))
+    grid = np.argwhere(np.ones((4, 4, 4)))  # int64 points
+    assert NearestTree(grid).distances([[0.5, 0.0, 0.0]])[0] == 0.5
+
+
+def test_no_queries_give_no_distances_and_the_data_is_kept_read_only():
+    points = box_surface(64, seed=0)
+    tree = NearestTree(points)
+    assert tree.distances(np.zeros((0, 3))).shape == (0,)
+    assert len(tree) == 64 and tree.data.dtype == np.float64
+    np.testing.assert_array_equal(tree.data, points)
+    with pytest.raises(ValueError):
+        tree.data[0, 0] = 1.0
+
+
+@pytest.mark.parametrize(
+    "points, message",
+    [
+        (np.zeros((0, 3)), "empty"),
+        (np.zeros((5, 2)), r"shape \(n, 3\), got \(5, 2\)"),
+        (np.zeros(3), r"shape \(n, 3\), got \(3,\)"),
+        (np.array([[0.0, 0.0, 0.0], [np.nan, 1.0, 0.0]]), r"NaN or infinite coordinates \(point 1\)"),
+        ([["a", "b", "c"]], "array of numbers"),
+    ],
+)
+def test_bad_points_are_named(points, message):
+    with pytest.raises(ValueError, match=message):
+        NearestTree(points)
+
+
+def test_bad_queries_and_bounds_are_named():
+    tree = NearestTree(box_surface(64, seed=0))
+    with pytest.raises(ValueError, match=r"queries must have shape \(n, 3\), got \(4,\)"):
+        tree.distances(np.zeros(4))
+    with pytest.raises(ValueError, match=r"queries has NaN or infinite coordinates \(point 2\)"):
+        tree.distances([[0, 0, 0], [1, 1, 1], [np.inf, 0, 0]])
+    for bound in (0.0, -1.0, np.nan):
+        with pytest.raises(ValueError, match="upper_bound must be positive"):
+            tree.distances([[0, 0, 0]], bound)
