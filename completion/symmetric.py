@@ -15,7 +15,11 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   EXTENT_MARGIN beyond the width the partial and its mirror image span: that width is the
   car's (with `radius` there, about 10 cm, the completed footprint of `occbench run`'s lightly
   occluded cars was 5.5 cm too wide against 3.1 cm now, the real cars' about the same or
-  narrower). (PF-Net's points next to the
+  narrower). Not for a piece of a car (a partial under PIECE_EXTENT in both horizontal
+  directions, as behind an occluder): its mirror image, wherever the plane goes, spans too
+  little to bound the width, and PF-Net's is the better guess (on 48 real-car views hidden
+  88-95%, the 8 pieces' completed width error 0.45 -> 0.40 m; in `occbench run`'s most
+  occluded bin 0.26 -> 0.07 m, its false-safe rate 6.7% -> 0; README). (PF-Net's points next to the
   seen surface mostly blur it, so dropping them lowers Pred->GT more than it raises
   GT->Pred: on the real-car views 267 -> 246 cm^2 against 427 -> 461.);
 - with a scan context (completion.consistency), points of either that contradict it are left
@@ -36,6 +40,7 @@ from completion.sampling import ifps
 
 RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored one are dropped
 MIRRORED = 2048  # at most about this many of the partial's points are mirrored
+PIECE_EXTENT = 2.0  # m: a partial shorter than this along x and y is a piece of a car
 
 
 def fuse(
@@ -63,11 +68,13 @@ def fuse(
         gap = radius * float(np.linalg.norm(np.ptp(partial, axis=0)))
         unmirrored = farther_than(predicted, mirrored, gap)
         unseen = farther_than(predicted, partial_tree, gap)
-        both = np.concatenate([partial[:, 1], mirrored[:, 1]])
-        inside = (predicted[:, 1] >= both.min() - EXTENT_MARGIN) & (
-            predicted[:, 1] <= both.max() + EXTENT_MARGIN
-        )
-        predicted = predicted[unmirrored & unseen & inside]
+        keep = unmirrored & unseen
+        if max(np.ptp(partial[:, 0]), np.ptp(partial[:, 1])) >= PIECE_EXTENT:
+            both = np.concatenate([partial[:, 1], mirrored[:, 1]])
+            keep &= (predicted[:, 1] >= both.min() - EXTENT_MARGIN) & (
+                predicted[:, 1] <= both.max() + EXTENT_MARGIN
+            )
+        predicted = predicted[keep]
     fused = np.concatenate([mirrored, predicted])
     if len(fused) == 0:  # the scan contradicts every candidate: nothing better is known
         fused = original

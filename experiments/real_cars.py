@@ -98,8 +98,19 @@ def _placed(rng: np.random.Generator, mesh_id: str, dims: tuple[float, float, fl
     return spec, ego, others
 
 
-def make_view(mesh_id: str, view: str, density: int, index: int, *, caster: str = "embree") -> View:
-    """View `index` of one mesh (module docstring): the same view for the same arguments."""
+def make_view(
+    mesh_id: str,
+    view: str,
+    density: int,
+    index: int,
+    *,
+    caster: str = "embree",
+    min_occluded: float = MIN_OCCLUDED,
+    tries: int = MAX_TRIES,
+) -> View:
+    """View `index` of one mesh (module docstring): the same view for the same arguments.
+    An "occluded" view is redrawn until at least `min_occluded` of the surface is hidden
+    (higher for a check of heavy occlusion: 0.88 takes about 60 draws)."""
     from lidar.casters import open_world
     from lidar.targets import Unscannable, target_clouds
     from scene.model import Frame
@@ -110,7 +121,7 @@ def make_view(mesh_id: str, view: str, density: int, index: int, *, caster: str 
     mesh = resolve_mesh(mesh_id)
     lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
     rng = np.random.default_rng([SEED, VIEWS.index(view), density, index, *mesh_id.encode()])
-    for _ in range(MAX_TRIES):
+    for _ in range(tries):
         spec, ego, others = _placed(rng, mesh_id, mesh.dims, view)
         try:
             with open_world(caster) as world:
@@ -126,12 +137,12 @@ def make_view(mesh_id: str, view: str, density: int, index: int, *, caster: str 
                 )
         except Unscannable:
             continue
-        if view == "occluded" and t.occlusion < MIN_OCCLUDED:
+        if view == "occluded" and t.occlusion < min_occluded:
             continue
         return View(
             mesh_id, view, density, t.partial, t.complete, t.visible, t.occlusion, t.sensor, t.context, lo, hi
         )
-    raise RuntimeError(f"{mesh_id}: no {view} view of {density} points in {MAX_TRIES} draws")
+    raise RuntimeError(f"{mesh_id}: no {view} view of {density} points in {tries} draws")
 
 
 @dataclass(frozen=True)

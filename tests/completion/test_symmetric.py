@@ -44,3 +44,26 @@ def test_points_the_scan_saw_through_are_left_out_of_both():
     # more than the free-space margin in front of the seen side
     assert fused.shape == (512, 3)
     assert fused[:, 1].min() > -0.9 - FREE_MARGIN - 1e-6
+
+
+def _wide_guess(rng, x_lo, x_hi, n=512):
+    """PF-Net's far side 20 cm wider than the car (y = +1.1 where the car ends at +0.9)."""
+    return np.column_stack([rng.uniform(x_lo, x_hi, n), np.full(n, 1.1), rng.uniform(0.3, 1.5, n)])
+
+
+def test_the_width_the_mirror_spans_bounds_the_prediction_of_a_car_seen_whole():
+    rng = np.random.default_rng(2)
+    partial = _car_half(rng)  # 4.4 m along x: the whole length of the near side
+    fused = fuse(partial, _wide_guess(rng, -2.2, 2.2))
+    # the mirror image spans the width (to about +0.9); PF-Net's wider points are left out
+    assert fused[:, 1].max() < 0.9 + 0.1
+
+
+def test_a_piece_of_a_car_keeps_the_predictions_width():
+    rng = np.random.default_rng(3)
+    piece = _car_half(rng)
+    piece = piece[piece[:, 0] > 1.0]  # the front 1.2 m only, as behind an occluder
+    guess = _wide_guess(rng, 0.8, 2.2)
+    fused = fuse(piece, guess)
+    # a piece's mirror image says nothing of the width: PF-Net's far side stays
+    assert (np.abs(fused[:, 1] - 1.1) < 1e-9).sum() > 50

@@ -26,6 +26,17 @@ def test_an_occluded_view_is_hidden_at_least_as_asked(views):
     assert np.linalg.norm(v.sensor[:2]) > 5.0  # 6-30 m away, in the car's frame
 
 
+def test_a_heavier_occlusion_can_be_asked_for_and_a_hopeless_one_is_named():
+    v = real_cars.make_view(
+        "builtin:car-normal", "occluded", 2048, 0, caster="pybullet", min_occluded=0.8, tries=200
+    )
+    assert v.occlusion >= 0.8
+    with pytest.raises(RuntimeError, match="no occluded view of 2048 points in 2 draws"):
+        real_cars.make_view(
+            "builtin:car-normal", "occluded", 2048, 0, caster="pybullet", min_occluded=0.99, tries=2
+        )
+
+
 def test_the_truth_scores_perfectly_and_a_shifted_copy_does_not(views):
     v = views["self-occluded"]
     perfect = real_cars.score(v.missing, v)
