@@ -324,8 +324,11 @@ void exact_distances(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T p
     const T* box = b.box.data();
     T* dist = b.dist.data();
     f.key.resize(buckets);
-    constexpr int32_t lanes = 32 / sizeof(T);
-    const T far = std::numeric_limits<T>::max();
+    // room for every representative, and the vector stores' 8 past the last
+    const size_t room = b.rx.size() + 8;
+    f.near_x.resize(room);
+    f.near_y.resize(room);
+    f.near_z.resize(room);
     for (int32_t t = 0; t < buckets; ++t) {
         if (start[t] == start[t + 1]) {
             f.key[t] = T(-1);
@@ -338,23 +341,16 @@ void exact_distances(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T p
         const T reach = std::sqrt(bound) + pad;
         const T lo[3] = {mine[0] - reach, mine[1] - reach, mine[2] - reach};
         const T hi[3] = {mine[3] + reach, mine[4] + reach, mine[5] + reach};
-        f.near_x.clear();
-        f.near_y.clear();
-        f.near_z.clear();
+        int32_t near = 0;
         for_buckets_in(b, g, lo, hi, [&](int32_t q) {
             if (!(box_gap(mine, box + 12 * q + 6) < bound))
                 return;  // all of q's representatives are too far
-            gather_near(mine, b.rx.data(), b.ry.data(), b.rz.data(), b.rep_start[q], b.rep_start[q + 1],
-                        bound, f.near_x, f.near_y, f.near_z, simd);
+            near =
+                gather_near(mine, b.rx.data(), b.ry.data(), b.rz.data(), b.rep_start[q], b.rep_start[q + 1],
+                            bound, near, f.near_x.data(), f.near_y.data(), f.near_z.data(), simd);
         });
-        while (f.near_x.size() % lanes) {
-            f.near_x.push_back(far);
-            f.near_y.push_back(far);
-            f.near_z.push_back(far);
-        }
-        f.key[t] =
-            lower_by_all(dist, b.x.data(), b.y.data(), b.z.data(), start[t], start[t + 1], f.near_x.data(),
-                         f.near_y.data(), f.near_z.data(), static_cast<int32_t>(f.near_x.size()), simd);
+        f.key[t] = lower_by_all(dist, b.x.data(), b.y.data(), b.z.data(), start[t], start[t + 1],
+                                f.near_x.data(), f.near_y.data(), f.near_z.data(), near, simd);
     }
 }
 

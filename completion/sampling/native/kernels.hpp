@@ -116,28 +116,32 @@ T lower_by_all_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, in
 }
 
 #ifdef OCCBENCH_X86
+// Lanes are candidates, and each of the points is broadcast in turn: a bucket's whole vectors
+// of candidates need no horizontal minimum per candidate; the last, partial vector is done
+// one candidate at a time.
 template <class T>
 __attribute__((target("avx2"))) T lower_by_all_avx2(T* dist, const T* x, const T* y, const T* z, int32_t a,
                                                     int32_t b, const T* px, const T* py, const T* pz,
                                                     int32_t count) {
     using A = Avx2<T>;
     constexpr int L = A::kLanes;
-    T top = -std::numeric_limits<T>::infinity();
-    for (int32_t j = a; j < b; ++j) {
-        const typename A::V cx = A::set1(x[j]), cy = A::set1(y[j]), cz = A::set1(z[j]);
-        typename A::V d = A::set1(dist[j]);
-        for (int32_t q = 0; q < count; q += L) {
-            const typename A::V dx = A::sub(cx, A::load(px + q));
-            const typename A::V dy = A::sub(cy, A::load(py + q));
-            const typename A::V dz = A::sub(cz, A::load(pz + q));
+    typename A::V top = A::set1(-std::numeric_limits<T>::infinity());
+    int32_t j = a;
+    for (; j + L <= b; j += L) {
+        const typename A::V cx = A::load(x + j), cy = A::load(y + j), cz = A::load(z + j);
+        typename A::V d = A::load(dist + j);
+        for (int32_t q = 0; q < count; ++q) {
+            const typename A::V dx = A::sub(cx, A::set1(px[q]));
+            const typename A::V dy = A::sub(cy, A::set1(py[q]));
+            const typename A::V dz = A::sub(cz, A::set1(pz[q]));
             d = A::min(d, A::add(A::add(A::mul(dx, dx), A::mul(dy, dy)), A::mul(dz, dz)));
         }
-        // the smallest lane: the largest of the negated lanes
-        const T nearest = -A::largest(A::sub(A::zero(), d));
-        dist[j] = nearest;
-        top = nearest > top ? nearest : top;
+        A::store(dist + j, d);
+        top = A::max(top, d);
     }
-    return top;
+    const T rest = lower_by_all_scalar(dist, x, y, z, j, b, px, py, pz, count);
+    const T whole = A::largest(top);
+    return rest > whole ? rest : whole;
 }
 #endif
 
@@ -201,61 +205,88 @@ T lower(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, T px,
     return lower_scalar(dist, x, y, z, a, b, px, py, pz);
 }
 
-// Appends to (nx, ny, nz) the points (px, py, pz)[from..to) whose squared distance to the box
-// (lo xyz, hi xyz) is below `bound`.
+#ifdef OCCBENCH_X86
+// Per 8-bit mask, the lanes that are set, first: the permutation that packs them.
+struct PackingTable {
+    alignas(32) int32_t lanes[256][8];
+    constexpr PackingTable() : lanes() {
+        for (int mask = 0; mask < 256; ++mask) {
+            int at = 0;
+            for (int l = 0; l < 8; ++l)
+                if (mask & (1 << l))
+                    lanes[mask][at++] = l;
+            for (; at < 8; ++at)
+                lanes[mask][at] = 0;
+        }
+    }
+};
+inline constexpr PackingTable kPacking{};
+
+__attribute__((target("avx2"))) inline __m256i packing(int mask) {
+    return _mm256_load_si256(reinterpret_cast<const __m256i*>(kPacking.lanes[mask]));
+}
+#endif
+
+// Writes to (nx, ny, nz) from place `at` on the points (px, py, pz)[from..to) whose squared
+// distance to the box (lo xyz, hi xyz) is below `bound`, in order, and returns the end. The
+// arrays must have room for 8 values past the last point written (every point is written and
+// only the near ones move the end on: no branch, where a push_back per near point cost more
+// than the distances it gathers for).
 template <class T>
-void gather_near_scalar(const T* box, const T* px, const T* py, const T* pz, int32_t from, int32_t to,
-                        T bound, std::vector<T>& nx, std::vector<T>& ny, std::vector<T>& nz) {
+int32_t gather_near_scalar(const T* box, const T* px, const T* py, const T* pz, int32_t from, int32_t to,
+                           T bound, int32_t at, T* nx, T* ny, T* nz) {
     for (int32_t j = from; j < to; ++j) {
         const T gx = std::max({box[0] - px[j], px[j] - box[3], T(0)});
         const T gy = std::max({box[1] - py[j], py[j] - box[4], T(0)});
         const T gz = std::max({box[2] - pz[j], pz[j] - box[5], T(0)});
-        if ((gx * gx + gy * gy) + gz * gz < bound) {
-            nx.push_back(px[j]);
-            ny.push_back(py[j]);
-            nz.push_back(pz[j]);
-        }
+        nx[at] = px[j];
+        ny[at] = py[j];
+        nz[at] = pz[j];
+        at += (gx * gx + gy * gy) + gz * gz < bound;
     }
+    return at;
 }
 
 #ifdef OCCBENCH_X86
-template <class T>
-__attribute__((target("avx2"))) void gather_near_avx2(const T* box, const T* px, const T* py, const T* pz,
-                                                      int32_t from, int32_t to, T bound, std::vector<T>& nx,
-                                                      std::vector<T>& ny, std::vector<T>& nz) {
-    using A = Avx2<T>;
-    constexpr int L = A::kLanes;
-    const typename A::V zero = A::zero(), limit = A::set1(bound);
-    const typename A::V lo[3] = {A::set1(box[0]), A::set1(box[1]), A::set1(box[2])};
-    const typename A::V hi[3] = {A::set1(box[3]), A::set1(box[4]), A::set1(box[5])};
+// Eight points at a time: the near lanes are packed to the front (PackingTable) and the whole
+// vector is stored.
+__attribute__((target("avx2"))) inline int32_t gather_near_avx2(const float* box, const float* px,
+                                                                const float* py, const float* pz,
+                                                                int32_t from, int32_t to, float bound,
+                                                                int32_t at, float* nx, float* ny, float* nz) {
+    using A = Avx2<float>;
+    const __m256 zero = A::zero(), limit = A::set1(bound);
+    const __m256 lo[3] = {A::set1(box[0]), A::set1(box[1]), A::set1(box[2])};
+    const __m256 hi[3] = {A::set1(box[3]), A::set1(box[4]), A::set1(box[5])};
     int32_t j = from;
-    for (; j + L <= to; j += L) {
-        const typename A::V p[3] = {A::load(px + j), A::load(py + j), A::load(pz + j)};
-        typename A::V gap[3];
+    for (; j + 8 <= to; j += 8) {
+        const __m256 p[3] = {A::load(px + j), A::load(py + j), A::load(pz + j)};
+        __m256 gap[3];
         for (int a = 0; a < 3; ++a)
             gap[a] = A::max(A::max(A::sub(lo[a], p[a]), A::sub(p[a], hi[a])), zero);
-        const typename A::V d2 =
+        const __m256 d2 =
             A::add(A::add(A::mul(gap[0], gap[0]), A::mul(gap[1], gap[1])), A::mul(gap[2], gap[2]));
-        for (int hits = A::mask_of(A::less(d2, limit)); hits; hits &= hits - 1) {
-            const int l = __builtin_ctz(hits);
-            nx.push_back(px[j + l]);
-            ny.push_back(py[j + l]);
-            nz.push_back(pz[j + l]);
-        }
+        const int mask = A::mask_of(A::less(d2, limit));
+        const __m256i pack = packing(mask);
+        A::store(nx + at, _mm256_permutevar8x32_ps(p[0], pack));
+        A::store(ny + at, _mm256_permutevar8x32_ps(p[1], pack));
+        A::store(nz + at, _mm256_permutevar8x32_ps(p[2], pack));
+        at += __builtin_popcount(static_cast<unsigned>(mask));
     }
-    gather_near_scalar(box, px, py, pz, j, to, bound, nx, ny, nz);
+    return gather_near_scalar(box, px, py, pz, j, to, bound, at, nx, ny, nz);
 }
 #endif
 
 template <class T>
-void gather_near(const T* box, const T* px, const T* py, const T* pz, int32_t from, int32_t to, T bound,
-                 std::vector<T>& nx, std::vector<T>& ny, std::vector<T>& nz, bool simd) {
+int32_t gather_near(const T* box, const T* px, const T* py, const T* pz, int32_t from, int32_t to, T bound,
+                    int32_t at, T* nx, T* ny, T* nz, bool simd) {
 #ifdef OCCBENCH_X86
-    if (simd && to - from >= Avx2<T>::kLanes)
-        return gather_near_avx2(box, px, py, pz, from, to, bound, nx, ny, nz);
+    if constexpr (std::is_same_v<T, float>)
+        if (simd)
+            return gather_near_avx2(box, px, py, pz, from, to, bound, at, nx, ny, nz);
 #endif
     (void)simd;
-    gather_near_scalar(box, px, py, pz, from, to, bound, nx, ny, nz);
+    return gather_near_scalar(box, px, py, pz, from, to, bound, at, nx, ny, nz);
 }
 
 // The candidates of one bucket: copies point j of [a, b) (input index, coordinates, own
@@ -277,22 +308,6 @@ int32_t copy_at_least_scalar(const T* u, const T* x, const T* y, const T* z, con
 }
 
 #ifdef OCCBENCH_X86
-// Per 8-bit mask, the lanes that are set, first: the permutation that packs them.
-struct PackingTable {
-    alignas(32) int32_t lanes[256][8];
-    constexpr PackingTable() : lanes() {
-        for (int mask = 0; mask < 256; ++mask) {
-            int at = 0;
-            for (int l = 0; l < 8; ++l)
-                if (mask & (1 << l))
-                    lanes[mask][at++] = l;
-            for (; at < 8; ++at)
-                lanes[mask][at] = 0;
-        }
-    }
-};
-inline constexpr PackingTable kPacking{};
-
 // Eight points at a time: the qualifying lanes are packed to the front of each vector and the
 // whole vector is stored, the end moving on by their count.
 __attribute__((target("avx2"))) inline int32_t copy_at_least_avx2(
@@ -303,7 +318,7 @@ __attribute__((target("avx2"))) inline int32_t copy_at_least_avx2(
     for (; j + 8 <= b; j += 8) {
         const __m256 d = _mm256_loadu_ps(u + j);
         const int mask = _mm256_movemask_ps(_mm256_cmp_ps(d, limit, _CMP_GE_OQ));
-        const __m256i pack = _mm256_load_si256(reinterpret_cast<const __m256i*>(kPacking.lanes[mask]));
+        const __m256i pack = packing(mask);
         _mm256_storeu_ps(ux + at, _mm256_permutevar8x32_ps(d, pack));
         _mm256_storeu_ps(ox + at, _mm256_permutevar8x32_ps(_mm256_loadu_ps(x + j), pack));
         _mm256_storeu_ps(oy + at, _mm256_permutevar8x32_ps(_mm256_loadu_ps(y + j), pack));
