@@ -30,6 +30,9 @@ namespace occbench {
 // the points the steps may still choose ("candidates": those whose distance to their own
 // cell's representative is at least a floor, since every other point is nearer the chosen
 // set than that) and the representatives, each grouped by bucket.
+// Each bucket's candidates are padded to a multiple of this (the vector width of float AVX2).
+constexpr int32_t kPad = 8;
+
 template <class T>
 struct Buckets {
     int32_t factor = 1;               // cells per bucket edge, a power of two
@@ -42,6 +45,8 @@ struct Buckets {
     std::vector<int32_t> cell_start;  // per bucket: first of its slots in `cells`
     std::vector<int32_t> cells;       // the slots, by bucket
     std::vector<int32_t> start;       // per bucket: first candidate; start[buckets] = the candidates
+    std::vector<int32_t> filled;      // per bucket: the end of its real candidates (then padding, to
+                                      // the next start)
     Scratch<int32_t> index_of;        // per candidate: its input index
     Scratch<T> x, y, z;               // per candidate: relative coordinates
     Scratch<T> dist;                  // per candidate: squared distance to the chosen set, an upper
@@ -231,33 +236,36 @@ void fill_buckets(const Points<T>& r, const Slots& slots, const CellOrder<T>& or
         b.rz[at] = r.z(i);
     }
     // The candidates, bucket by bucket: each bucket's points are one range of the cell order.
-    constexpr int64_t kRoom = 8;  // the vector copy stores whole vectors
+    // Each bucket's range is padded to whole vectors (kPad) with entries that can never be
+    // chosen (distance -1, as a chosen point, far away): the kernels then need no masked
+    // tail, which costs tens of cycles on some CPUs, or scalar one.
+    const int64_t room = n + int64_t(kPad) * (buckets + 1);
     b.start.resize(buckets + 1);
-    b.index_of.resize(n + kRoom);
-    b.x.resize(n + kRoom);
-    b.y.resize(n + kRoom);
-    b.z.resize(n + kRoom);
-    b.dist.resize(n + kRoom);
+    b.filled.resize(buckets);
+    b.index_of.resize(room);
+    b.x.resize(room);
+    b.y.resize(room);
+    b.z.resize(room);
+    b.dist.resize(room);
+    if (kept_count > 0) {  // a later try: the kept points are chosen, no longer candidates
+        f.taken.resize(n, 0);
+        for (int64_t j = 0; j < kept_count; ++j)
+            f.taken[kept[j]] = 1;
+    }
     const int32_t* cell_at = order.start.data();
+    const T far = std::numeric_limits<T>::max();
     int32_t candidates = 0;
     for (int32_t t = 0; t < buckets; ++t) {
-        b.start[t] = candidates;
+        const int32_t first = candidates;
+        b.start[t] = first;
         const int32_t from = cell_at[b.cells[b.cell_start[t]]];
         const int32_t to = t + 1 < buckets ? cell_at[b.cells[b.cell_start[t + 1]]] : static_cast<int32_t>(n);
         candidates = copy_at_least(own.data(), order.x.data(), order.y.data(), order.z.data(),
                                    order.index.data(), from, to, floor, candidates, b.dist.data(), b.x.data(),
                                    b.y.data(), b.z.data(), b.index_of.data(), simd);
-    }
-    b.start[buckets] = candidates;
-    if (kept_count > 0) {  // a later try: the kept points are chosen, no longer candidates
-        f.taken.resize(n, 0);
-        for (int64_t j = 0; j < kept_count; ++j)
-            f.taken[kept[j]] = 1;
-        int32_t left = 0;
-        for (int32_t t = 0; t < buckets; ++t) {
-            const int32_t from = b.start[t];
-            b.start[t] = left;
-            for (int32_t c = from; c < b.start[t + 1]; ++c) {
+        if (kept_count > 0) {
+            int32_t left = first;
+            for (int32_t c = first; c < candidates; ++c) {
                 b.index_of[left] = b.index_of[c];
                 b.x[left] = b.x[c];
                 b.y[left] = b.y[c];
@@ -265,22 +273,30 @@ void fill_buckets(const Points<T>& r, const Slots& slots, const CellOrder<T>& or
                 b.dist[left] = b.dist[c];
                 left += !f.taken[b.index_of[c]];
             }
+            candidates = left;
         }
-        b.start[buckets] = left;
-        candidates = left;
+        b.filled[t] = candidates;
+        for (; candidates % kPad; ++candidates) {
+            b.index_of[candidates] = -1;
+            b.x[candidates] = b.y[candidates] = b.z[candidates] = far;
+            b.dist[candidates] = T(-1);
+        }
+    }
+    b.start[buckets] = candidates;
+    if (kept_count > 0)
         for (int64_t j = 0; j < kept_count; ++j)
             f.taken[kept[j]] = 0;
-    }
     b.index_of.resize(candidates);
     b.x.resize(candidates);
     b.y.resize(candidates);
     b.z.resize(candidates);
     b.dist.resize(candidates);
-    // Bounding boxes: a point's distance to a box never exceeds its distance, as computed, to
-    // any point in the box (rounding is monotonic), so boxes prune without error.
+    // Bounding boxes, of the real candidates: a point's distance to a box never exceeds its
+    // distance, as computed, to any point in the box (rounding is monotonic), so boxes prune
+    // without error.
     b.box.resize(12 * size_t(buckets));
     for (int32_t k = 0; k < buckets; ++k) {
-        bounding_box(b.x.data(), b.y.data(), b.z.data(), b.start[k], b.start[k + 1], &b.box[12 * k]);
+        bounding_box(b.x.data(), b.y.data(), b.z.data(), b.start[k], b.filled[k], &b.box[12 * k]);
         bounding_box(b.rx.data(), b.ry.data(), b.rz.data(), b.rep_start[k], b.rep_start[k + 1],
                      &b.box[12 * k + 6]);
     }
@@ -323,7 +339,8 @@ void exact_distances(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T p
     const int32_t* start = b.start.data();
     const T* box = b.box.data();
     T* dist = b.dist.data();
-    f.key.resize(buckets);
+    // padded to whole vectors with keys no bucket has, for first_largest
+    f.key.assign((buckets + kPad - 1) / kPad * kPad, -std::numeric_limits<T>::infinity());
     // room for every representative, and the vector stores' 8 past the last
     const size_t room = b.rx.size() + 8;
     f.near_x.resize(room);
@@ -360,7 +377,7 @@ void exact_distances(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T p
 template <class T>
 int64_t farthest_steps(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T pad, T floor, int64_t m,
                        int64_t* out, bool simd) {
-    const int32_t buckets = b.count();
+    const int32_t keys = static_cast<int32_t>(f.key.size());  // the buckets', then padding
     const int32_t* start = b.start.data();
     const T *x = b.x.data(), *y = b.y.data(), *z = b.z.data();
     const T* box = b.box.data();
@@ -368,7 +385,7 @@ int64_t farthest_steps(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T
     T* key = f.key.data();
     int64_t added = 0;
     while (added < m) {
-        const int32_t home = first_largest(key, buckets, simd);
+        const int32_t home = first_largest(key, keys, simd);
         const T k = key[home];
         if (!(k >= floor) || !(k >= T(0)))
             break;
