@@ -52,19 +52,27 @@ def bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return columns.min(axis=1), columns.max(axis=1)
 
 
-def check_cloud(points, name: str = "points") -> np.ndarray:
-    """points as a (n, 3) float64 array; ValueError naming the problem otherwise."""
+def check_points(points, name: str = "points") -> np.ndarray:
+    """points as a finite (n, 3) float64 array (n may be 0); ValueError naming the problem
+    otherwise (a wrong shape, a non-number, the first NaN or infinite point)."""
     try:
         array = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be an (n, 3) array of numbers") from None
     if array.ndim != 2 or array.shape[1] != 3:
         raise ValueError(f"{name} must have shape (n, 3), got {array.shape}")
-    if len(array) < MIN_POINTS:
-        raise ValueError(f"{name} has {len(array)} points; completion needs at least {MIN_POINTS}")
     if not np.isfinite(array).all():
         bad = ~np.isfinite(array).all(axis=1)
         raise ValueError(f"{name} has NaN or infinite coordinates (point {int(np.flatnonzero(bad)[0])})")
+    return array
+
+
+def check_cloud(points, name: str = "points") -> np.ndarray:
+    """points as a (n, 3) float64 array that completion can take (check_points, at least
+    MIN_POINTS, within MAX_COORDINATE, not all one point); ValueError naming the problem."""
+    array = check_points(points, name)
+    if len(array) < MIN_POINTS:
+        raise ValueError(f"{name} has {len(array)} points; completion needs at least {MIN_POINTS}")
     lo, hi = bounds(array)
     if max(abs(lo).max(), abs(hi).max()) > MAX_COORDINATE:
         raise ValueError(

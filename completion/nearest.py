@@ -11,20 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from completion.inputs import check_points
 from completion.sampling import _native
 
 
 def _checked(points, name: str) -> np.ndarray:
-    try:
-        array = np.ascontiguousarray(points, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an (n, 3) array of numbers") from None
-    if array.ndim != 2 or array.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (n, 3), got {array.shape}")
-    if not np.isfinite(array).all():
-        bad = int(np.flatnonzero(~np.isfinite(array).all(axis=1))[0])
-        raise ValueError(f"{name} has NaN or infinite coordinates (point {bad})")
-    return array
+    # the native tree takes C-contiguous float64 only, never converting
+    return np.ascontiguousarray(check_points(points, name))
 
 
 class NearestTree:
