@@ -96,8 +96,7 @@ int32_t first_equal(const T* values, int32_t a, int32_t b, T v, bool simd) {
 }
 
 // Lowers dist[a..b) by the squared distances to the points (px, py, pz)[0..count) and
-// returns the largest. The AVX2 kernel takes count a multiple of the lane width (padded with
-// points at the largest coordinate, whose squared distance is inf).
+// returns the largest (-inf for none).
 template <class T>
 T lower_by_all_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b, const T* px,
                       const T* py, const T* pz, int32_t count) {
@@ -117,8 +116,9 @@ T lower_by_all_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, in
 
 #ifdef OCCBENCH_X86
 // Lanes are candidates, and each of the points is broadcast in turn: a bucket's whole vectors
-// of candidates need no horizontal minimum per candidate; the last, partial vector is done
-// one candidate at a time.
+// of candidates need no horizontal minimum per candidate; a last, partial vector (none where
+// the candidates are padded to whole vectors, as the farthest steps' are) is done one
+// candidate at a time.
 template <class T>
 __attribute__((target("avx2"))) T lower_by_all_avx2(T* dist, const T* x, const T* y, const T* z, int32_t a,
                                                     int32_t b, const T* px, const T* py, const T* pz,
@@ -163,7 +163,8 @@ T lower_scalar(T* dist, const T* x, const T* y, const T* z, int32_t a, int32_t b
 }
 
 #ifdef OCCBENCH_X86
-// lower_scalar by lanes; the last, partial vector is loaded and stored under a mask.
+// lower_scalar by lanes; a last, partial vector (none for the farthest steps, whose buckets
+// are padded to whole vectors) is loaded and stored under a mask.
 template <class T>
 __attribute__((target("avx2"))) T lower_avx2(T* dist, const T* x, const T* y, const T* z, int32_t a,
                                              int32_t b, T px, T py, T pz) {
