@@ -21,24 +21,18 @@ def _at_most(points: np.ndarray, count: int) -> np.ndarray:
     return points[ifps(points, count)] if len(points) > count else points
 
 
-def search_tree(points: np.ndarray) -> NearestTree:
-    """A k-d tree for nearest-neighbour searches of points (n, 3) (completion.nearest: the
-    same distances as scipy's cKDTree, about twice as fast on a mirror-plane search)."""
-    return NearestTree(points)
-
-
 def farther_than(points: np.ndarray, reference: np.ndarray | NearestTree, gap: float) -> np.ndarray:
     """(m,) bool: whether each of points (m, 3) lies farther than gap from every point of
-    reference (r, 3), or of the points of its search_tree when a caller tests against one set
-    more than once. The tree search stops at gap: a mirror image lies mostly far from the
+    reference (r, 3), or of a NearestTree's points when a caller tests against one set more
+    than once. The tree search stops at gap: a mirror image lies mostly far from the
     scan, and a search for its exact nearest distances took 50 ms for 10,000 points."""
-    tree = reference if isinstance(reference, NearestTree) else search_tree(reference)
+    tree = reference if isinstance(reference, NearestTree) else NearestTree(reference)
     return tree.distances(points, float(np.nextafter(gap, np.inf))) > gap
 
 
 def new_points(candidates: np.ndarray, partial: np.ndarray, tree: NearestTree | None = None) -> np.ndarray:
     """The candidates not already covered by the partial (farther than 1.5% of its diagonal);
-    `tree`, the partial's search_tree where the caller has it."""
+    `tree`, the partial's NearestTree where the caller has it."""
     gap = 0.015 * float(np.linalg.norm(np.ptp(partial, axis=0)))
     new = candidates[farther_than(candidates, partial if tree is None else tree, gap)]
     return new if len(new) else candidates
@@ -62,7 +56,7 @@ def mirror_plane(points: np.ndarray, reference: np.ndarray | None = None) -> flo
     lo, hi = y_hi - half_hi, y_lo + half_hi
     if lo > hi:  # wider than any car: no plane fits the bound, keep the middle
         return (y_lo + y_hi) / 2
-    tree = search_tree(points if reference is None else reference)
+    tree = NearestTree(points if reference is None else reference)
     subset = points[:: max(1, len(points) // 512)]
     keep = max(1, len(subset) // 2)
     scores: dict[float, float] = {}

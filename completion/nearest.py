@@ -21,15 +21,17 @@ def _checked(points, name: str) -> np.ndarray:
 
 
 class NearestTree:
-    """A k-d tree over points (n, 3), n >= 1, any float or int dtype (kept as float64 in `data`)."""
+    """A k-d tree over points (n, 3), n >= 1, any float or int dtype. `data`: those points as
+    float64, a read-only view (the tree holds its own copy, so later edits of the caller's
+    array would not reach it)."""
 
     def __init__(self, points) -> None:
         data = _checked(points, "points")
         if len(data) == 0:
             raise ValueError("points is empty (0 points): there is nothing to be near")
-        data.flags.writeable = False  # the tree holds its own copy: edits would not reach it
-        self.data = data
         self._tree = _native.NearestTree(data)
+        self.data = data.view()
+        self.data.flags.writeable = False  # the view only: the caller's array stays as it was
 
     def __len__(self) -> int:
         return len(self.data)

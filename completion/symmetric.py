@@ -34,8 +34,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from completion.baselines import farther_than, mirror_plane, new_points, search_tree
+from completion.baselines import farther_than, mirror_plane, new_points
 from completion.consistency import EXTENT_MARGIN, ScanContext, checker, on_ground
+from completion.nearest import NearestTree
 from completion.sampling import ifps
 
 RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored one are dropped
@@ -60,7 +61,7 @@ def fuse(
         predicted = predicted[check(predicted)]
     plane = mirror_plane(partial, reference=np.concatenate([partial, predicted]))
     seen = partial[:: max(1, len(partial) // MIRRORED)]
-    partial_tree = search_tree(partial)
+    partial_tree = NearestTree(partial)
     mirrored = new_points(seen * (1, -1, 1) + (0, 2 * plane, 0), partial, partial_tree)
     if check is not None:
         mirrored = mirrored[check(mirrored)]

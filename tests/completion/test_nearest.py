@@ -75,6 +75,9 @@ def test_no_queries_give_no_distances_and_the_data_is_kept_read_only():
     np.testing.assert_array_equal(tree.data, points)
     with pytest.raises(ValueError):
         tree.data[0, 0] = 1.0
+    mine = points.astype(np.float64)  # the caller's own float64 array is not made read-only
+    NearestTree(mine)
+    mine[0, 0] = 1.0
 
 
 @pytest.mark.parametrize(
