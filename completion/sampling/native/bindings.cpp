@@ -99,12 +99,13 @@ void run_batch(size_t count, int threads, Work&& work) {
 }
 
 using Coordinates64 = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
-using DistanceArray = nb::ndarray<nb::numpy, double, nb::ndim<1>>;
 
-IndexArray to_numpy(std::vector<int64_t>&& v) {
-    auto* owned = new std::vector<int64_t>(std::move(v));
-    nb::capsule owner(owned, [](void* p) noexcept { delete static_cast<std::vector<int64_t>*>(p); });
-    return IndexArray(owned->data(), {owned->size()}, owner);
+// A numpy array that owns the vector's values, moved into it (no copy).
+template <class V>
+nb::ndarray<nb::numpy, V, nb::ndim<1>> to_numpy(std::vector<V>&& v) {
+    auto* owned = new std::vector<V>(std::move(v));
+    nb::capsule owner(owned, [](void* p) noexcept { delete static_cast<std::vector<V>*>(p); });
+    return nb::ndarray<nb::numpy, V, nb::ndim<1>>(owned->data(), {owned->size()}, owner);
 }
 
 std::vector<IndexArray> to_numpy_all(std::vector<std::vector<int64_t>>& results) {
@@ -220,7 +221,6 @@ void bind_nearest(nb::module_& m) {
                 new (t) NearestTree(points.data(), static_cast<int64_t>(points.shape(0)));
             },
             nb::arg("points").noconvert())
-        .def_prop_ro("size", &NearestTree::size)
         .def(
             "distances",
             [](const NearestTree& t, const Coordinates64& queries, double bound) {
@@ -228,15 +228,14 @@ void bind_nearest(nb::module_& m) {
                     throw std::invalid_argument("NearestTree.distances: the bound must be positive, got " +
                                                 std::to_string(bound));
                 const int64_t m = static_cast<int64_t>(queries.shape(0));
-                auto* out = new std::vector<double>(m);
+                std::vector<double> out(m);
                 {
                     nb::gil_scoped_release release;
                     const double* q = queries.data();
                     for (int64_t i = 0; i < m; ++i)
-                        (*out)[i] = t.nearest(q[3 * i], q[3 * i + 1], q[3 * i + 2], bound);
+                        out[i] = t.nearest(q[3 * i], q[3 * i + 1], q[3 * i + 2], bound);
                 }
-                nb::capsule owner(out, [](void* p) noexcept { delete static_cast<std::vector<double>*>(p); });
-                return DistanceArray(out->data(), {size_t(m)}, owner);
+                return to_numpy(std::move(out));
             },
             nb::arg("queries").noconvert(), nb::arg("bound"),
             "Per query point, the distance to its nearest point, +inf where none is nearer than bound.");

@@ -50,8 +50,6 @@ class NearestTree {
         }
     }
 
-    int64_t size() const { return static_cast<int64_t>(x_.size()); }
-
     // Distance from (qx, qy, qz) to the nearest point of the tree, or +inf when no point lies
     // nearer than `bound` (> 0, may be +inf): cKDTree's distance_upper_bound.
     double nearest(double qx, double qy, double qz, double bound) const {
