@@ -21,7 +21,10 @@ SETTINGS = settings(
 
 coordinates = st.one_of(
     st.floats(-1e3, 1e3, allow_nan=False, width=32),
-    st.sampled_from([0.0, 1e-30, -1e-30, 1e30, -1e30, 3.4e38, -3.4e38, 1e-45]),
+    # extremes as float32 holds them exactly (hypothesis refuses an element the dtype rounds)
+    st.sampled_from(
+        [float(np.float32(v)) for v in (0.0, 1e-30, -1e-30, 1e30, -1e30, 3.4e38, -3.4e38, 1e-45)]
+    ),
 )
 
 
