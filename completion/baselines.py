@@ -14,6 +14,11 @@ from completion.sampling import ifps
 
 COUNT = 512  # points of a prediction, as PF-Net's detail level
 WIDTHS = (1.4, 2.6)  # m: the widths a car's mirror plane may imply
+# mirror_plane scores its coarse grid on every COARSE_STRIDE-th of the points it scores the
+# fine grid on, in about half the time: on the 144 real-car views of real_car_rows(..., 3),
+# with PF-Net's prediction, 92% of the planes the same as scoring both on all, 7% more than
+# 2 cm apart, and the errors against the true plane as before (mean 4.5-15 cm by group)
+COARSE_STRIDE = 4
 BOUND_FACTOR = 3.0  # mirror_plane's searches stop at this times the best plane's score so far
 
 
@@ -58,27 +63,34 @@ def mirror_plane(points: np.ndarray, reference: np.ndarray | None = None) -> flo
         return (y_lo + y_hi) / 2
     tree = NearestTree(points if reference is None else reference)
     subset = points[:: max(1, len(points) // 512)]
-    keep = max(1, len(subset) // 2)
-    scores: dict[float, float] = {}
 
-    def score(c: float) -> float:
-        if c in scores:  # the fine grid's ends and middle are coarse planes
+    def scorer(sample: np.ndarray):
+        keep = max(1, len(sample) // 2)
+        scores: dict[float, float] = {}
+
+        def score(c: float) -> float:
+            if c in scores:
+                return scores[c]
+            if y_hi - half_lo < c < y_lo + half_lo:  # implies a car narrower than WIDTHS
+                return np.inf
+            scores[c] = _trimmed_distance(
+                tree, sample * (1, -1, 1) + (0, 2 * c, 0), keep, min(scores.values(), default=np.inf)
+            )
             return scores[c]
-        if y_hi - half_lo < c < y_lo + half_lo:  # implies a car narrower than WIDTHS
-            return np.inf
-        scores[c] = _trimmed_distance(
-            tree, subset * (1, -1, 1) + (0, 2 * c, 0), keep, min(scores.values(), default=np.inf)
-        )
-        return scores[c]
 
-    coarse = np.linspace(lo, hi, 25)  # then a finer grid around the best coarse plane
+        return score
+
+    # the coarse grid on a quarter of the points (COARSE_STRIDE), then a finer grid around its
+    # best plane on all of them
+    coarse_score, fine_score = scorer(subset[::COARSE_STRIDE]), scorer(subset)
+    coarse = np.linspace(lo, hi, 25)
     # first the plane through the middle of what is scored against: likely near the best, it
     # makes the bound of the other searches tight from the start
     middle = (np.min(tree.data[:, 1]) + np.max(tree.data[:, 1])) / 2
-    score(float(coarse[np.argmin(np.abs(coarse - middle))]))
-    best = float(min(coarse, key=score))
+    coarse_score(float(coarse[np.argmin(np.abs(coarse - middle))]))
+    best = float(min(coarse, key=coarse_score))
     step = (hi - lo) / 24
-    return float(min(np.linspace(best - step, best + step, 11), key=score))
+    return float(min(np.linspace(best - step, best + step, 11), key=fine_score))
 
 
 def _trimmed_distance(tree: NearestTree, points: np.ndarray, keep: int, best: float) -> float:

@@ -178,20 +178,21 @@ def _mirror_plane_by_exhaustive_search(points, reference):
     """mirror_plane the slow way: every plane of both grids scored by an unbounded search."""
     from scipy.spatial import cKDTree
 
-    from completion.baselines import WIDTHS
+    from completion.baselines import COARSE_STRIDE, WIDTHS
 
     y_lo, y_hi = points[:, 1].min(), points[:, 1].max()
     lo, hi = y_hi - WIDTHS[1] / 2, y_lo + WIDTHS[1] / 2
     tree, subset = cKDTree(reference), points[:: max(1, len(points) // 512)]
 
-    def score(c):
+    def score(c, sample):
         if y_hi - WIDTHS[0] / 2 < c < y_lo + WIDTHS[0] / 2:
             return np.inf
-        return np.sort(tree.query(subset * (1, -1, 1) + (0, 2 * c, 0))[0])[: len(subset) // 2].mean()
+        return np.sort(tree.query(sample * (1, -1, 1) + (0, 2 * c, 0))[0])[: max(1, len(sample) // 2)].mean()
 
-    best = float(min(np.linspace(lo, hi, 25), key=score))
+    # the coarse grid on a subset of the points, the fine one on all of them
+    best = float(min(np.linspace(lo, hi, 25), key=lambda c: score(c, subset[::COARSE_STRIDE])))
     step = (hi - lo) / 24
-    return float(min(np.linspace(best - step, best + step, 11), key=score))
+    return float(min(np.linspace(best - step, best + step, 11), key=lambda c: score(c, subset)))
 
 
 def test_the_bounded_mirror_plane_search_finds_the_exhaustive_searchs_plane(completer):
