@@ -29,10 +29,12 @@ from completion.consistency import ScanContext, enforce
 from completion.inputs import Normalisation, check_cloud, check_sampler, input_scales
 from completion.methods import DEFAULT_METHOD, METHODS
 from completion.pfnet import Generator, fused_for_inference
-from completion.symmetric import fuse
+from completion.symmetric import fuse, mirror_of
 from completion.weights import load_weights
 
 DEFAULT_WEIGHTS = Path(__file__).parent / "pretrained" / "pfnet_default.safetensors"
+# the second model of the default symmetric completion (PFNetConfig.mirror_input)
+DEFAULT_MIRROR_WEIGHTS = Path(__file__).parent / "pretrained" / "mirror_default.safetensors"
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,54 +54,57 @@ class CompletionResult:
 
 
 class Completer:
-    """A loaded PF-Net generator; load once, complete many clouds."""
+    """A loaded PF-Net generator; load once, complete many clouds. With a second, mirror-input
+    generator (PFNetConfig.mirror_input; `mirror`), the symmetric completion runs in two
+    stages: this generator's prediction chooses the mirror plane (completion.symmetric.mirror_of),
+    and the second one, fed the partial with its mirror image, predicts what lies beyond it."""
 
-    def __init__(self, generator: Generator, sampler: str, training: dict, path: Path | None = None) -> None:
+    def __init__(
+        self,
+        generator: Generator,
+        sampler: str,
+        training: dict,
+        path: Path | None = None,
+        mirror: Generator | None = None,
+        mirror_path: Path | None = None,
+    ) -> None:
+        if generator.config.mirror_input:
+            raise ValueError(
+                f"{path or 'the generator'} is a mirror-input model: it completes only as the second "
+                "stage of the symmetric completion (Completer.from_pretrained(mirror=...))"
+            )
+        if mirror is not None and not mirror.config.mirror_input:
+            raise ValueError(f"{mirror_path or 'the second generator'} is not a mirror-input model")
         self.generator = fused_for_inference(generator.eval())
         self.sampler = check_sampler(sampler)
         self.training = training
         self.path = path
         self.device = next(generator.parameters()).device
-        self._model = self._frozen_for_cpu() or self.generator
-        with torch.inference_mode():  # warm up now, not inside the first t2
-            zeros = tuple(torch.zeros(1, s, 3, device=self.device) for s in self.config.scales)
-            for _ in range(2):
-                self._forward(zeros)
+        self._model = _for_inference(self.generator, self.device)
+        self.mirror = None if mirror is None else fused_for_inference(mirror.eval()).to(self.device)
+        self.mirror_path = mirror_path
+        self._mirror_model = None if self.mirror is None else _for_inference(self.mirror, self.device)
 
     @classmethod
-    def from_pretrained(cls, path: str | Path | None = None, *, device: str = "cpu") -> Completer:
-        """The shipped default weights (no download), or the weights file `path`."""
+    def from_pretrained(
+        cls, path: str | Path | None = None, *, mirror: str | Path | None = None, device: str = "cpu"
+    ) -> Completer:
+        """The shipped default weights (no download), or the weights file `path`; `mirror`, the
+        second stage's weights (a mirror-input model), defaults to the shipped one with the
+        shipped weights and to none with a file of the caller's (then the symmetric completion
+        fuses that file's prediction with the mirror image, in one stage)."""
         path = Path(path) if path is not None else DEFAULT_WEIGHTS
         generator, sampler, training = load_weights(path)
-        return cls(generator.to(device), sampler, training, path)
+        if mirror is None and path == DEFAULT_WEIGHTS and DEFAULT_MIRROR_WEIGHTS.exists():
+            mirror = DEFAULT_MIRROR_WEIGHTS
+        second = None if mirror is None else load_weights(Path(mirror))[0]
+        return cls(
+            generator.to(device), sampler, training, path, second, None if mirror is None else Path(mirror)
+        )
 
-    def _frozen_for_cpu(self) -> torch.jit.ScriptModule | None:
-        """On the CPU, the generator traced and frozen (torch.jit.freeze and
-        optimize_for_inference fuse each convolution with its ReLU and pick faster kernels):
-        about 30% off t2 for the same outputs, to float rounding. None elsewhere, or where
-        that fails (a torch without torch.jit, say): then the eager generator answers."""
-        if self.device.type != "cpu":
-            return None
-        example = tuple(torch.zeros(1, s, 3) for s in self.config.scales)
-        try:
-            with warnings.catch_warnings(), torch.inference_mode():
-                # torch.jit warns that it is deprecated, on every call: that one warning only
-                warnings.filterwarnings("ignore", category=DeprecationWarning)
-                warnings.filterwarnings("ignore", message=".*deprecated.*")
-                traced = torch.jit.trace(self.generator, (example,), check_trace=False)
-                return torch.jit.optimize_for_inference(torch.jit.freeze(traced.eval()))
-        except Exception as error:  # any failure of the optimisation leaves the eager path
-            warnings.warn(
-                f"the generator could not be frozen for the CPU ({type(error).__name__}: {error}); "
-                "the eager model answers, about 30% slower",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            return None
-
-    def _forward(self, scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
-        """The generator's detail points (b, d, 3) for the scales."""
-        return self._model(scales)[2]
+    def _forward(self, scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor], model=None) -> torch.Tensor:
+        """The detail points (b, d, 3) of the generator (or `model`) for the scales."""
+        return (model or self._model)(scales)[2]
 
     @property
     def config(self):
@@ -128,31 +133,17 @@ class Completer:
         are what the caller knows of the scan, in the points' frame."""
         sampler = check_sampler(sampler or self.sampler)
         context = ScanContext.of(sensor, ground, scan)
-        start = time.perf_counter()
-        cloud, norm, scales = self._prepare(points, sampler, seed)
-        sampled = time.perf_counter()
-        with torch.inference_mode():
-            detail = self._forward(tuple(torch.from_numpy(s)[None].to(self.device) for s in scales))
-        missing = self._finish(cloud, norm.to_caller(detail[0].cpu().numpy()), context, symmetric)
-        done = time.perf_counter()
+        (cloud,), (missing,), t_sample, t_generate = self._complete_all(
+            [points], sampler, seed, symmetric, [context], lambda _: ""
+        )
         return CompletionResult(
             missing,
             np.concatenate([cloud, missing]),
-            1e3 * (sampled - start),
-            1e3 * (done - sampled),
+            1e3 * t_sample,
+            1e3 * t_generate,
             _method(symmetric),
             sampler,
         )
-
-    def _finish(self, cloud: np.ndarray, predicted: np.ndarray, context: ScanContext | None, symmetric: bool):
-        """The generator's points (caller's frame) fused with the mirror image or held to the
-        scan context; ValueError when the generator gave NaN or infinite points (broken
-        weights), rather than passing them on."""
-        if not np.isfinite(predicted).all():
-            raise ValueError(
-                f"the model predicted NaN or infinite points: its weights ({self.path}) are broken"
-            )
-        return fuse(cloud, predicted, context) if symmetric else enforce(predicted, cloud, context)
 
     def complete_batch(
         self,
@@ -163,36 +154,104 @@ class Completer:
         symmetric: bool = False,
         contexts: Sequence[dict] | None = None,
     ) -> list[CompletionResult]:
-        """complete() of every cloud (each its own n), with one forward pass for all of them;
-        each result carries the batch's times divided evenly. contexts: one dict of
-        complete()'s sensor/ground/scan per cloud, or None."""
+        """complete() of every cloud (each its own n), with one forward pass for all of them
+        (per stage); each result carries the batch's times divided evenly. contexts: one dict
+        of complete()'s sensor/ground/scan per cloud, or None."""
         sampler = check_sampler(sampler or self.sampler)
         if contexts is not None and len(contexts) != len(clouds):
             raise ValueError(f"contexts has {len(contexts)} entries for {len(clouds)} clouds")
         known = [ScanContext.of(**c) for c in contexts] if contexts is not None else [None] * len(clouds)
         if len(clouds) == 0:
             return []
+        inputs, missing, t_sample, t_generate = self._complete_all(
+            clouds, sampler, seed, symmetric, known, lambda i: f"cloud {i}: "
+        )
+        t1, t2 = 1e3 * t_sample / len(clouds), 1e3 * t_generate / len(clouds)
+        method = _method(symmetric)
+        return [
+            CompletionResult(m, np.concatenate([c, m]), t1, t2, method, sampler)
+            for c, m in zip(inputs, missing, strict=True)
+        ]
+
+    def _complete_all(self, clouds, sampler: str, seed: int, symmetric: bool, contexts, label):
+        """The checked clouds, their predictions (caller's frame) and the seconds spent
+        sampling (t1) and on the rest (t2). Cloud i takes seed + i; label(i) prefixes its errors."""
         start = time.perf_counter()
         prepared = []
         for i, points in enumerate(clouds):
             try:
                 prepared.append(self._prepare(points, sampler, seed + i))
             except ValueError as error:
-                raise ValueError(f"cloud {i}: {error}") from None
-        sampled = time.perf_counter()
-        batch = tuple(
-            torch.from_numpy(np.stack([p[2][j] for p in prepared])).to(self.device) for j in range(3)
-        )
+                raise ValueError(f"{label(i)}{error}") from None
+        t_sample = time.perf_counter() - start
+        first = self._generate([p[2] for p in prepared], self._model, self.path)
+        predicted = [norm.to_caller(d) for (_, norm, _), d in zip(prepared, first, strict=True)]
+        inputs = [p[0] for p in prepared]
+        if not symmetric:
+            missing = [enforce(p, c, k) for c, p, k in zip(inputs, predicted, contexts, strict=True)]
+        elif self.mirror is None:
+            missing = [fuse(c, p, k) for c, p, k in zip(inputs, predicted, contexts, strict=True)]
+        else:  # the second stage: the mirror this prediction chooses, then the model beyond it
+            mirrors = [mirror_of(c, p, k) for c, p, k in zip(inputs, predicted, contexts, strict=True)]
+            sampled = time.perf_counter()
+            seconds = [
+                self._mirror_input(c, m.image, sampler, seed + i)
+                for i, (c, m) in enumerate(zip(inputs, mirrors, strict=True))
+            ]
+            t_sample += time.perf_counter() - sampled
+            beyond = self._generate([s[1] for s in seconds], self._mirror_model, self.mirror_path)
+            missing = [
+                fuse(c, norm.to_caller(d), k, mirror=m)
+                for c, (norm, _), d, k, m in zip(inputs, seconds, beyond, contexts, mirrors, strict=True)
+            ]
+        return inputs, missing, t_sample, time.perf_counter() - start - t_sample
+
+    def _mirror_input(self, cloud: np.ndarray, image: np.ndarray, sampler: str, seed: int):
+        """The second model's normalisation (the partial's) and input scales: the partial
+        followed by its mirror image."""
+        norm = Normalisation.of(cloud, self.mirror.config.unit)
+        seen = norm.to_model(np.concatenate([cloud, image]))
+        return norm, input_scales(seen, self.mirror.config.scales, sampler, np.random.default_rng(seed))
+
+    def _generate(self, scales: list, model, path: Path | None) -> np.ndarray:
+        """The detail points (b, d, 3), normalised, of one forward pass of `model` over every
+        cloud's scales; ValueError when it gave NaN or infinite points (broken weights), rather
+        than passing them on."""
+        batch = tuple(torch.from_numpy(np.stack([s[j] for s in scales])).to(self.device) for j in range(3))
         with torch.inference_mode():
-            detail = self._forward(batch).cpu().numpy()
-        results = [
-            (cloud, self._finish(cloud, norm.to_caller(d), context, symmetric))
-            for (cloud, norm, _), d, context in zip(prepared, detail, known, strict=True)
-        ]
-        done = time.perf_counter()
-        t1, t2 = 1e3 * (sampled - start) / len(clouds), 1e3 * (done - sampled) / len(clouds)
-        method = _method(symmetric)
-        return [CompletionResult(m, np.concatenate([c, m]), t1, t2, method, sampler) for c, m in results]
+            detail = self._forward(batch, model).cpu().numpy()
+        if not np.isfinite(detail).all():
+            raise ValueError(f"the model predicted NaN or infinite points: its weights ({path}) are broken")
+        return detail
+
+
+def _for_inference(generator: Generator, device: torch.device):
+    """The generator to run: on the CPU traced and frozen (torch.jit.freeze and
+    optimize_for_inference fuse each convolution with its ReLU and pick faster kernels):
+    about 30% off t2 for the same outputs, to float rounding. Elsewhere, or where that fails
+    (a torch without torch.jit, say), the eager generator. Warmed up either way, so that the
+    first t2 is not the warm-up."""
+    model = generator
+    zeros = tuple(torch.zeros(1, s, 3, device=device) for s in generator.config.scales)
+    if device.type == "cpu":
+        try:
+            with warnings.catch_warnings(), torch.inference_mode():
+                # torch.jit warns that it is deprecated, on every call: that one warning only
+                warnings.filterwarnings("ignore", category=DeprecationWarning)
+                warnings.filterwarnings("ignore", message=".*deprecated.*")
+                traced = torch.jit.trace(generator, (zeros,), check_trace=False)
+                model = torch.jit.optimize_for_inference(torch.jit.freeze(traced.eval()))
+        except Exception as error:  # any failure of the optimisation leaves the eager path
+            warnings.warn(
+                f"the generator could not be frozen for the CPU ({type(error).__name__}: {error}); "
+                "the eager model answers, about 30% slower",
+                RuntimeWarning,
+                stacklevel=4,
+            )
+    with torch.inference_mode():
+        for _ in range(2):
+            model(zeros)
+    return model
 
 
 def _method(symmetric: bool) -> str:

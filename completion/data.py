@@ -9,6 +9,13 @@ IFPS of it down to `detail` points (repeated in turn when it has fewer), then IF
 down to `secondary` and `primary`, as the paper obtains Y'_gt and Y''_gt; and what the scan
 says is empty, for the training's scan-consistency loss: the sensor's position and the
 ground (z = 0 of the vehicle frame), in the model's frame.
+
+A model with PFNetConfig.mirror_input sees the partial followed by its mirror image
+(completion.symmetric.mirror_image, through the plane the caller gives: in training the one
+that inference would take, completion.train.mirror_planes), and its
+missing region is what lies beyond that mirror image (completion.symmetric.beyond_mirror), as
+PF-Net's is what lies beyond its input: the fusion puts the mirror image's own points on the
+rest, so the model's points are spent on the ends and the roof that no mirror reaches.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ import torch
 from completion.inputs import Normalisation, input_scales
 from completion.pfnet import PFNetConfig
 from completion.sampling import ifps
+from completion.symmetric import beyond_mirror, mirror_image
 from storage.dataset_layout import read_manifest, shard_path
 
 
@@ -96,10 +104,20 @@ def missing_targets(missing: np.ndarray, config: PFNetConfig) -> tuple[np.ndarra
 
 
 def make_examples(
-    samples: dict[str, np.ndarray], config: PFNetConfig, sampler: str, seed: int = 0
+    samples: dict[str, np.ndarray],
+    config: PFNetConfig,
+    sampler: str,
+    seed: int = 0,
+    planes: np.ndarray | None = None,
 ) -> Examples:
     """The examples of read_dataset's samples (module docstring); samples with no hidden
-    surface sample are left out (nothing to predict)."""
+    surface sample are left out (nothing to predict). planes (N,): the y of each sample's
+    mirror plane (metres, vehicle frame), which a mirror-input model needs."""
+    if config.mirror_input and (planes is None or len(planes) != len(samples["partial"])):
+        got = "none" if planes is None else len(planes)
+        raise ValueError(
+            f"a mirror-input model needs one mirror plane per sample: {len(samples['partial'])}, got {got}"
+        )
     rng = np.random.default_rng(seed)
     unknown = np.full((len(samples["partial"]), 3), np.nan)
     sensor_positions = samples.get("sensor_position", unknown)
@@ -115,9 +133,16 @@ def make_examples(
             norm = Normalisation.of(partial, config.unit)
         except ValueError as error:
             raise ValueError(f"sample {i} of the dataset: {error}") from None
-        for j, s in enumerate(input_scales(norm.to_model(partial), config.scales, sampler, rng)):
+        seen, missing = partial, samples["complete"][i][hidden]
+        if config.mirror_input:
+            mirrored = mirror_image(partial, float(planes[i]))
+            seen = np.concatenate([partial, mirrored])
+            beyond = beyond_mirror(missing, mirrored, partial)
+            if beyond.any():  # else the mirror gives all of it: PF-Net's points stand on it too
+                missing = missing[beyond]
+        for j, s in enumerate(input_scales(norm.to_model(seen), config.scales, sampler, rng)):
             scales[j].append(s)
-        for j, g in enumerate(missing_targets(norm.to_model(samples["complete"][i][hidden]), config)):
+        for j, g in enumerate(missing_targets(norm.to_model(missing), config)):
             truth[j].append(g)
         centres.append(norm.centre)
         sizes.append(norm.scale)

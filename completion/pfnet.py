@@ -26,7 +26,11 @@ class PFNetConfig:
     primary, secondary, detail: points the decoder predicts at each level (each level must
     multiply the one before by a whole number);
     unit: metres that the model's unit length stands for (completion.inputs.Normalisation);
-    0 scales each partial by its own radius, as the paper does."""
+    0 scales each partial by its own radius, as the paper does;
+    mirror_input: the encoder sees the partial together with its mirror image
+    (completion.symmetric.mirror_image) rather than the partial alone, and the decoder predicts
+    the hidden surface beyond both (completion.data); the normalisation is the partial's
+    either way."""
 
     width: float = 1.0
     scales: tuple[int, int, int] = (2048, 1024, 512)
@@ -34,6 +38,7 @@ class PFNetConfig:
     secondary: int = 128
     detail: int = 512
     unit: float = 0.0
+    mirror_input: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scales", tuple(int(s) for s in self.scales))

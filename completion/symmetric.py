@@ -32,6 +32,9 @@ Frames: everything in the partial's frame, metres, vehicle axes (x forward, y le
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 
 from completion.baselines import farther_than, mirror_plane, new_points
@@ -44,6 +47,52 @@ MIRRORED = 2048  # at most about this many of the partial's points are mirrored
 PIECE_EXTENT = 2.0  # m: a partial shorter than this along x and y is a piece of a car
 
 
+@dataclass(frozen=True, eq=False)
+class Mirror:
+    """The partial's mirror image as the fusion uses it: plane, the y of the symmetry plane (m);
+    image (m, 3), its points that the partial does not already cover; check, the scan
+    context's test (completion.consistency.checker), None without one; partial_tree, the
+    partial's NearestTree."""
+
+    plane: float
+    image: np.ndarray
+    check: Callable[[np.ndarray], np.ndarray] | None
+    partial_tree: NearestTree
+
+
+def mirror_image(partial: np.ndarray, plane: float, tree: NearestTree | None = None) -> np.ndarray:
+    """The points (m, 3) of the partial's (n, 3) mirror image through the plane y = plane
+    that it does not already cover (completion.baselines.new_points; of a subset of at most
+    about MIRRORED of its points): what a model with PFNetConfig.mirror_input sees after the
+    partial. Same frame and units as the partial; `tree`, the partial's where the caller has it."""
+    seen = partial[:: max(1, len(partial) // MIRRORED)]
+    return new_points(seen * (1, -1, 1) + (0, 2 * plane, 0), partial, tree)
+
+
+def _mirror(partial: np.ndarray, predicted: np.ndarray, check) -> Mirror:
+    """The Mirror whose plane best overlaps the partial with `predicted` (points the scan
+    does not contradict)."""
+    plane = mirror_plane(partial, reference=np.concatenate([partial, predicted]))
+    tree = NearestTree(partial)
+    return Mirror(plane, mirror_image(partial, plane, tree), check, tree)
+
+
+def mirror_of(partial: np.ndarray, predicted: np.ndarray, context: ScanContext | None = None) -> Mirror:
+    """The mirror image `fuse` would take for PF-Net's prediction (m, 3) of the partial (n, 3):
+    for a second model that sees it (PFNetConfig.mirror_input) and whose own prediction is
+    then fused with it (`fuse(..., mirror=)`)."""
+    check = checker(partial, context) if context is not None else None
+    return _mirror(partial, predicted[check(predicted)] if check is not None else predicted, check)
+
+
+def beyond_mirror(points: np.ndarray, mirrored: np.ndarray, partial: np.ndarray) -> np.ndarray:
+    """(k,) bool: which points (k, 3) lie farther from every mirrored point (m, 3) than the
+    fusion's radius (RADIUS of the partial's (n, 3) diagonal): the part of the hidden surface
+    the mirror image does not give, which a mirror-input model learns to predict and which
+    `fuse` keeps of PF-Net's points."""
+    return farther_than(points, mirrored, RADIUS * float(np.linalg.norm(np.ptp(partial, axis=0))))
+
+
 def fuse(
     partial: np.ndarray,
     predicted: np.ndarray,
@@ -51,20 +100,24 @@ def fuse(
     *,
     count: int | None = None,
     radius: float = RADIUS,
+    mirror: Mirror | None = None,
 ) -> np.ndarray:
     """The fused prediction (count, 3) of the hidden region (module docstring); partial (n, 3),
-    predicted (m, 3) PF-Net's points; count defaults to m."""
+    predicted (m, 3) PF-Net's points; count defaults to m; `mirror`, the mirror image where
+    a first model's prediction chose it (mirror_of; its check stands for the context's), else
+    the one this prediction chooses."""
     count = len(predicted) if count is None else count
     original = predicted
-    check = checker(partial, context) if context is not None else None
+    if mirror is not None:
+        check = mirror.check
+    else:
+        check = checker(partial, context) if context is not None else None
     if check is not None:  # what the scan contradicts tells nothing, not even the width
         predicted = predicted[check(predicted)]
-    plane = mirror_plane(partial, reference=np.concatenate([partial, predicted]))
-    seen = partial[:: max(1, len(partial) // MIRRORED)]
-    partial_tree = NearestTree(partial)
-    mirrored = new_points(seen * (1, -1, 1) + (0, 2 * plane, 0), partial, partial_tree)
-    if check is not None:
-        mirrored = mirrored[check(mirrored)]
+    if mirror is None:
+        mirror = _mirror(partial, predicted, check)
+    partial_tree = mirror.partial_tree
+    mirrored = mirror.image if check is None else mirror.image[check(mirror.image)]
     if len(mirrored) and len(predicted):
         gap = radius * float(np.linalg.norm(np.ptp(partial, axis=0)))
         unmirrored = farther_than(predicted, mirrored, gap)

@@ -80,16 +80,46 @@ def evaluate(generator: Generator, examples: Examples, device: torch.device, bat
             detail = generator(part.scales)[2]
             pred_gt.append(directed(detail, part.truth[2]).cpu())
             gt_pred.append(directed(part.truth[2], detail).cpu())
-            scan.append(scan_loss(detail, part.scales[0], part.sensor, part.ground, part.scale).cpu())
+            if not generator.config.mirror_input:  # else the largest scale is not the scan's returns
+                scan.append(scan_loss(detail, part.scales[0], part.sensor, part.ground, part.scale).cpu())
     p, g = torch.cat(pred_gt).mean().item(), torch.cat(gt_pred).mean().item()
-    return {"pred_gt": p, "gt_pred": g, "chamfer": p + g, "scan": torch.cat(scan).mean().item()}
+    return {
+        "pred_gt": p,
+        "gt_pred": g,
+        "chamfer": p + g,
+        "scan": torch.cat(scan).mean().item() if scan else float("nan"),
+    }
+
+
+def mirror_planes(samples: dict[str, np.ndarray], weights: Path | None, batch: int = 256) -> np.ndarray:
+    """(N,) the y of each sample's mirror plane as the symmetric completion would choose it at
+    inference (completion.symmetric.mirror_of with the prediction of `weights`, the shipped
+    PF-Net by default): a mirror-input model trains on the mirror images it will be given,
+    wrong planes included (on the real-car views 8-31% are more than 10 cm off)."""
+    from completion.api import Completer
+    from completion.symmetric import mirror_of
+
+    completer = Completer.from_pretrained(weights)
+    partials = samples["partial"].astype(np.float64)
+    planes = np.empty(len(partials))
+    for lo in range(0, len(partials), batch):
+        chunk = partials[lo : lo + batch]
+        for i, r in enumerate(completer.complete_batch(chunk)):
+            planes[lo + i] = mirror_of(chunk[i], r.missing).plane
+    return planes
+
+
+def _examples(folder: Path, config: TrainConfig, model: PFNetConfig, seed: int) -> Examples:
+    samples = read_dataset(folder)
+    planes = mirror_planes(samples, config.plane_weights) if model.mirror_input else None
+    return make_examples(samples, model, config.sampler, seed=seed, planes=planes)
 
 
 def _split(config: TrainConfig, model: PFNetConfig, log: Callable[[str], None]) -> tuple[Examples, Examples]:
     start = time.perf_counter()
-    train = make_examples(read_dataset(config.data), model, config.sampler, seed=config.seed)
+    train = _examples(config.data, config, model, config.seed)
     if config.val_data is not None:
-        val = make_examples(read_dataset(config.val_data), model, config.sampler, seed=config.seed + 1)
+        val = _examples(config.val_data, config, model, config.seed + 1)
     else:
         order = np.random.default_rng(config.seed).permutation(len(train))
         cut = max(1, round(config.val_share * len(train)))
@@ -99,11 +129,12 @@ def _split(config: TrainConfig, model: PFNetConfig, log: Callable[[str], None]) 
 
 
 def _start_from(generator: Generator, init: Path, model: PFNetConfig, log: Callable[[str], None]) -> None:
-    """Loads init's generator weights. Its unit may differ from this run's: the layers have the
-    same shapes, and starting a fixed-unit model from a radius-scaled one (or another unit)
-    is how a run changes the frame without learning the features again."""
+    """Loads init's generator weights. Its unit and mirror_input may differ from this run's: the
+    layers have the same shapes, and starting a fixed-unit model from a radius-scaled one (or a
+    mirror-input model from one that saw the partial alone) is how a run changes what the
+    model sees without learning the features again."""
     start, _, _ = load_weights(init)
-    if replace(start.config, unit=model.unit) != model:
+    if replace(start.config, unit=model.unit, mirror_input=model.mirror_input) != model:
         raise ValueError(
             f"{init} is a model of another config ({start.config.to_json()}); "
             f"this run trains {model.to_json()}: pass its --width"
@@ -149,7 +180,7 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
     torch.set_num_threads(config.threads or len(os.sched_getaffinity(0)))
     torch.manual_seed(config.seed)
     device = torch.device(config.device or ("cuda" if torch.cuda.is_available() else "cpu"))
-    model = PFNetConfig(width=config.width, unit=config.unit)
+    model = PFNetConfig(width=config.width, unit=config.unit, mirror_input=config.mirror_input)
     generator, discriminator = Generator(model).to(device), Discriminator(model).to(device)
     adam = dict(lr=config.lr, betas=(0.9, 0.999), weight_decay=config.weight_decay)
     optimizers = (

@@ -41,6 +41,13 @@ class TrainConfig:
     # 1.0 raised both validation errors by 30-40% in a fine-tuning epoch; 0.1 left them as
     # without it (README, "The scan-consistency loss, fine-tuned")
     scan_weight: float = 0.1
+    # the encoder sees the partial with its mirror image (PFNetConfig.mirror_input); the scan
+    # loss reads the encoder's largest input as the scan's returns, which mirrored points are
+    # not, so such a run trains with scan_weight 0
+    mirror_input: bool = False
+    # the weights whose prediction places a mirror-input run's mirror planes, as at inference
+    # (completion.train.mirror_planes); None: the shipped PF-Net
+    plane_weights: Path | None = None
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2:
@@ -52,6 +59,11 @@ class TrainConfig:
             raise ValueError(f"lr must be a finite positive number, got {self.lr}")
         if not (math.isfinite(self.scan_weight) and self.scan_weight >= 0):
             raise ValueError(f"scan_weight must be a finite number >= 0, got {self.scan_weight}")
+        if self.mirror_input and self.scan_weight > 0:
+            raise ValueError(
+                "mirror_input trains without the scan-consistency loss (the mirror image's points are "
+                f"no returns of the scan): pass scan_weight 0, got {self.scan_weight}"
+            )
         if self.threads is not None:
             check_threads(self.threads)
         if self.device is not None and self.device.startswith("cuda") and not _cuda_available():

@@ -462,6 +462,8 @@ def _train(args: argparse.Namespace) -> int:
             init=args.init,
             keep_epochs=args.keep_epochs,
             scan_weight=args.scan_weight,
+            mirror_input=args.mirror_input,
+            plane_weights=args.plane_weights,
         )
         summary = train(
             config,
@@ -513,6 +515,18 @@ def _register_train(commands) -> None:
         default=_default(TrainConfig, "scan_weight"),
         help="weight of the scan-consistency loss (no point below the ground or where the "
         "partial's rays went through); 0: the paper's losses alone",
+    )
+    train.add_argument(
+        "--mirror-input",
+        action="store_true",
+        help="the encoder sees the partial with its mirror image (needs --scan-weight 0)",
+    )
+    train.add_argument(
+        "--plane-weights",
+        type=Path,
+        default=None,
+        help="with --mirror-input: the weights whose prediction places the mirror planes "
+        "(default: the shipped PF-Net)",
     )
     train.add_argument("--sampler", choices=SAMPLERS, default=_default(TrainConfig, "sampler"))
     train.add_argument("--seed", type=int, default=_default(TrainConfig, "seed"))

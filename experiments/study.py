@@ -327,6 +327,8 @@ def _study_into(config: StudyConfig, out: Path, progress: Callable[[float], None
             "config": asdict(config),
             "weights": str(completer.path),
             "weights_training": completer.training,
+            # the symmetric completion's second model, where it has one (completion.api.Completer)
+            "mirror_weights": None if completer.mirror_path is None else str(completer.mirror_path),
             "packages": package_versions(),
             "git_revision": git_revision(),
             "started": started,

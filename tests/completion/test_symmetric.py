@@ -3,7 +3,7 @@
 import numpy as np
 
 from completion.consistency import FREE_MARGIN, ScanContext
-from completion.symmetric import fuse
+from completion.symmetric import beyond_mirror, fuse, mirror_image
 
 
 def _car_half(rng, n=2000, width=1.8):
@@ -67,3 +67,16 @@ def test_a_piece_of_a_car_keeps_the_predictions_width():
     fused = fuse(piece, guess)
     # a piece's mirror image says nothing of the width: PF-Net's far side stays
     assert (np.abs(fused[:, 1] - 1.1) < 1e-9).sum() > 50
+
+
+def test_the_mirror_image_a_mirror_input_model_sees_and_what_lies_beyond_it():
+    rng = np.random.default_rng(4)
+    partial = _car_half(rng)
+    image = mirror_image(partial, 0.0)
+    # the far side wall (y = +0.9) and the roof's other half, none of the seen points again
+    assert np.abs(np.median(image[image[:, 1] > 0.5, 1]) - 0.9) < 0.06
+    assert image[:, 1].min() > 0.05
+    far_side = np.column_stack([rng.uniform(-2, 2, 50), np.full(50, 0.9), rng.uniform(0.4, 1.4, 50)])
+    rear = np.column_stack([np.full(50, -2.2), rng.uniform(-0.9, 0.9, 50), rng.uniform(0.3, 1.5, 50)])
+    assert not beyond_mirror(far_side, image, partial).any()
+    assert beyond_mirror(rear, image, partial).mean() > 0.9

@@ -136,6 +136,7 @@ def test_training_settings_that_cannot_work_are_refused_before_any_work(tmp_path
         ({"lr": float("inf")}, "lr must be a finite positive"),
         ({"scan_weight": -1.0}, "scan_weight must be a finite number >= 0"),
         ({"scan_weight": float("nan")}, "scan_weight must be a finite number >= 0"),
+        ({"mirror_input": True}, "mirror_input trains without the scan-consistency loss"),
         ({"out": tmp_path}, "it is a folder"),
         ({"out": tmp_path / "missing" / "w.safetensors"}, "not a writable folder"),
     ]:
@@ -238,3 +239,83 @@ def test_subnormal_weights_are_zeroed_on_save_and_load(tmp_path):
     with torch.no_grad():
         torch.testing.assert_close(loaded(x), before, rtol=0, atol=1e-30)
     assert without_denormals({"i": torch.arange(3)})["i"].tolist() == [0, 1, 2]  # integers untouched
+
+
+def test_a_mirror_input_model_sees_the_partial_with_its_mirror_image_and_learns_what_lies_beyond(
+    tiny_data, tmp_path
+):
+    from completion.api import Completer
+    from completion.symmetric import beyond_mirror, mirror_image, mirror_of
+    from completion.train import mirror_planes
+
+    samples = read_dataset(tiny_data)
+    plain = make_examples(samples, PFNetConfig(width=0.0625), "cell_ifps")
+    config = PFNetConfig(width=0.0625, mirror_input=True)
+    with pytest.raises(ValueError, match="needs one mirror plane per sample: 12, got none"):
+        make_examples(samples, config, "cell_ifps")
+    mirrored = make_examples(samples, config, "cell_ifps", planes=np.zeros(12))  # the true planes
+    # the same frame (the partial's); the input reaches the far side, and the missing region
+    # is what lies beyond the mirror image
+    np.testing.assert_array_equal(mirrored.centre, plain.centre)
+    checked = 0
+    for i in range(len(samples["partial"])):
+        partial = samples["partial"][i].astype(np.float64)
+        image = mirror_image(partial, 0.0)
+        truth = mirrored.truth[2][i].numpy() * mirrored.scale[i] + mirrored.centre[i]
+        gap = np.linalg.norm(truth[:, None] - image[None], axis=-1).min(axis=1)
+        hidden = samples["complete"][i][~samples["visible"][i]]
+        if beyond_mirror(hidden, image, partial).any():
+            assert gap.min() > 0.02 * np.linalg.norm(np.ptp(partial, axis=0)) - 1e-4
+            checked += 1
+    assert checked >= 6
+    widths = [s[:, :, 1].amax(dim=1) - s[:, :, 1].amin(dim=1) for s in (plain.scales[0], mirrored.scales[0])]
+    assert (widths[1] > widths[0] + 0.05).sum() >= len(samples["partial"]) // 2, widths
+    assert not torch.equal(mirrored.truth[2], plain.truth[2])
+
+    # in training the planes are the ones inference would take: the shipped PF-Net's
+    planes = mirror_planes(samples, None)
+    shipped = Completer.from_pretrained()
+    for i in (0, 5):
+        partial = samples["partial"][i].astype(np.float64)
+        assert planes[i] == mirror_of(partial, shipped.complete(partial, seed=i % 256).missing).plane
+    assert np.median(np.abs(planes)) < 0.1  # mostly near the true plane, y = 0
+
+    out = tmp_path / "mirror.safetensors"
+    train(
+        TrainConfig(data=tiny_data, out=out, mirror_input=True, scan_weight=0.0, **{**TINY, "epochs": 1}),
+        log=lambda _: None,
+    )
+    generator, _, stored = load_weights(out)
+    assert generator.config.mirror_input
+    assert np.isnan(stored["history"][0]["scan"])  # mirrored points are no returns
+
+    # the symmetric completion in two stages: the first model's prediction places the mirror,
+    # the mirror-input model predicts beyond it; PF-Net alone is the first model's
+    torch.manual_seed(1)
+    first = save_weights(
+        tmp_path / "first.safetensors", Generator(PFNetConfig(width=TINY["width"])), "cell_ifps", {}
+    )
+    two, one = Completer.from_pretrained(first, mirror=out), Completer.from_pretrained(first)
+    partial, other = samples["partial"][0].astype(np.float64), samples["partial"][1].astype(np.float64)
+    staged = two.complete(partial, symmetric=True)
+    assert staged.missing.shape == (512, 3) and staged.t_sample_ms > 0 and staged.t_generate_ms > 0
+    assert not np.array_equal(staged.missing, one.complete(partial, symmetric=True).missing)
+    np.testing.assert_array_equal(two.complete(partial).missing, one.complete(partial).missing)
+    image = mirror_of(partial, one.complete(partial).missing).image
+    on_image = (np.abs(staged.missing[:, None] - image[None]).max(axis=-1) == 0).any(axis=1)
+    assert on_image.mean() > 0.3  # the mirror image's own points stand for the far side
+    batch = two.complete_batch([partial, other], symmetric=True)
+    np.testing.assert_allclose(batch[0].missing, staged.missing, atol=1e-5)
+    assert batch[1].missing.shape == (512, 3)
+    with pytest.raises(ValueError, match="is a mirror-input model: it completes only as the second stage"):
+        Completer.from_pretrained(out)
+    with pytest.raises(ValueError, match=r"first\.safetensors is not a mirror-input model"):
+        Completer.from_pretrained(first, mirror=first)
+    # weights written before the option existed read as models of the partial alone
+    assert (
+        PFNetConfig.from_json(
+            '{"width": 0.125, "scales": [2048, 1024, 512], "primary": 64, '
+            '"secondary": 128, "detail": 512, "unit": 0.0}'
+        ).mirror_input
+        is False
+    )
