@@ -104,7 +104,7 @@ class Completer:
 
     def _forward(self, scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor], model=None) -> torch.Tensor:
         """The detail points (b, d, 3) of the generator (or `model`) for the scales."""
-        return (model or self._model)(scales)[2]
+        return (self._model if model is None else model)(scales)[2]
 
     @property
     def config(self):
