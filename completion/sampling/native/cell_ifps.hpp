@@ -14,10 +14,10 @@
 // count above fill * k grows the cells by a widening step and groups again: on ring scans the
 // subsample can count a third too few).
 //
-// Grouping. Once the cells are chosen, one counting sort puts each cell's points together (in
-// input order), the cells in the order of the farthest steps' buckets (plan_buckets), so that
-// the representatives, the points' distances to them and each bucket's candidates read
-// contiguous memory instead of gathering per-cell data point by point.
+// Representatives. Once the cells are chosen, passes in input order find each cell's
+// representative and every point's distance to it (cells.hpp: representatives), writing
+// nothing of the cloud's size but those distances; the farthest steps' buckets then take only
+// the points far enough from their representative to be chosen.
 //
 // Correction. The k - count missing points are added by exact farthest point steps
 // (farthest_steps.hpp). Because the count never overshoots k, no point is ever removed.
@@ -56,9 +56,9 @@ struct Workspace {
     Coordinates<T> search;  // the subsample the cell size search counts on
     CellIndex index;
     Slots slots;
-    CellOrder<T> order;           // the points grouped by slot
-    std::vector<int32_t> rep_at;  // per slot: its representative's place in the cell order
-    Scratch<T> own;               // by cell order: squared distance to the cell's representative
+    RepresentativeScratch<T> reps;
+    std::vector<int32_t> rep;  // per slot: its representative's input index
+    Scratch<T> own;            // by input index: squared distance to the cell's representative
     FarthestScratch<T> farthest;
 };
 
@@ -78,12 +78,8 @@ std::vector<int64_t> cell_sample(const Cloud<T>& c, double size, Representative 
     const double no_shift[3] = {0, 0, 0};
     const Grid<T> g = make_grid<T>(p.bounds, size, no_shift, dense_cap_for(c.n), "cell_sample");
     assign_slots(p, g, w.index, w.slots);
-    group_by_cell(p, w.slots, nullptr, w.order);
-    representatives<T>(w.order, g, w.slots, how, w.rep_at, nullptr);
-    std::vector<int64_t> out(w.rep_at.size());
-    for (size_t s = 0; s < out.size(); ++s)
-        out[s] = w.order.index[w.rep_at[s]];
-    return out;
+    representatives<T>(p, g, w.slots, how, w.reps, w.rep, nullptr);
+    return std::vector<int64_t>(w.rep.begin(), w.rep.end());
 }
 
 // A size that surely gives a single cell on an unshifted grid (coordinates are clamped onto
@@ -212,18 +208,14 @@ CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Represent
     if (info.cells > k)
         throw std::logic_error("cell_ifps: the chosen grid has more than k cells");
     info.added = k - info.cells;
-    // The buckets of the farthest point steps are laid out first, so that grouping the points
-    // by cell also puts each bucket's points together.
-    if (info.added > 0)
-        plan_buckets(g, w.slots, p.n, info.added, w.farthest.buckets);
-    group_by_cell(p, w.slots, info.added > 0 ? w.farthest.buckets.cells.data() : nullptr, w.order);
     // The own distances bound the farthest point steps; without steps they are not needed.
-    representatives(w.order, g, w.slots, how, w.rep_at, info.added > 0 ? &w.own : nullptr);
+    representatives(p, g, w.slots, how, w.reps, w.rep, info.added > 0 ? &w.own : nullptr);
     for (int64_t s = 0; s < info.cells; ++s)
-        out[s] = w.order.index[w.rep_at[s]];
-    if (info.added > 0)
-        info.tries =
-            add_farthest(p, g, w.slots, w.order, w.rep_at, w.own, info.added, w.farthest, out + info.cells);
+        out[s] = w.rep[s];
+    if (info.added > 0) {
+        plan_buckets(g, w.slots, p.n, info.added, w.farthest.buckets);
+        info.tries = add_farthest(p, g, w.slots, w.rep, w.own, info.added, w.farthest, out + info.cells);
+    }
     return info;
 }
 

@@ -1,5 +1,5 @@
-// Cell (voxel) grids over a cloud: counting occupied cells, grouping points by cell, and
-// picking one representative point per cell.
+// Cell (voxel) grids over a cloud: counting occupied cells, numbering them, and picking one
+// representative point per cell.
 //
 // A grid is a cell size and an origin at the cloud's bounding-box minimum shifted down by a
 // fraction of a cell per axis. Point p lies in cell floor((p - lo + shift * size) / size),
@@ -523,119 +523,130 @@ enum class Representative {
     kCentroid,  // the point nearest the mean of the cell's points (follows the surface)
 };
 
-// The points grouped by cell: slot s's points lie at [start[s], end[s]), in input order, so
-// that everything done per cell after the grouping reads contiguous memory.
+// Scratch of representatives(), reused across calls: per slot, its target (the cell's centre
+// or its points' mean), the nearest squared distance to it so far, and its point count.
 template <class T>
-struct CellOrder {
-    Scratch<T> x, y, z;          // relative coordinates, by cell
-    Scratch<int32_t> index;      // input indices, by cell
-    std::vector<int32_t> start;  // per slot
-    std::vector<int32_t> end;    // per slot
-    std::vector<int32_t> lanes;  // scratch of the counting: per slot, four partial counts
+struct RepresentativeScratch {
+    Scratch<T> tx, ty, tz, best;
+    Scratch<int32_t> count;
 };
 
-// Groups p's points by slot (a stable counting sort on the slots), the slots laid out in the
-// order `slot_order` lists them (nullptr: slot order).
+// Each slot's representative: the point nearest the cell's centre or its points' mean (summed
+// in input order, in the input's precision), the lowest index among ties; its input index goes
+// to rep, per slot. With `own`, also each point's squared distance to its cell's representative,
+// by input index, -1 for the representatives themselves.
+//
+// Every pass reads the points in input order and keeps the current run's cell (a scan's points
+// come in runs of one cell) in registers: the per-slot tables are written once a run, so the
+// points of a run do not wait on each other through memory, and nothing of size n is written
+// but `own`.
 template <class T>
-void group_by_cell(const Points<T>& p, const Slots& slots, const int32_t* slot_order, CellOrder<T>& o) {
+void representatives(const Points<T>& p, const Grid<T>& g, const Slots& slots, Representative how,
+                     RepresentativeScratch<T>& r, std::vector<int32_t>& rep, Scratch<T>* own) {
     const int64_t n = p.n, cells = slots.count();
     const int32_t* slot_of = slots.of.data();
-    // Four partial counts per slot: consecutive points of one cell (a scan's usual run) then
-    // do not wait on each other's increments.
-    o.lanes.assign(4 * size_t(cells), 0);
-    int32_t* lanes = o.lanes.data();
-    for (int64_t i = 0; i < n; ++i)
-        ++lanes[4 * int64_t(slot_of[i]) + (i & 3)];
-    o.start.resize(cells);
-    o.end.resize(cells);
-    int32_t* start = o.start.data();
-    int32_t at = 0;
-    for (int64_t c = 0; c < cells; ++c) {
-        const int64_t s = slot_order ? slot_order[c] : c;
-        start[s] = at;
-        at += (lanes[4 * s] + lanes[4 * s + 1]) + (lanes[4 * s + 2] + lanes[4 * s + 3]);
-        o.end[s] = at;
-    }
-    o.x.resize(n);
-    o.y.resize(n);
-    o.z.resize(n);
-    o.index.resize(n);
-    T* __restrict x = o.x.data(), * __restrict y = o.y.data(), * __restrict z = o.z.data();
-    int32_t* __restrict index = o.index.data();
-    // The next free place of the current run's cell is kept in a register (the cell's count,
-    // reused as its cursor, is written back where the run ends).
-    int32_t* cursor = lanes;  // per slot, its first lane
-    for (int64_t s = 0; s < cells; ++s)
-        cursor[s] = start[s];
-    int32_t cur = slot_of[0], pos = cursor[cur];
-    for (int64_t i = 0; i < n; ++i) {
-        const int32_t s = slot_of[i];
-        if (s != cur) {
-            cursor[cur] = pos;
-            cur = s;
-            pos = cursor[s];
+    const T* __restrict x = p.xs;
+    const T* __restrict y = p.ys;
+    const T* __restrict z = p.zs;
+    r.tx.resize(cells);
+    r.ty.resize(cells);
+    r.tz.resize(cells);
+    T* __restrict tx = r.tx.data();
+    T* __restrict ty = r.ty.data();
+    T* __restrict tz = r.tz.data();
+    if (how == Representative::kCentre) {
+        for (int64_t s = 0; s < cells; ++s) {
+            tx[s] = (T(slots.cx[s]) + T(0.5)) * g.size - g.shift[0];
+            ty[s] = (T(slots.cy[s]) + T(0.5)) * g.size - g.shift[1];
+            tz[s] = (T(slots.cz[s]) + T(0.5)) * g.size - g.shift[2];
         }
-        x[pos] = p.xs[i];
-        y[pos] = p.ys[i];
-        z[pos] = p.zs[i];
-        index[pos] = static_cast<int32_t>(i);
-        ++pos;
-    }
-}
-
-// Each slot's representative: the point nearest the cell's centre or its points' mean (summed
-// in cell order, in the input's precision), the lowest index among ties. Writes its place in
-// the cell order to rep_at, per slot (its input index is o.index of that); with `own`, also
-// each point's squared distance to its cell's representative, by cell order, -1 for the
-// representatives themselves.
-template <class T>
-void representatives(const CellOrder<T>& o, const Grid<T>& g, const Slots& slots, Representative how,
-                     std::vector<int32_t>& rep_at, Scratch<T>* own) {
-    const int64_t cells = slots.count();
-    const T *x = o.x.data(), *y = o.y.data(), *z = o.z.data();
-    const int32_t *start = o.start.data(), *end = o.end.data();
-    rep_at.resize(cells);
-    if (own)
-        own->resize(o.x.size());
-    for (int64_t s = 0; s < cells; ++s) {
-        const int32_t a = start[s], b = end[s];
-        T tx, ty, tz;
-        if (how == Representative::kCentre) {
-            tx = (T(slots.cx[s]) + T(0.5)) * g.size - g.shift[0];
-            ty = (T(slots.cy[s]) + T(0.5)) * g.size - g.shift[1];
-            tz = (T(slots.cz[s]) + T(0.5)) * g.size - g.shift[2];
-        } else {
-            T sx = 0, sy = 0, sz = 0;
-            for (int32_t j = a; j < b; ++j) {
-                sx += x[j];
-                sy += y[j];
-                sz += z[j];
+    } else {
+        r.count.resize(cells);
+        int32_t* __restrict count = r.count.data();
+        for (int64_t s = 0; s < cells; ++s) {
+            tx[s] = ty[s] = tz[s] = T(0);
+            count[s] = 0;
+        }
+        int32_t cur = slot_of[0], run = 0;
+        T sx = 0, sy = 0, sz = 0;
+        for (int64_t i = 0; i < n; ++i) {
+            const int32_t s = slot_of[i];
+            if (s != cur) {
+                tx[cur] = sx;
+                ty[cur] = sy;
+                tz[cur] = sz;
+                count[cur] += run;
+                cur = s;
+                sx = tx[s];
+                sy = ty[s];
+                sz = tz[s];
+                run = 0;
             }
-            const T inv = T(1) / T(b - a);
-            tx = sx * inv;
-            ty = sy * inv;
-            tz = sz * inv;
+            sx += x[i];
+            sy += y[i];
+            sz += z[i];
+            ++run;
         }
-        T near = std::numeric_limits<T>::infinity();
-        int32_t arg = a;
-        for (int32_t j = a; j < b; ++j) {
-            const T dx = x[j] - tx, dy = y[j] - ty, dz = z[j] - tz;
+        tx[cur] = sx;
+        ty[cur] = sy;
+        tz[cur] = sz;
+        count[cur] += run;
+        for (int64_t s = 0; s < cells; ++s) {
+            const T inv = T(1) / T(count[s]);
+            tx[s] *= inv;
+            ty[s] *= inv;
+            tz[s] *= inv;
+        }
+    }
+    r.best.resize(cells);
+    T* __restrict best = r.best.data();
+    rep.resize(cells);
+    int32_t* __restrict arg = rep.data();
+    for (int64_t s = 0; s < cells; ++s) {
+        best[s] = std::numeric_limits<T>::infinity();
+        arg[s] = slots.first[s];
+    }
+    {
+        int32_t cur = slot_of[0], at = arg[cur];
+        T near = best[cur], cx = tx[cur], cy = ty[cur], cz = tz[cur];
+        for (int64_t i = 0; i < n; ++i) {
+            const int32_t s = slot_of[i];
+            if (s != cur) {
+                best[cur] = near;
+                arg[cur] = at;
+                cur = s;
+                near = best[s];
+                at = arg[s];
+                cx = tx[s];
+                cy = ty[s];
+                cz = tz[s];
+            }
+            const T dx = x[i] - cx, dy = y[i] - cy, dz = z[i] - cz;
             const T d = (dx * dx + dy * dy) + dz * dz;
             const bool nearer = d < near;  // strict: the lowest index among ties
-            arg = nearer ? j : arg;
+            at = nearer ? static_cast<int32_t>(i) : at;
             near = nearer ? d : near;
         }
-        rep_at[s] = arg;
-        if (own) {
-            T* u = own->data();
-            const T rx = x[arg], ry = y[arg], rz = z[arg];
-            for (int32_t j = a; j < b; ++j) {
-                const T dx = x[j] - rx, dy = y[j] - ry, dz = z[j] - rz;
-                u[j] = (dx * dx + dy * dy) + dz * dz;
-            }
-            u[arg] = T(-1);
-        }
+        best[cur] = near;
+        arg[cur] = at;
     }
+    if (!own)
+        return;
+    // The representatives' coordinates replace the targets.
+    for (int64_t s = 0; s < cells; ++s) {
+        tx[s] = x[arg[s]];
+        ty[s] = y[arg[s]];
+        tz[s] = z[arg[s]];
+    }
+    own->resize(n);
+    T* __restrict u = own->data();
+    for (int64_t i = 0; i < n; ++i) {
+        const int32_t s = slot_of[i];
+        const T dx = x[i] - tx[s], dy = y[i] - ty[s], dz = z[i] - tz[s];
+        u[i] = (dx * dx + dy * dy) + dz * dz;
+    }
+    for (int64_t s = 0; s < cells; ++s)
+        u[arg[s]] = T(-1);
 }
 
 }  // namespace occbench

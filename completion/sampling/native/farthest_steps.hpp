@@ -67,6 +67,8 @@ struct FarthestScratch {
     std::vector<T> key;                     // per bucket: the largest dist of its candidates (-1: none)
     std::vector<T> near_x, near_y, near_z;  // the representatives near one bucket
     std::vector<uint8_t> taken;             // per point: added by an earlier try (zero between calls)
+    Scratch<int32_t> pick;                  // the candidates' input indices, in input order
+    std::vector<int32_t> cell_count;        // per slot: its candidates, then a cursor
 };
 
 // The candidates' floor for m farthest point steps. Steps stop where the largest distance
@@ -92,7 +94,7 @@ struct FloorHistogram {
     int64_t points = 0;  // non-representative points in all
 };
 
-// The histogram of own distances (`own`, by cell order; -1 for a representative) of n points,
+// The histogram of own distances (`own`, by input index; -1 for a representative) of n points,
 // in cells of edge `size`.
 template <class T>
 FloorHistogram own_distance_histogram(const T* own, int64_t n, int64_t cells, T size) {
@@ -140,8 +142,7 @@ inline bool floor_can_leave_out(double wanted, int64_t n, int64_t cells) {
 
 // Lays out the buckets for m farthest point steps on the n points of `slots`' cells: their
 // grid, each slot's bucket, and the slots by bucket (b.cells, in slot order within a bucket).
-// Made before the points are grouped by cell, so that grouping the slots in b.cells' order
-// puts each bucket's points together; later tries keep it.
+// Later tries keep it.
 template <class T>
 void plan_buckets(const Grid<T>& g, const Slots& slots, int64_t n, int64_t m, Buckets<T>& b) {
     const int64_t cells = slots.count();
@@ -196,22 +197,23 @@ void plan_buckets(const Grid<T>& g, const Slots& slots, int64_t n, int64_t m, Bu
 }
 
 // Fills the planned buckets: the chosen points (representatives, then `kept`: points an
-// earlier try added) and the other points whose own distance is at or above `floor`, in the
-// cell order (grouped in b.cells' order, so that each bucket's points lie together).
+// earlier try added) and the other points whose own distance (`own`, by input index) is at or
+// above `floor`, grouped by bucket and, within a bucket, by cell (b.cells' order), each cell's
+// in input order.
 template <class T>
-void fill_buckets(const Points<T>& r, const Slots& slots, const CellOrder<T>& order, const Scratch<T>& own,
-                  const int64_t* kept, int64_t kept_count, FarthestScratch<T>& f, T floor, bool simd,
-                  Buckets<T>& b) {
+void fill_buckets(const Points<T>& r, const Slots& slots, const Scratch<T>& own, const int64_t* kept,
+                  int64_t kept_count, FarthestScratch<T>& f, T floor, bool simd, Buckets<T>& b) {
     const int64_t n = r.n, cells = slots.count();
     const int32_t buckets = b.count();
     // The chosen points by bucket: its representatives, then its kept points (a kept point's
     // bucket is its cell's).
     const int32_t* slot_of = slots.of.data();
+    const int32_t* bucket_of = b.of_slot.data();
     b.rep_start.assign(buckets + 1, 0);
     for (int32_t t = 0; t < buckets; ++t)
         b.rep_start[t + 1] = b.cell_start[t + 1] - b.cell_start[t];
     for (int64_t j = 0; j < kept_count; ++j)
-        ++b.rep_start[b.of_slot[slot_of[kept[j]]] + 1];
+        ++b.rep_start[bucket_of[slot_of[kept[j]]] + 1];
     for (int32_t t = 0; t < buckets; ++t)
         b.rep_start[t + 1] += b.rep_start[t];
     b.rx.resize(cells + kept_count);
@@ -230,67 +232,76 @@ void fill_buckets(const Points<T>& r, const Slots& slots, const CellOrder<T>& or
     }
     for (int64_t j = 0; j < kept_count; ++j) {
         const int64_t i = kept[j];
-        const int32_t at = b.cursor[b.of_slot[slot_of[i]]]++;
+        const int32_t at = b.cursor[bucket_of[slot_of[i]]]++;
         b.rx[at] = r.x(i);
         b.ry[at] = r.y(i);
         b.rz[at] = r.z(i);
     }
-    // The candidates, bucket by bucket: each bucket's points are one range of the cell order.
-    // Each bucket's range is padded to whole vectors (kPad) with entries that can never be
-    // chosen (distance -1, as a chosen point, far away): the kernels then need no masked
-    // tail, which costs tens of cycles on some CPUs, or scalar one.
-    const int64_t room = n + int64_t(kPad) * (buckets + 1);
-    b.start.resize(buckets + 1);
-    b.filled.resize(buckets);
-    b.index_of.resize(room);
-    b.x.resize(room);
-    b.y.resize(room);
-    b.z.resize(room);
-    b.dist.resize(room);
-    if (kept_count > 0) {  // a later try: the kept points are chosen, no longer candidates
+    // The candidates: their indices in input order, less the kept points (chosen, no longer
+    // candidates), then counted and placed by bucket. Each bucket's range is padded to whole
+    // vectors (kPad) with entries that can never be chosen (distance -1, as a chosen point, far
+    // away): the kernels then need no masked tail, which costs tens of cycles on some CPUs, or
+    // scalar one.
+    f.pick.resize(n + 8);
+    int32_t* pick = f.pick.data();
+    int32_t found = indices_at_least(own.data(), static_cast<int32_t>(n), floor, pick, simd);
+    if (kept_count > 0) {
         f.taken.resize(n, 0);
         for (int64_t j = 0; j < kept_count; ++j)
             f.taken[kept[j]] = 1;
-    }
-    const int32_t* cell_at = order.start.data();
-    const T far = std::numeric_limits<T>::max();
-    int32_t candidates = 0;
-    for (int32_t t = 0; t < buckets; ++t) {
-        const int32_t first = candidates;
-        b.start[t] = first;
-        const int32_t from = cell_at[b.cells[b.cell_start[t]]];
-        const int32_t to = t + 1 < buckets ? cell_at[b.cells[b.cell_start[t + 1]]] : static_cast<int32_t>(n);
-        candidates = copy_at_least(own.data(), order.x.data(), order.y.data(), order.z.data(),
-                                   order.index.data(), from, to, floor, candidates, b.dist.data(), b.x.data(),
-                                   b.y.data(), b.z.data(), b.index_of.data(), simd);
-        if (kept_count > 0) {
-            int32_t left = first;
-            for (int32_t c = first; c < candidates; ++c) {
-                b.index_of[left] = b.index_of[c];
-                b.x[left] = b.x[c];
-                b.y[left] = b.y[c];
-                b.z[left] = b.z[c];
-                b.dist[left] = b.dist[c];
-                left += !f.taken[b.index_of[c]];
-            }
-            candidates = left;
+        int32_t left = 0;
+        for (int32_t c = 0; c < found; ++c) {
+            pick[left] = pick[c];
+            left += !f.taken[pick[c]];
         }
-        b.filled[t] = candidates;
-        for (; candidates % kPad; ++candidates) {
-            b.index_of[candidates] = -1;
-            b.x[candidates] = b.y[candidates] = b.z[candidates] = far;
-            b.dist[candidates] = T(-1);
-        }
-    }
-    b.start[buckets] = candidates;
-    if (kept_count > 0)
+        found = left;
         for (int64_t j = 0; j < kept_count; ++j)
             f.taken[kept[j]] = 0;
-    b.index_of.resize(candidates);
-    b.x.resize(candidates);
-    b.y.resize(candidates);
-    b.z.resize(candidates);
-    b.dist.resize(candidates);
+    }
+    // Placed by cell, the cells in b.cells' order (so by bucket), each cell's points in input
+    // order: a vector of eight candidates then lies in one or two cells, which exact_distances
+    // uses to skip the representatives too far from it.
+    f.cell_count.assign(cells, 0);
+    int32_t* per_cell = f.cell_count.data();
+    for (int32_t c = 0; c < found; ++c)
+        ++per_cell[slot_of[pick[c]]];
+    b.start.resize(buckets + 1);
+    b.filled.resize(buckets);
+    int32_t at = 0;
+    for (int32_t t = 0; t < buckets; ++t) {
+        b.start[t] = at;
+        for (int32_t c = b.cell_start[t]; c < b.cell_start[t + 1]; ++c) {
+            const int32_t s = b.cells[c];
+            const int32_t here = per_cell[s];
+            per_cell[s] = at;  // the cell's cursor from here on
+            at += here;
+        }
+        b.filled[t] = at;
+        at = (at + kPad - 1) / kPad * kPad;
+    }
+    b.start[buckets] = at;
+    b.index_of.resize(at);
+    b.x.resize(at);
+    b.y.resize(at);
+    b.z.resize(at);
+    b.dist.resize(at);
+    const T* __restrict u = own.data();
+    for (int32_t c = 0; c < found; ++c) {
+        const int32_t i = pick[c];
+        const int32_t place = per_cell[slot_of[i]]++;
+        b.index_of[place] = i;
+        b.x[place] = r.x(i);
+        b.y[place] = r.y(i);
+        b.z[place] = r.z(i);
+        b.dist[place] = u[i];
+    }
+    const T far = std::numeric_limits<T>::max();
+    for (int32_t t = 0; t < buckets; ++t)
+        for (int32_t c = b.filled[t]; c < b.start[t + 1]; ++c) {
+            b.index_of[c] = -1;
+            b.x[c] = b.y[c] = b.z[c] = far;
+            b.dist[c] = T(-1);
+        }
     // Bounding boxes, of the real candidates: a point's distance to a box never exceeds its
     // distance, as computed, to any point in the box (rounding is monotonic), so boxes prune
     // without error.
@@ -406,23 +417,22 @@ int64_t farthest_steps(Buckets<T>& b, const Grid<T>& g, FarthestScratch<T>& f, T
 }
 
 // Adds `m` points to the cell sample by exact farthest point steps, writing their input
-// indices to out[0..m). f.buckets holds the plan_buckets layout, `order` the points by cell in
-// its order, `rep_at` each slot's representative's place in it and `own` each point's squared
-// distance to its representative (by cell order, -1 for the representatives). Returns the
-// tries it took (candidate floors).
+// indices to out[0..m). f.buckets holds the plan_buckets layout, `rep` each slot's
+// representative (an input index) and `own` each point's squared distance to its
+// representative (by input index, -1 for the representatives). Returns the tries it took
+// (candidate floors).
 template <class T>
-int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const CellOrder<T>& order,
-                 const std::vector<int32_t>& rep_at, const Scratch<T>& own, int64_t m, FarthestScratch<T>& f,
-                 int64_t* out) {
+int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const std::vector<int32_t>& rep,
+                 const Scratch<T>& own, int64_t m, FarthestScratch<T>& f, int64_t* out) {
     const int32_t cells = static_cast<int32_t>(slots.count());
     const bool simd = cpu_has_avx2();
     f.rx.resize(cells);
     f.ry.resize(cells);
     f.rz.resize(cells);
     for (int32_t s = 0; s < cells; ++s) {
-        f.rx[s] = order.x[rep_at[s]];
-        f.ry[s] = order.y[rep_at[s]];
-        f.rz[s] = order.z[rep_at[s]];
+        f.rx[s] = r.x(rep[s]);
+        f.ry[s] = r.y(rep[s]);
+        f.rz[s] = r.z(rep[s]);
     }
     // Searches reach `pad` further, against the rounding of a point's cell coordinate.
     const T pad = g.size * T(1e-3) +
@@ -446,7 +456,7 @@ int add_farthest(const Points<T>& r, const Grid<T>& g, const Slots& slots, const
         }
         // each try's floor lies below the last (the histogram's bins are coarse)
         floor = attempt < 5 ? std::min(candidate_floor<T>(histogram, wanted), floor / T(2)) : T(0);
-        fill_buckets(r, slots, order, own, out, added, f, floor, simd, f.buckets);
+        fill_buckets(r, slots, own, out, added, f, floor, simd, f.buckets);
         exact_distances(f.buckets, g, f, pad, simd);
         added += farthest_steps(f.buckets, g, f, pad, floor, m - added, out + added, simd);
         if (added == m)

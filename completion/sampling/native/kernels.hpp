@@ -290,59 +290,47 @@ int32_t gather_near(const T* box, const T* px, const T* py, const T* pz, int32_t
     return gather_near_scalar(box, px, py, pz, from, to, bound, at, nx, ny, nz);
 }
 
-// The candidates of one bucket: copies point j of [a, b) (input index, coordinates, own
-// distance) to place `at` onward wherever u[j] >= floor, in order, and returns the end. The
-// arrays written must have room for 8 values past the last point copied.
+// The indices j of [0, n) with u[j] >= floor, written in order to out[0..), whose end it
+// returns. out must have room for 8 values past the last index written.
 template <class T>
-int32_t copy_at_least_scalar(const T* u, const T* x, const T* y, const T* z, const int32_t* index, int32_t a,
-                             int32_t b, T floor, int32_t at, T* ux, T* ox, T* oy, T* oz, int32_t* oindex) {
-    // Every point is written and only the ones that qualify move the end on: no branch.
-    for (int32_t j = a; j < b; ++j) {
-        oindex[at] = index[j];
-        ox[at] = x[j];
-        oy[at] = y[j];
-        oz[at] = z[j];
-        ux[at] = u[j];
+int32_t indices_at_least_scalar(const T* u, int32_t from, int32_t n, T floor, int32_t at, int32_t* out) {
+    // Every index is written and only the ones that qualify move the end on: no branch.
+    for (int32_t j = from; j < n; ++j) {
+        out[at] = j;
         at += u[j] >= floor;
     }
     return at;
 }
 
 #ifdef OCCBENCH_X86
-// Eight points at a time: the qualifying lanes are packed to the front of each vector and the
+// Eight at a time: the qualifying lanes are packed to the front of a vector of indices and the
 // whole vector is stored, the end moving on by their count.
-__attribute__((target("avx2"))) inline int32_t copy_at_least_avx2(
-    const float* u, const float* x, const float* y, const float* z, const int32_t* index, int32_t a,
-    int32_t b, float floor, int32_t at, float* ux, float* ox, float* oy, float* oz, int32_t* oindex) {
+__attribute__((target("avx2"))) inline int32_t indices_at_least_avx2(const float* u, int32_t n, float floor,
+                                                                     int32_t* out) {
     const __m256 limit = _mm256_set1_ps(floor);
-    int32_t j = a;
-    for (; j + 8 <= b; j += 8) {
-        const __m256 d = _mm256_loadu_ps(u + j);
-        const int mask = _mm256_movemask_ps(_mm256_cmp_ps(d, limit, _CMP_GE_OQ));
-        const __m256i pack = packing(mask);
-        _mm256_storeu_ps(ux + at, _mm256_permutevar8x32_ps(d, pack));
-        _mm256_storeu_ps(ox + at, _mm256_permutevar8x32_ps(_mm256_loadu_ps(x + j), pack));
-        _mm256_storeu_ps(oy + at, _mm256_permutevar8x32_ps(_mm256_loadu_ps(y + j), pack));
-        _mm256_storeu_ps(oz + at, _mm256_permutevar8x32_ps(_mm256_loadu_ps(z + j), pack));
-        const __m256i i = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(index + j));
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(oindex + at), _mm256_permutevar8x32_epi32(i, pack));
+    const __m256i eight = _mm256_set1_epi32(8);
+    __m256i index = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    int32_t j = 0, at = 0;
+    for (; j + 8 <= n; j += 8) {
+        const int mask = _mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(u + j), limit, _CMP_GE_OQ));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + at),
+                            _mm256_permutevar8x32_epi32(index, packing(mask)));
         at += __builtin_popcount(static_cast<unsigned>(mask));
+        index = _mm256_add_epi32(index, eight);
     }
-    return copy_at_least_scalar(u, x, y, z, index, j, b, floor, at, ux, ox, oy, oz, oindex);
+    return indices_at_least_scalar(u, j, n, floor, at, out);
 }
 #endif
 
 template <class T>
-int32_t copy_at_least(const T* u, const T* x, const T* y, const T* z, const int32_t* index, int32_t a,
-                      int32_t b, T floor, int32_t at, T* ux, T* ox, T* oy, T* oz, int32_t* oindex,
-                      bool simd) {
+int32_t indices_at_least(const T* u, int32_t n, T floor, int32_t* out, bool simd) {
 #ifdef OCCBENCH_X86
     if constexpr (std::is_same_v<T, float>)
         if (simd)
-            return copy_at_least_avx2(u, x, y, z, index, a, b, floor, at, ux, ox, oy, oz, oindex);
+            return indices_at_least_avx2(u, n, floor, out);
 #endif
     (void)simd;
-    return copy_at_least_scalar(u, x, y, z, index, a, b, floor, at, ux, ox, oy, oz, oindex);
+    return indices_at_least_scalar(u, 0, n, floor, 0, out);
 }
 
 // The bounding box (lo xyz, hi xyz) of the points [from, to); lo > hi when there are none.
