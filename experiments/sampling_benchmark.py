@@ -316,7 +316,11 @@ def run_batch_benchmark(
     ]
 
     def through(threads: int) -> None:
-        first = [c[i] for c, i in zip(frame, cell_ifps(frame, STAGES[0], threads=threads), strict=True)]
+        # np.take, as for the single clouds (_by_indices): the gathers run on one thread
+        first = [
+            np.take(c, i, axis=0)
+            for c, i in zip(frame, cell_ifps(frame, STAGES[0], threads=threads), strict=True)
+        ]
         cell_ifps(first, STAGES[1], threads=threads)
 
     affinity = os.sched_getaffinity(0)
