@@ -24,13 +24,18 @@ car's own body, past a bumper seen edge-on. A side seen whole, with nothing stan
 the sensor and the car, bounds the other horizontal axis near the partial's extent, and the
 roof seen from above the height: GRAZING_EXTENT past it when seen at a slope of GRAZING from
 edge-on, more the flatter it is seen (the rounded far corner hides more), at most
-MAX_HIDDEN_END (on the real-car views this cut 0.5% of the true cars' points on average,
-where bounding at the extent itself, for sides seen steeper than GRAZING, cut 1.7%). And
+MAX_HIDDEN_END. And
 each end of either horizontal axis is bounded where the scan saw through the space just past
 it: a curtain of probes END_PROBE beyond the partial's extent there, END_ACROSS positions
 across the car by END_HEIGHTS heights from OCCLUDER_HEIGHT above the ground to just under the
 roof, seen through for END_SHARE of them (an occluder in front of that end, a hood under a
-raked windshield or a rounded nose past a corner keeps it open).
+raked windshield or a rounded nose past a corner keeps it open). The prediction is held to
+the known extent itself: its allowances are the only slack. (On the 144 real-car views of
+`real_car_rows(..., 3)` it cuts 0.8% of the true cars' surface on average, where a flat 3 cm
+more cut 0.4%, but that slack widened the completed footprint in `occbench run` by 2-4 cm
+where the scan shows the whole width, and its clearance errors from 0.7 occlusion up to
+twice the raw partial's; the real cars' footprints and both errors were the same within
+their noise, README.)
 """
 
 from __future__ import annotations
@@ -46,7 +51,6 @@ FREE_MARGIN = 0.15  # m a ray must pass beyond a point to clear it (range noise,
 NEIGHBOUR_RAYS = 3  # the rays nearest a point's direction that must all have passed it
 SEARCH_RAYS = 24  # the rays nearest a point's direction searched for one on each side of it
 GRAZING = 0.3  # a side seen at less than atan(0.3) = 17 degrees from edge-on is not seen whole
-EXTENT_MARGIN = 0.03  # m past the visible extent still taken as inside it (rounded corners)
 OCCLUDER_HEIGHT = 0.3  # m above the ground (or the partial's bottom) a return must be to occlude
 MAX_ANGLE = 0.03  # rad: rays farther from a point's direction say nothing of it (1.7 deg, a ring gap)
 GRAZING_EXTENT = 0.25  # m past a side seen at slope GRAZING still taken as inside (its far corner)
@@ -203,7 +207,7 @@ def checker(partial: np.ndarray, context: ScanContext) -> Callable[[np.ndarray],
         if rays is None or len(prediction) == 0:
             return keep
         keep &= ~rays.seen_through(prediction)
-        keep &= ((prediction >= lo - EXTENT_MARGIN) & (prediction <= hi + EXTENT_MARGIN)).all(axis=1)
+        keep &= ((prediction >= lo) & (prediction <= hi)).all(axis=1)
         return keep
 
     return check

@@ -12,7 +12,7 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   partial stand for the hidden side they land on, and PF-Net's points farther than `radius`
   from them and from the partial fill what the mirror cannot reach (the hidden ends of the
   car, or both sides when only a front or back was seen), except those more than
-  EXTENT_MARGIN beyond the width the partial and its mirror image span: that width is the
+  WIDTH_MARGIN beyond the width the partial and its mirror image span: that width is the
   car's (with `radius` there, about 10 cm, the completed footprint of `occbench run`'s lightly
   occluded cars was 5.5 cm too wide against 3.1 cm now, the real cars' about the same or
   narrower). Not for a piece of a car (a partial under PIECE_EXTENT in both horizontal
@@ -38,13 +38,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from completion.baselines import farther_than, mirror_plane, new_points
-from completion.consistency import EXTENT_MARGIN, ScanContext, checker, on_ground
+from completion.consistency import ScanContext, checker, on_ground
 from completion.nearest import NearestTree
 from completion.sampling import ifps
 
 RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored one are dropped
 MIRRORED = 2048  # at most about this many of the partial's points are mirrored
 PIECE_EXTENT = 2.0  # m: a partial shorter than this along x and y is a piece of a car
+WIDTH_MARGIN = 0.03  # m: PF-Net's points kept past the width the partial and its mirror image span
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,8 +126,8 @@ def fuse(
         keep = unmirrored & unseen
         if max(np.ptp(partial[:, 0]), np.ptp(partial[:, 1])) >= PIECE_EXTENT:
             both = np.concatenate([partial[:, 1], mirrored[:, 1]])
-            keep &= (predicted[:, 1] >= both.min() - EXTENT_MARGIN) & (
-                predicted[:, 1] <= both.max() + EXTENT_MARGIN
+            keep &= (predicted[:, 1] >= both.min() - WIDTH_MARGIN) & (
+                predicted[:, 1] <= both.max() + WIDTH_MARGIN
             )
         predicted = predicted[keep]
     fused = np.concatenate([mirrored, predicted])

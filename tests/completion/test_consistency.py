@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from completion.consistency import (
-    EXTENT_MARGIN,
     MAX_HIDDEN_END,
     ScanContext,
     consistent,
@@ -87,6 +86,18 @@ def test_a_side_seen_whole_bounds_the_length_unless_something_stands_in_front():
     assert np.isinf(known_extent(partial, without_scan)[1]).all()  # nothing known to stand clear
 
 
+def test_the_check_holds_the_prediction_to_the_known_extent_itself():
+    # no slack on top of the known extent's own allowances: a flat margin there widened the
+    # completed footprint where the scan shows the whole car (completion.consistency)
+    rng = np.random.default_rng(3)
+    partial, ground = _side(rng), _ground_behind(rng)
+    context = ScanContext.of(sensor=SENSOR, ground=0.0, scan=ground)
+    end = partial[:, 0].max()
+    hidden = np.array([[end - 0.02, 0.5, 1.0], [end + 0.02, 0.5, 1.0]])  # behind the seen side
+    assert known_extent(partial, context)[1][0] == pytest.approx(end, abs=1e-3)
+    assert consistent(hidden, partial, context).tolist() == [True, False]
+
+
 def test_enforce_keeps_the_count_and_drops_what_contradicts():
     rng = np.random.default_rng(2)
     partial = _side(rng)
@@ -112,7 +123,7 @@ def real_views():
 def test_the_known_extent_of_real_scans_keeps_the_whole_true_car(real_views):
     for v in real_views:
         lo, hi = known_extent(v.partial, ScanContext.of(v.sensor, 0.0, v.context))
-        inside = ((v.complete >= lo - EXTENT_MARGIN) & (v.complete <= hi + EXTENT_MARGIN)).all(axis=1)
+        inside = ((v.complete >= lo) & (v.complete <= hi)).all(axis=1)  # the check's own bound
         assert inside.all(), (v.view, v.sensor, lo, hi)
 
 
