@@ -22,6 +22,7 @@ vehicles per second of complete_batch over a frame's worth of vehicles.
 
 from __future__ import annotations
 
+import math
 import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -107,6 +108,11 @@ class RealRow:
     raw: dict[str, float]  # the raw partial's footprint errors
 
 
+def _mean(values: Sequence[float]) -> float:
+    finite = [v for v in values if not math.isnan(v)]
+    return float(np.mean(finite)) if finite else math.nan
+
+
 def real_car_rows(completer: Completer, densities: Sequence[int], per_mesh: int) -> list[RealRow]:
     """The real-car evaluation (module docstring), grouped by view, density and occlusion bin."""
     from dataclasses import asdict
@@ -136,9 +142,8 @@ def real_car_rows(completer: Completer, densities: Sequence[int], per_mesh: int)
                     groups.setdefault((view, density, b), []).append((scores, raw))
     rows = []
     for (view, density, b), items in sorted(groups.items()):
-        mean = {
-            m: {k: float(np.mean([s[m][k] for s, _ in items])) for k in items[0][0][m]} for m in REAL_METHODS
-        }
+        # a view with nothing of its exterior hidden has no exterior errors (NaN): left out
+        mean = {m: {k: _mean([s[m][k] for s, _ in items]) for k in items[0][0][m]} for m in REAL_METHODS}
         raw = {k: float(np.mean([r[k] for _, r in items])) for k in items[0][1]}
         rows.append(
             RealRow(view, density, f"{OCCLUSION_BINS[b]}-{OCCLUSION_BINS[b + 1]}", len(items), mean, raw)
@@ -304,24 +309,27 @@ def format_real(rows: Sequence[RealRow]) -> list[str]:
     if not rows:
         return []
     lines = [
-        "Real cars (experiments.real_cars): Pred->GT / GT->Pred cm^2, CD-L1 cm, F-score, share > 10 cm "
-        "outside the box, footprint length / width / centre error m (partial + prediction)",
+        "Real cars (experiments.real_cars): Pred->GT / GT->Pred cm^2, the same against the hidden "
+        "exterior alone, CD-L1 cm, F-score, share > 10 cm outside the box, footprint length / width / "
+        "centre error m (partial + prediction)",
         "",
-        "| view | n | occlusion | count | method | Pred->GT | GT->Pred | CD-L1 | F | outside "
-        "| footprint L / W / C |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| view | n | occlusion | count | method | Pred->GT | GT->Pred | exterior P->G / G->P | CD-L1 | F "
+        "| outside | footprint L / W / C |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in [*rows, *real_totals(rows).values()]:
         for m in REAL_METHODS:
             s = r.scores[m]
             lines.append(
                 f"| {r.view} | {r.density} | {r.occlusion} | {r.count} | {m} | {s['pred_gt_cm2']:.0f} | "
-                f"{s['gt_pred_cm2']:.0f} | {s['cd_l1_cm']:.1f} | {s['fscore']:.2f} | {s['outside']:.1%} | "
+                f"{s['gt_pred_cm2']:.0f} | {s['pred_gt_exterior_cm2']:.0f} / "
+                f"{s['gt_pred_exterior_cm2']:.0f} | "
+                f"{s['cd_l1_cm']:.1f} | {s['fscore']:.2f} | {s['outside']:.1%} | "
                 f"{s['length_error']:.2f} / {s['width_error']:.2f} / {s['centre_error']:.2f} |"
             )
         raw = r.raw
         lines.append(
-            f"| {r.view} | {r.density} | {r.occlusion} | {r.count} | raw partial | | | | | | "
+            f"| {r.view} | {r.density} | {r.occlusion} | {r.count} | raw partial | | | | | | | "
             f"{raw['length_error']:.2f} / {raw['width_error']:.2f} / {raw['centre_error']:.2f} |"
         )
     lines += ["", "Real-car targets:"]

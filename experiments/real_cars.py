@@ -13,11 +13,15 @@ Every view keeps the sensor's position and the scan's other returns around the c
 Scores of one prediction (`score`): the paper's errors (experiments.metrics), the share of
 predicted points more than OUTSIDE_M outside the true box (the mesh's bounds, vehicle frame),
 and the footprint (experiments.clearance) of partial + prediction against the true one:
-length, width and centre errors in metres.
+length, width and centre errors in metres. Both errors also against the hidden part of the
+car's exterior alone (`View.exterior`, `seen_from_outside`): real meshes hold surface that no
+ray from outside reaches (a cabin's insides, the floor pan, panels inside the body; on
+trigger-rally's cars about 40% of the hidden samples), which no completion of a scan can know.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -31,6 +35,12 @@ MIN_OCCLUDED = 0.65  # share of the surface hidden in an "occluded" view
 OUTSIDE_M = 0.10  # m outside the true box that counts a predicted point as outside
 SEED = 20_000  # views use seeds no dataset of the project draws
 MAX_TRIES = 40
+# The exterior: surface samples seen from at least one viewpoint of a hemisphere around the car
+# alone, EXTERIOR_RANGE times its bounding box's diagonal from the box's centre.
+EXTERIOR_AZIMUTHS = 24
+# degrees above the centre (a LiDAR 6-30 m away sees a car from 2-10 degrees), then overhead
+EXTERIOR_ELEVATIONS = (3.0, 10.0, 25.0, 50.0)
+EXTERIOR_RANGE = 3.0
 
 
 def real_mesh_ids() -> list[str]:
@@ -46,8 +56,9 @@ def real_mesh_ids() -> list[str]:
 @dataclass(frozen=True, eq=False)
 class View:
     """One scan of a real mesh. Clouds in its vehicle frame (metres): partial (n, 3), complete
-    (m, 3) surface samples with visible (m,); sensor (3,); context (c, 3) other returns;
-    dims (length, width, height) and lo, hi (3,) corners of the true box."""
+    (m, 3) surface samples with visible (m,) and, cast when first asked for, exterior (m,)
+    (`seen_from_outside`); sensor (3,); context (c, 3) other returns; lo, hi (3,) corners of
+    the true box; caster, the ray caster that made it."""
 
     mesh_id: str
     view: str
@@ -60,10 +71,55 @@ class View:
     context: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
+    caster: str
+
+    @functools.cached_property
+    def exterior(self) -> np.ndarray:
+        return seen_from_outside(self.mesh_id, self.complete, self.caster)
 
     @property
     def missing(self) -> np.ndarray:
         return self.complete[~self.visible]
+
+    @property
+    def missing_exterior(self) -> np.ndarray:
+        """The hidden samples on the car's exterior (m', 3)."""
+        return self.complete[~self.visible & self.exterior]
+
+
+def seen_from_outside(mesh_id: str, samples: np.ndarray, caster: str = "embree") -> np.ndarray:
+    """(m,) bool: which surface samples (m, 3) of the mesh, its vehicle frame (metres), some
+    viewpoint of the hemisphere around the car alone sees (module constants): the rest no ray
+    from outside reaches."""
+    from lidar.casters import open_world
+    from scene.model import Actor, Frame
+    from scene.vehicles import resolve_mesh
+
+    mesh = resolve_mesh(mesh_id)
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    car = Actor("target", "car", 0.0, 0.0, 0.0, *mesh.dims, 0.0, mesh_id)
+    centre = car.to_world(((lo + hi) / 2)[None])[0]
+    reach = EXTERIOR_RANGE * float(np.linalg.norm(hi - lo))
+    directions = [(0.0, 90.0)] + [
+        (360.0 * k / EXTERIOR_AZIMUTHS, e) for e in EXTERIOR_ELEVATIONS for k in range(EXTERIOR_AZIMUTHS)
+    ]
+    targets = car.to_world(samples)
+    seen = np.zeros(len(samples), dtype=bool)
+    # the world needs an ego; it stands far off and is left out of the scene
+    away = Actor("viewer", "car", 1e4, 1e4, 0.0, 4.5, 1.8, 1.5, 0.0, "")
+    with open_world(caster) as world:
+        world.set_frame(Frame(0.0, away, (car,)), exclude=("viewer",))
+        for azimuth, elevation in directions:
+            a, e = math.radians(azimuth), math.radians(elevation)
+            origin = centre + reach * np.array(
+                [math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)]
+            )
+            ray = targets - origin
+            length = np.linalg.norm(ray, axis=1)
+            short = origin + ray * ((length - 2e-3) / length)[:, None]  # stop just before the sample
+            blocker, _ = world.cast(np.broadcast_to(origin, short.shape).copy(), short)
+            seen |= blocker < 0
+    return seen
 
 
 def _placed(rng: np.random.Generator, mesh_id: str, dims: tuple[float, float, float], view: str):
@@ -140,7 +196,18 @@ def make_view(
         if view == "occluded" and t.occlusion < min_occluded:
             continue
         return View(
-            mesh_id, view, density, t.partial, t.complete, t.visible, t.occlusion, t.sensor, t.context, lo, hi
+            mesh_id,
+            view,
+            density,
+            t.partial,
+            t.complete,
+            t.visible,
+            t.occlusion,
+            t.sensor,
+            t.context,
+            lo,
+            hi,
+            caster,
         )
     raise RuntimeError(f"{mesh_id}: no {view} view of {density} points in {tries} draws")
 
@@ -155,6 +222,8 @@ class Score:
     length_error: float  # m, |footprint length - true length|, of partial + prediction
     width_error: float
     centre_error: float  # m, footprint centre to the true centre
+    pred_gt_exterior_cm2: float  # both errors against the hidden exterior alone (NaN: none hidden)
+    gt_pred_exterior_cm2: float
 
 
 def footprint_errors(points: np.ndarray, v: View) -> tuple[float, float, float]:
@@ -170,6 +239,8 @@ def score(prediction: np.ndarray, v: View) -> Score:
     e = errors(prediction, v.missing, v.complete)
     beyond = np.maximum(v.lo - prediction, prediction - v.hi).max(axis=1)
     fp = footprint_errors(np.concatenate([v.partial, prediction]), v)
+    hidden_outside = v.missing_exterior
+    ext = errors(prediction, hidden_outside, v.complete) if len(hidden_outside) else None
     return Score(
         1e4 * e.pred_gt_m2,
         1e4 * e.gt_pred_m2,
@@ -177,4 +248,6 @@ def score(prediction: np.ndarray, v: View) -> Score:
         e.fscore,
         float((beyond > OUTSIDE_M).mean()),
         *fp,
+        1e4 * ext.pred_gt_m2 if ext else math.nan,
+        1e4 * ext.gt_pred_m2 if ext else math.nan,
     )

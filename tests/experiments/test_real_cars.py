@@ -2,8 +2,10 @@
 
 import numpy as np
 import pytest
+import trimesh
 
 from experiments import real_cars
+from scene.vehicles import load_vehicle_mesh
 
 
 @pytest.fixture(scope="module")
@@ -49,3 +51,37 @@ def test_the_truth_scores_perfectly_and_a_shifted_copy_does_not(views):
 def test_an_unknown_view_is_named():
     with pytest.raises(ValueError, match="unknown view 'top'"):
         real_cars.make_view("builtin:car-normal", "top", 2048, 0)
+
+
+def test_surface_inside_the_body_is_not_exterior(tmp_path):
+    # a car-sized box holding a smaller one: no ray from outside reaches the inner box
+    path = tmp_path / "boxes.obj"
+    outer, inner = (
+        trimesh.creation.box(extents=(4.0, 1.8, 1.5)),
+        trimesh.creation.box(extents=(1.0, 0.6, 0.5)),
+    )
+    trimesh.util.concatenate([outer, inner]).export(path)
+    mesh = load_vehicle_mesh(path)
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    c = (lo + hi) / 2
+    samples = np.array(
+        [
+            [c[0], c[1], hi[2]],  # the roof
+            [hi[0], c[1], c[2]],  # the front
+            [c[0], c[1], c[2] + 0.25],  # the inner box's top
+            [c[0] + 0.5, c[1], c[2]],  # its front
+        ]
+    )
+    for caster in ("pybullet", "embree"):
+        seen = real_cars.seen_from_outside(mesh.mesh_id, samples, caster)
+        assert seen.tolist() == [True, True, False, False]
+
+
+def test_the_hidden_exterior_is_most_of_a_sumo_car_and_scores_the_truth_perfectly(views):
+    v = views["self-occluded"]
+    hidden_exterior = v.exterior[~v.visible].mean()
+    assert 0.7 < hidden_exterior < 1.0  # the floor pan and the wheels' insides are not exterior
+    assert v.exterior[v.visible].mean() > 0.99  # what the sensor saw, nearly all seen again
+    perfect = real_cars.score(v.missing_exterior, v)
+    assert perfect.gt_pred_exterior_cm2 == 0.0 and perfect.pred_gt_exterior_cm2 == 0.0
+    assert perfect.gt_pred_cm2 > 0.0  # the rest of the hidden surface is not covered
