@@ -259,8 +259,8 @@ void fill_buckets(const Points<T>& r, const Slots& slots, const Scratch<T>& own,
             f.taken[kept[j]] = 0;
     }
     // Placed by cell, the cells in b.cells' order (so by bucket), each cell's points in input
-    // order: a vector of eight candidates then lies in one or two cells, which exact_distances
-    // uses to skip the representatives too far from it.
+    // order: the places a counting sort of every point by cell gave them before, so that ties
+    // between equal distances (first_largest, first_equal) break as they did.
     f.cell_count.assign(cells, 0);
     int32_t* per_cell = f.cell_count.data();
     for (int32_t c = 0; c < found; ++c)
