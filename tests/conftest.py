@@ -82,9 +82,26 @@ def reference() -> type[Reference]:
 
 
 @pytest.fixture
+def start_in_own_group():
+    """start(command, **popen_args): the command in a process group of its own, as a terminal
+    starts a job, with Ctrl-C's default action: a shell's background job (CI started with `&`)
+    inherits SIGINT ignored, Python then leaves it ignored, and the command would not stop."""
+    import signal
+    import subprocess
+
+    def start(command, **popen_args) -> subprocess.Popen:
+        def default_interrupt() -> None:
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+        return subprocess.Popen(command, start_new_session=True, preexec_fn=default_interrupt, **popen_args)
+
+    return start
+
+
+@pytest.fixture
 def stops_cleanly():
-    """check(process, sig): sends `sig` to the process group of a command started with
-    start_new_session (as a terminal's Ctrl-C reaches the whole group) and asserts that it
+    """check(process, sig): sends `sig` to the process group of a command started by
+    start_in_own_group (as a terminal's Ctrl-C reaches the whole group) and asserts that it
     stops within 10 s with exit 130 and one "stopped" line, no traceback, and leaves no
     process of its group (workers, multiprocessing's tracker) behind."""
     import os

@@ -166,7 +166,7 @@ def test_a_sweep_folder_whose_manifest_is_not_readable_is_named_and_kept(straigh
 
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
 def test_a_signal_stops_the_sweep_and_its_workers_and_keeps_what_is_finished(
-    straight, tmp_path, sig, stops_cleanly
+    straight, tmp_path, sig, start_in_own_group, stops_cleanly
 ):
     import shutil
 
@@ -174,9 +174,7 @@ def test_a_signal_stops_the_sweep_and_its_workers_and_keeps_what_is_finished(
     grid.write_text(TOML.replace("workers = 1", "workers = 2"))
     out = tmp_path / "stopped"
     command = [shutil.which("occbench") or "occbench", "sweep", str(grid), "--out", str(out)]
-    process = subprocess.Popen(
-        command, stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=tmp_path
-    )
+    process = start_in_own_group(command, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and not list((out / "parts").glob("*.parquet")):
         time.sleep(0.2)

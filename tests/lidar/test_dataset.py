@@ -124,7 +124,9 @@ def test_the_sensor_position_is_in_the_vehicle_frame(straight):
 
 
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
-def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(tmp_path, sig, stops_cleanly):
+def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(
+    tmp_path, sig, start_in_own_group, stops_cleanly
+):
     import shutil
     import subprocess
     import time
@@ -143,7 +145,7 @@ def test_a_signal_stops_the_dataset_and_its_workers_and_keeps_what_is_finished(t
         "--out",
         str(tmp_path / "d"),
     ]
-    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    process = start_in_own_group(command, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         if (tmp_path / "d" / "manifest.json").exists() and read_manifest(tmp_path / "d")[1]:
