@@ -92,6 +92,7 @@ def seen_from_outside(mesh_id: str, samples: np.ndarray, caster: str = "embree")
     viewpoint of the hemisphere around the car alone sees (module constants): the rest no ray
     from outside reaches."""
     from lidar.casters import open_world
+    from lidar.targets import seen_from
     from scene.model import Actor, Frame
     from scene.vehicles import resolve_mesh
 
@@ -114,11 +115,7 @@ def seen_from_outside(mesh_id: str, samples: np.ndarray, caster: str = "embree")
             origin = centre + reach * np.array(
                 [math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)]
             )
-            ray = targets - origin
-            length = np.linalg.norm(ray, axis=1)
-            short = origin + ray * ((length - 2e-3) / length)[:, None]  # stop just before the sample
-            blocker, _ = world.cast(np.broadcast_to(origin, short.shape).copy(), short)
-            seen |= blocker < 0
+            seen |= seen_from(world, origin, targets)
     return seen
 
 

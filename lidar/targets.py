@@ -137,11 +137,18 @@ def ground_truth(
     samples, _ = trimesh.sample.sample_surface(
         trimesh.Trimesh(mesh.vertices, mesh.faces, process=False), count, seed=seed
     )
-    to_sample = actor.to_world(samples) - origin
-    distance = np.linalg.norm(to_sample, axis=1)
-    short = origin + to_sample * ((distance - 2e-3) / distance)[:, None]  # stop just before the sample
+    return samples, seen_from(world, origin, actor.to_world(samples))
+
+
+def seen_from(world: Caster, origin: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(n,) bool: whether the segment from `origin` (3,) to each of points (n, 3), world frame,
+    metres, meets nothing before it (it stops 2 mm short, so the point's own surface does not
+    count)."""
+    to_point = points - origin
+    distance = np.linalg.norm(to_point, axis=1)
+    short = origin + to_point * ((distance - 2e-3) / distance)[:, None]
     blocker, _ = world.cast(np.broadcast_to(origin, short.shape), short)
-    return samples, blocker < 0
+    return blocker < 0
 
 
 def window_scan(
