@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from completion.sampling import cell_ifps, fps_kernel, ifps, ifps_reference
+from completion.sampling import cell_ifps_stages, fps_kernel, ifps, ifps_reference
 from experiments.benchmark_clouds import SHAPES, SIZES
 from experiments.pinning import one_core
 from experiments.provenance import package_versions
@@ -56,6 +56,14 @@ def _by_indices(sample: Callable[[np.ndarray, int], np.ndarray]) -> Method:
     return prepare
 
 
+def _cell_ifps(points: np.ndarray) -> Callable[[], Stages]:
+    def run() -> Stages:  # both stages in one call, as a user of the pyramid calls it
+        first, second = cell_ifps_stages(points, STAGES)
+        return np.take(points, first, axis=0), np.take(points, second, axis=0)
+
+    return run
+
+
 def _ifps_reference(points: np.ndarray) -> Callable[[], Stages]:
     xyz = torch.from_numpy(points)
 
@@ -70,7 +78,7 @@ def _ifps_reference(points: np.ndarray) -> Callable[[], Stages]:
 def available_methods() -> dict[str, Method]:
     """Our samplers always; fpsample and Open3D where installed (the `bench` extra)."""
     methods: dict[str, Method] = {
-        "cell_ifps": _by_indices(lambda p, k: cell_ifps(p, k)),
+        "cell_ifps": _cell_ifps,
         "ifps": _by_indices(lambda p, k: ifps(p, k, start=0)),
         "ifps_reference": _ifps_reference,
     }
@@ -168,7 +176,7 @@ class Target:
 
 @dataclass(frozen=True)
 class BatchThroughput:
-    """A frame's vehicles through one batch call per stage (n -> 1024 -> 512), on 1 and 2 threads.
+    """A frame's vehicles through one batch call of both stages (n -> 1024 -> 512), on 1 and 2 threads.
 
     per_second: vehicles a second on each thread count (median of the timed frames).
     """
@@ -301,7 +309,7 @@ def run_sampling_benchmark(
 def run_batch_benchmark(
     *, vehicles: int = 30, points: int = 10048, repeats: int = 11
 ) -> BatchThroughput | None:
-    """Times a frame of ``vehicles`` car scans through cell_ifps's batch call on one thread and
+    """Times a frame of ``vehicles`` car scans through cell_ifps_stages's batch call on one thread and
     on two (alternating, each on its own two cores' worth of affinity); None on a machine with
     fewer than two cores for this process."""
     if vehicles < 2 or repeats < 1:
@@ -316,12 +324,7 @@ def run_batch_benchmark(
     ]
 
     def through(threads: int) -> None:
-        # np.take, as for the single clouds (_by_indices): the gathers run on one thread
-        first = [
-            np.take(c, i, axis=0)
-            for c, i in zip(frame, cell_ifps(frame, STAGES[0], threads=threads), strict=True)
-        ]
-        cell_ifps(first, STAGES[1], threads=threads)
+        cell_ifps_stages(frame, STAGES, threads=threads)
 
     affinity = os.sched_getaffinity(0)
     os.sched_setaffinity(0, set(cores[:2]))
@@ -412,7 +415,7 @@ def format_report(report: Report) -> str:
         )
         lines += [
             "",
-            f"a frame of {b.vehicles} vehicles of {b.points} points, one batch call a stage, "
+            f"a frame of {b.vehicles} vehicles of {b.points} points, one batch call of both stages, "
             f"vehicles/s: {rates} ({b.scaling:.2f}x)",
         ]
     lines += ["", "targets:"]

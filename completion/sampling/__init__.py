@@ -2,6 +2,7 @@
 
 >>> idx = cell_ifps(points, 1024)       # (1024,) int64 indices into points
 >>> idx = ifps(points, 1024, start=0)   # exact farthest point sampling
+>>> first, second = cell_ifps_stages(points, (1024, 512))  # PF-Net's pyramid, indices into points
 """
 
 from completion.sampling.reference import ifps_reference
@@ -9,6 +10,7 @@ from completion.sampling.samplers import (
     CellIfpsResult,
     cell_ifps,
     cell_ifps_details,
+    cell_ifps_stages,
     cell_sample,
     fps_kernel,
     ifps,
@@ -18,6 +20,7 @@ __all__ = [
     "CellIfpsResult",
     "cell_ifps",
     "cell_ifps_details",
+    "cell_ifps_stages",
     "cell_sample",
     "fps_kernel",
     "ifps",

@@ -9,6 +9,7 @@ per cloud, up to the cores).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -137,11 +138,12 @@ class CellIfpsResult:
     tries: int
 
 
-def _grid_shifts(batch: _clouds.Batch, seed: Any) -> list[tuple[float, float, float]]:
+def _grid_shifts(batch: _clouds.Batch, seed: Any, stages: int) -> list[tuple[float, float, float]]:
+    """One shift per stage and cloud, stage by stage: the first stage's draws are cell_ifps's."""
     if seed is None:
-        return [(0.0, 0.0, 0.0)] * len(batch.clouds)
+        return [(0.0, 0.0, 0.0)] * (len(batch.clouds) * stages)
     rng = np.random.default_rng(seed)
-    return [tuple(float(v) for v in rng.random(3)) for _ in batch.clouds]
+    return [tuple(float(v) for v in rng.random(3)) for _ in range(stages) for _ in batch.clouds]
 
 
 # The share of k that cell sampling provides by default; farthest point steps add the rest.
@@ -151,19 +153,33 @@ def _grid_shifts(batch: _clouds.Batch, seed: Any) -> list[tuple[float, float, fl
 DEFAULT_FILL = 0.75
 
 
-def _cell_ifps_native(points: Any, k: int, seed: Any, threads: int | None, fill: float, representative: str):
+def _check_stages(ks: Any) -> list[int]:
+    if isinstance(ks, (str, bytes)) or not isinstance(ks, Sequence) or len(ks) == 0:
+        raise TypeError(f"ks must be a non-empty sequence of counts, got {ks!r}")
+    counts = [_clouds.check_count(k, f"ks[{s}]") for s, k in enumerate(ks)]
+    for s in range(1, len(counts)):
+        if counts[s] > counts[s - 1]:
+            raise ValueError(
+                f"each stage samples the one before: ks[{s}]={counts[s]} is more than "
+                f"ks[{s - 1}]={counts[s - 1]}"
+            )
+    return counts
+
+
+def _cell_ifps_native(
+    points: Any, ks: list[int], seed: Any, threads: int | None, fill: float, representative: str
+):
     batch = _clouds.as_batch(points)
-    k = _clouds.check_count(k)
-    _clouds.check_k_fits(batch, k)
+    _clouds.check_k_fits(batch, ks[0])
     fill = _clouds.check_number(fill, "fill")
     native = getattr(_native, f"cell_ifps_{batch.dtype_suffix}")
     # the native core checks the values (fill in (0, 1], a known representative, the shifts)
     indices, infos = native(
         batch.clouds,
-        k,
+        ks,
         fill,
         str(representative),
-        _grid_shifts(batch, seed),
+        _grid_shifts(batch, seed, len(ks)),
         _clouds.thread_count(threads, batch),
     )
     return batch, indices, infos
@@ -197,8 +213,34 @@ def cell_ifps(
     enough from their own cell's representative to be picked are compared, bucket by bucket.
     The count never overshoots k, so the removal correction of the paper never has to run.
     """
-    batch, indices, _ = _cell_ifps_native(points, k, seed, threads, fill, representative)
-    return _clouds.shape_result(batch, indices)
+    k = _clouds.check_count(k)
+    batch, indices, _ = _cell_ifps_native(points, [k], seed, threads, fill, representative)
+    return _clouds.shape_result(batch, [stages[0] for stages in indices])
+
+
+def cell_ifps_stages(
+    points: Any,
+    ks: Sequence[int],
+    *,
+    seed: int | np.random.Generator | None = None,
+    fill: float = DEFAULT_FILL,
+    representative: str = "centroid",
+    threads: int | None = None,
+) -> list[np.ndarray] | list[list[np.ndarray]]:
+    """Cell-IFPS in stages, each sampling the points of the one before (PF-Net's input pyramid,
+    n -> 1024 -> 512: ks = (1024, 512)), in one call.
+
+    points, seed, fill, representative, threads: as cell_ifps. ks: non-increasing counts, the
+    first at most n. Returns one result per stage, each shaped as cell_ifps's for that count
+    ((k,), (b, k) or a list) and holding indices into `points` itself. Stage s is cell_ifps of
+    the previous stage's points, so without a seed stage 2 equals
+    ``first[cell_ifps(points[first], ks[1])]``; with one, the first stage's grid shifts are
+    cell_ifps's for the same seed, and each later stage draws its own after them. A batch
+    runs every stage of a cloud on one thread, the previous stage's points still in its cache.
+    """
+    counts = _check_stages(ks)
+    batch, indices, _ = _cell_ifps_native(points, counts, seed, threads, fill, representative)
+    return [_clouds.shape_result(batch, [stages[s] for stages in indices]) for s in range(len(counts))]
 
 
 def cell_ifps_details(
@@ -215,9 +257,9 @@ def cell_ifps_details(
         raise ValueError(
             f"cell_ifps_details takes one cloud of shape (n, 3), got {what}; use cell_ifps for a batch"
         )
-    _, indices, infos = _cell_ifps_native(points, k, seed, 1, fill, representative)
-    cell_size, cells, added, passes, tries = infos[0]
-    return CellIfpsResult(indices[0], cell_size, cells, added, passes, tries)
+    _, indices, infos = _cell_ifps_native(points, [_clouds.check_count(k)], seed, 1, fill, representative)
+    cell_size, cells, added, passes, tries = infos[0][0]
+    return CellIfpsResult(indices[0][0], cell_size, cells, added, passes, tries)
 
 
 def fps_kernel() -> str:

@@ -38,6 +38,7 @@ using Info = std::tuple<double, int64_t, int64_t, int, int>;
 
 // The AVX2 float kernel keeps lane indices in int32, and slots are int32.
 constexpr int64_t kMaxPoints = (int64_t(1) << 31) - 64;
+constexpr size_t kMaxStages = 8;  // PF-Net's pyramid has two
 
 template <class T>
 std::vector<Cloud<T>> views_of(const std::vector<CloudArray<T>>& arrays, const char* what) {
@@ -166,35 +167,58 @@ std::vector<IndexArray> cell_sample_batch(const std::vector<CloudArray<T>>& arra
     return to_numpy_all(results);
 }
 
+// Cell-IFPS of each cloud in stages (ks, each stage sampling the one before): per cloud, the
+// indices into it of every stage and (cell_size, cells, added, passes, tries) of every stage.
+// shifts: one grid shift per stage and cloud, stage by stage (shifts[s * clouds + i]).
 template <class T>
-std::tuple<std::vector<IndexArray>, std::vector<Info>> cell_ifps_batch(
-    const std::vector<CloudArray<T>>& arrays, int64_t k, double fill, const std::string& representative,
-    const std::vector<std::tuple<double, double, double>>& shifts, int threads) {
+std::tuple<std::vector<std::vector<IndexArray>>, std::vector<std::vector<Info>>> cell_ifps_batch(
+    const std::vector<CloudArray<T>>& arrays, const std::vector<int64_t>& ks, double fill,
+    const std::string& representative, const std::vector<std::tuple<double, double, double>>& shifts,
+    int threads) {
     const auto clouds = views_of(arrays, "cell_ifps");
     const Representative how = representative_named(representative, "cell_ifps");
     if (!(fill > 0.0 && fill <= 1.0))
         throw std::invalid_argument("cell_ifps: fill must lie in (0, 1], got " + std::to_string(fill));
     checked_threads(threads);
-    if (shifts.size() != clouds.size())
+    if (ks.empty())
+        throw std::invalid_argument("cell_ifps: no stages (an empty list of counts)");
+    const size_t stages = ks.size();
+    if (stages > kMaxStages)
+        throw std::invalid_argument("cell_ifps: at most " + std::to_string(kMaxStages) + " stages, got " +
+                                    std::to_string(stages));
+    if (shifts.size() != clouds.size() * stages)
         throw std::invalid_argument("cell_ifps: got " + std::to_string(shifts.size()) + " grid shifts for " +
-                                    std::to_string(clouds.size()) + " clouds");
-    for (const auto& [sx, sy, sz] : shifts)
+                                    std::to_string(clouds.size()) + " clouds and " + std::to_string(stages) +
+                                    " stages");
+    std::vector<double> shift(3 * shifts.size());
+    for (size_t i = 0; i < shifts.size(); ++i) {
+        const auto& [sx, sy, sz] = shifts[i];
         for (double v : {sx, sy, sz})
             if (!(v >= 0.0 && v < 1.0))
                 throw std::invalid_argument("cell_ifps: grid shifts must lie in [0, 1), got " +
                                             std::to_string(v));
-    std::vector<std::vector<int64_t>> results(clouds.size());
-    std::vector<Info> infos(clouds.size());
+        shift[3 * i] = sx, shift[3 * i + 1] = sy, shift[3 * i + 2] = sz;
+    }
+    std::vector<std::vector<int64_t>> results(clouds.size() * stages);
+    std::vector<CellIfpsInfo> found(clouds.size() * stages);
     run_batch(clouds.size(), threads, [&](size_t i) {
         const Cloud<T>& c = clouds[i];
         require_nonempty(c.n, "cell_ifps");
-        require_count(k, c.n, "cell_ifps");
-        const double shift[3] = {std::get<0>(shifts[i]), std::get<1>(shifts[i]), std::get<2>(shifts[i])};
-        results[i].resize(k);
-        const CellIfpsInfo info = cell_ifps_into(c, k, fill, how, shift, results[i].data());
-        infos[i] = {info.cell_size, info.cells, info.added, info.passes, info.tries};
+        double mine[kMaxStages][3];
+        for (size_t s = 0; s < stages; ++s)
+            for (int a = 0; a < 3; ++a)
+                mine[s][a] = shift[3 * (s * clouds.size() + i) + a];
+        cell_ifps_stages_into(c, ks, fill, how, mine, &results[i * stages], &found[i * stages]);
     });
-    return {to_numpy_all(results), infos};
+    std::vector<std::vector<IndexArray>> indices(clouds.size());
+    std::vector<std::vector<Info>> infos(clouds.size());
+    for (size_t i = 0; i < clouds.size(); ++i)
+        for (size_t s = 0; s < stages; ++s) {
+            const CellIfpsInfo& f = found[i * stages + s];
+            indices[i].push_back(to_numpy(std::move(results[i * stages + s])));
+            infos[i].emplace_back(f.cell_size, f.cells, f.added, f.passes, f.tries);
+        }
+    return {std::move(indices), std::move(infos)};
 }
 
 template <class T>
@@ -206,9 +230,10 @@ void bind_dtype(nb::module_& m, const char* suffix) {
     m.def(("cell_sample_" + s).c_str(), &cell_sample_batch<T>, nb::arg("clouds").noconvert(),
           nb::arg("cell_size"), nb::arg("representative"), nb::arg("threads"),
           "One point per occupied cell (nearest its centre or centroid), in first-seen cell order.");
-    m.def(("cell_ifps_" + s).c_str(), &cell_ifps_batch<T>, nb::arg("clouds").noconvert(), nb::arg("k"),
+    m.def(("cell_ifps_" + s).c_str(), &cell_ifps_batch<T>, nb::arg("clouds").noconvert(), nb::arg("ks"),
           nb::arg("fill"), nb::arg("representative"), nb::arg("shifts"), nb::arg("threads"),
-          "Cell-IFPS of each cloud: (indices, (cell_size, cells, added, passes)) per cloud.");
+          "Cell-IFPS of each cloud in stages: per cloud, each stage's indices and "
+          "(cell_size, cells, added, passes, tries).");
 }
 
 // The nearest-neighbour tree's entry points; completion.nearest checks shapes and values.

@@ -29,6 +29,7 @@
 #include <cstring>
 #include <limits>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "cells.hpp"
@@ -217,6 +218,39 @@ CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Represent
         info.tries = add_farthest(p, g, w.slots, w.rep, w.own, info.added, w.farthest, out + info.cells);
     }
     return info;
+}
+
+// Cell-IFPS in stages, each sampling the one before (PF-Net's n -> 1024 -> 512): ks[s] indices
+// into c itself for each stage s into out[s], stage s on shifts[s]. The previous stage's points
+// are gathered here, on the thread that sampled them, while they are still in its cache.
+template <class T>
+void cell_ifps_stages_into(const Cloud<T>& c, const std::vector<int64_t>& ks, double fill, Representative how,
+                           const double (*shifts)[3], std::vector<int64_t>* out, CellIfpsInfo* infos) {
+    thread_local std::vector<T> gathered;
+    thread_local std::vector<int64_t> local;
+    Cloud<T> from = c;
+    for (size_t s = 0; s < ks.size(); ++s) {
+        if (s > 0 && ks[s] > from.n)
+            throw std::invalid_argument("cell_ifps: stage " + std::to_string(s) +
+                                        " takes k=" + std::to_string(ks[s]) + " of the stage before's " +
+                                        std::to_string(from.n) + " points");
+        require_count(ks[s], from.n, "cell_ifps");
+        out[s].resize(ks[s]);
+        if (s == 0) {
+            infos[s] = cell_ifps_into(from, ks[s], fill, how, shifts[s], out[s].data());
+        } else {
+            local.resize(ks[s]);
+            infos[s] = cell_ifps_into(from, ks[s], fill, how, shifts[s], local.data());
+            for (int64_t j = 0; j < ks[s]; ++j)
+                out[s][j] = out[s - 1][local[j]];
+        }
+        if (s + 1 < ks.size()) {
+            gathered.resize(3 * out[s].size());
+            for (size_t j = 0; j < out[s].size(); ++j)
+                std::memcpy(&gathered[3 * j], c.xyz + 3 * out[s][j], 3 * sizeof(T));
+            from = Cloud<T>{gathered.data(), static_cast<int64_t>(out[s].size())};
+        }
+    }
 }
 
 }  // namespace occbench

@@ -44,10 +44,13 @@ DRIVER = textwrap.dedent(
                 ifps([c], k, [0], 1, scalar=True)
                 for fill in (1.0, 0.9, 0.3):
                     for rep in ("centre", "centroid"):
-                        out, _ = cell_ifps([c], k, fill, rep, [(0.0, 0.0, 0.0)], 1)
-                        assert len(set(out[0].tolist())) == k
-                        cell_ifps([c], k, fill, rep, [(0.3, 0.7, 0.99)], 1)
-                        calls += 2
+                        out, _ = cell_ifps([c], [k], fill, rep, [(0.0, 0.0, 0.0)], 1)
+                        assert len(set(out[0][0].tolist())) == k
+                        cell_ifps([c], [k], fill, rep, [(0.3, 0.7, 0.99)], 1)
+                        # two stages: the second samples the first's points, gathered natively
+                        out, _ = cell_ifps([c], [k, k // 2 or 1], fill, rep, [(0.1, 0.2, 0.3)] * 2, 1)
+                        assert set(out[0][1].tolist()) <= set(out[0][0].tolist())
+                        calls += 3
             for size in (1e-3, 0.05, 1.0, 1e3):
                 try:
                     cell_sample([c], size, "centroid", 1)
@@ -60,15 +63,18 @@ DRIVER = textwrap.dedent(
                 tree.distances(np.zeros((0, 3)), 1.0)
                 calls += 1
         ifps(batch, 1, [0] * len(batch), 3)
-        cell_ifps(batch, 1, 0.9, "centroid", [(0.0, 0.0, 0.0)] * len(batch), 3)
+        cell_ifps(batch, [1], 0.9, "centroid", [(0.0, 0.0, 0.0)] * len(batch), 3)
+        cell_ifps(batch, [1, 1], 0.9, "centroid", [(0.0, 0.0, 0.0)] * 2 * len(batch), 3)
         bad = batch[0].copy()
         bad[5, 1] = np.nan
         for call in (
             lambda: ifps([batch[0], bad], 3, [0, 0], 2),
-            lambda: cell_ifps([bad], 3, 0.9, "centre", [(0.0, 0.0, 0.0)], 1),
+            lambda: cell_ifps([bad], [3], 0.9, "centre", [(0.0, 0.0, 0.0)], 1),
+            lambda: cell_ifps([batch[0]], [3, 5], 0.9, "centre", [(0.0, 0.0, 0.0)] * 2, 1),
+            lambda: cell_ifps([batch[0]], [], 0.9, "centre", [], 1),
             lambda: cell_sample([bad], 0.1, "centre", 1),
             lambda: ifps([np.zeros((0, 3), dtype)], 1, [0], 1),
-            lambda: cell_ifps([batch[0]], 10**6, 0.9, "centre", [(0.0, 0.0, 0.0)], 1),
+            lambda: cell_ifps([batch[0]], [10**6], 0.9, "centre", [(0.0, 0.0, 0.0)], 1),
         ):
             try:
                 call()

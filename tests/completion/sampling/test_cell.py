@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from completion.sampling import cell_ifps, cell_ifps_details, cell_sample
+from completion.sampling import cell_ifps, cell_ifps_details, cell_ifps_stages, cell_sample
 from experiments.benchmark_clouds import box_surface, car_scan
 
 
@@ -142,6 +142,49 @@ def test_cell_ifps_batches_match_single_calls():
         np.testing.assert_array_equal(got, cell_ifps(cloud, 512))
     stacked = np.stack([car_scan(2000, seed=s) for s in range(3)])
     assert cell_ifps(stacked, 256).shape == (3, 256)
+
+
+def test_cell_ifps_stages_are_cell_ifps_of_the_stage_before():
+    batch = [car_scan(n, seed=s) for s, n in enumerate((10048, 3000, 1500))]
+    first, second = cell_ifps_stages(batch, (1024, 512), threads=2)
+    for cloud, got1, got2 in zip(batch, first, second, strict=True):
+        expected = cell_ifps(cloud, 1024)
+        np.testing.assert_array_equal(got1, expected)
+        np.testing.assert_array_equal(got2, expected[cell_ifps(cloud[expected], 512)])  # into the cloud
+    single = cell_ifps_stages(batch[0], (1024, 512, 512, 100))
+    assert [s.shape for s in single] == [(1024,), (512,), (512,), (100,)]
+    assert sorted(single[2].tolist()) == sorted(single[1].tolist())  # all of the stage before
+    assert set(single[3].tolist()) <= set(single[1].tolist())
+    stacked = cell_ifps_stages(np.stack([car_scan(2000, seed=s) for s in range(3)]), [256, 64])
+    assert [s.shape for s in stacked] == [(3, 256), (3, 64)]
+
+
+def test_cell_ifps_stages_draw_the_first_stages_shifts_as_cell_ifps_does():
+    batch = [car_scan(3000, seed=s) for s in range(3)]
+    first, second = cell_ifps_stages(batch, (700, 300), seed=5)
+    for got, expected in zip(first, cell_ifps(batch, 700, seed=5), strict=True):
+        np.testing.assert_array_equal(got, expected)
+    again = cell_ifps_stages(batch, (700, 300), seed=5)[1]
+    assert all((a == b).all() for a, b in zip(second, again, strict=True))  # same seed, same result
+    unshifted = cell_ifps_stages(batch, (700, 300))[1]
+    assert any((a != b).any() for a, b in zip(second, unshifted, strict=True))
+
+
+@pytest.mark.parametrize(
+    "ks, error, match",
+    [
+        ((512, 1024), ValueError, r"ks\[1\]=1024 is more than ks\[0\]=512"),
+        ((), TypeError, "non-empty sequence"),
+        (1024, TypeError, "non-empty sequence"),
+        ((1024, 0), ValueError, r"ks\[1\] must be positive"),
+        ((1024, 2.5), TypeError, r"ks\[1\] must be an integer"),
+        ((5000,), ValueError, r"k=5000 is larger than the cloud \(3000 points\)"),
+        ((9,) * 9, ValueError, "at most 8 stages"),
+    ],
+)
+def test_cell_ifps_stages_name_bad_counts(ks, error, match):
+    with pytest.raises(error, match=match):
+        cell_ifps_stages(car_scan(3000, seed=0), ks)
 
 
 def test_cell_ifps_is_as_uniform_as_ifps_on_a_scan():

@@ -132,14 +132,18 @@ def test_native_entry_points_never_crash(n, k, start, threads, size, shift, fill
         calls = [
             (f"ifps_{suffix}", ([cloud], k, [start], threads)),
             (f"cell_sample_{suffix}", ([cloud], size, "centre", threads)),
-            (f"cell_ifps_{suffix}", ([cloud, cloud], k, fill, "centroid", [(shift,) * 3] * 2, threads)),
+            (f"cell_ifps_{suffix}", ([cloud, cloud], [k], fill, "centroid", [(shift,) * 3] * 2, threads)),
+            (f"cell_ifps_{suffix}", ([cloud], [k, k - 1], fill, "centre", [(shift,) * 3] * 2, threads)),
         ]
         for name, args in calls:
             try:
                 result = getattr(_native, name)(*args)
             except ValueError:
                 continue
-            assert all(r.dtype == np.int64 for r in (result[0] if isinstance(result, tuple) else result))
+            if name.startswith("cell_ifps"):  # per cloud, one index array a stage
+                assert all(r.dtype == np.int64 for stages in result[0] for r in stages)
+            else:
+                assert all(r.dtype == np.int64 for r in result)
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])

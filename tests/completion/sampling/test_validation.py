@@ -127,7 +127,11 @@ def test_native_entry_points_check_everything_themselves():
     with pytest.raises(ValueError, match="k must be positive"):
         _native.ifps_f32([GOOD], 0, [0], 1)
     with pytest.raises(ValueError, match="larger than the cloud"):
-        _native.cell_ifps_f32([GOOD], 99, 0.9, "centroid", [(0.0, 0.0, 0.0)], 1)
+        _native.cell_ifps_f32([GOOD], [99], 0.9, "centroid", [(0.0, 0.0, 0.0)], 1)
+    with pytest.raises(ValueError, match="stage 1 takes k=4 of the stage before's 3 points"):
+        _native.cell_ifps_f32([GOOD], [3, 4], 0.9, "centroid", [(0.0, 0.0, 0.0)] * 2, 1)
+    with pytest.raises(ValueError, match="got 1 grid shifts for 1 clouds and 2 stages"):
+        _native.cell_ifps_f32([GOOD], [3, 2], 0.9, "centroid", [(0.0, 0.0, 0.0)], 1)
     with pytest.raises(ValueError, match="start index 77"):
         _native.ifps_f32([GOOD], 3, [77], 1)
     with pytest.raises(ValueError, match="got 2 start indices for 1 clouds"):
@@ -135,7 +139,7 @@ def test_native_entry_points_check_everything_themselves():
     with pytest.raises(ValueError, match="threads must be at least 1"):
         _native.cell_sample_f32([GOOD], 0.1, "centre", 0)
     with pytest.raises(ValueError, match=r"grid shifts must lie in \[0, 1\)"):
-        _native.cell_ifps_f32([GOOD], 3, 0.9, "centroid", [(0.0, 1.0, 0.0)], 1)
+        _native.cell_ifps_f32([GOOD], [3], 0.9, "centroid", [(0.0, 1.0, 0.0)], 1)
     with pytest.raises(ValueError, match="the cloud is empty"):
         _native.ifps_f64([np.zeros((0, 3))], 1, [0], 1)
     with pytest.raises(TypeError):  # a float64 cloud is never silently converted to float32
