@@ -39,6 +39,7 @@ import numpy as np
 
 from completion.baselines import farther_than, mirror_plane, new_points
 from completion.consistency import ScanContext, checker, on_ground
+from completion.inputs import bounds, diagonal
 from completion.nearest import NearestTree
 from completion.sampling import ifps
 
@@ -91,7 +92,7 @@ def beyond_mirror(points: np.ndarray, mirrored: np.ndarray, partial: np.ndarray)
     fusion's radius (RADIUS of the partial's (n, 3) diagonal): the part of the hidden surface
     the mirror image does not give, which a mirror-input model learns to predict and which
     `fuse` keeps of PF-Net's points."""
-    return farther_than(points, mirrored, RADIUS * float(np.linalg.norm(np.ptp(partial, axis=0))))
+    return farther_than(points, mirrored, RADIUS * diagonal(partial))
 
 
 def fuse(
@@ -120,11 +121,12 @@ def fuse(
     partial_tree = mirror.partial_tree
     mirrored = mirror.image if check is None else mirror.image[check(mirror.image)]
     if len(mirrored) and len(predicted):
-        gap = radius * float(np.linalg.norm(np.ptp(partial, axis=0)))
+        gap = radius * diagonal(partial)
         unmirrored = farther_than(predicted, mirrored, gap)
         unseen = farther_than(predicted, partial_tree, gap)
         keep = unmirrored & unseen
-        if max(np.ptp(partial[:, 0]), np.ptp(partial[:, 1])) >= PIECE_EXTENT:
+        lo, hi = bounds(partial)
+        if max(hi[0] - lo[0], hi[1] - lo[1]) >= PIECE_EXTENT:
             both = np.concatenate([partial[:, 1], mirrored[:, 1]])
             keep &= (predicted[:, 1] >= both.min() - WIDTH_MARGIN) & (
                 predicted[:, 1] <= both.max() + WIDTH_MARGIN

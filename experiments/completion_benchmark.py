@@ -13,7 +13,9 @@ trigger-rally-data's where installed) in self-occluded views and behind occluder
 (cm^2), CD-L1, F-score, share of points more than 10 cm outside the true box, and the
 footprint length / width / centre errors of partial + prediction beside the raw partial's.
 "symmetric" is the default completion with what the scan shows (sensor, ground, the other
-returns); "symmetric-blind" the same without them.
+returns); "symmetric-blind" the same without them. Beside them, as a reference and not a
+method, "ideal-exterior" (experiments.real_cars.ideal_exterior): 512 points of the true hidden
+exterior, what a completion that knew every surface a sensor could see would score.
 
 Latency: one vehicle of n = 10048 points on one core, t1 + t2 of the same weights with
 Cell-IFPS and with PF-Net's original sampler, alternating, median of `repeats`; and the
@@ -37,6 +39,8 @@ from lidar.targets import DENSITIES
 
 METHODS = ("symmetric", "pfnet/cell_ifps", "pfnet/ifps", "mirror", "box", "none")
 REAL_METHODS = ("symmetric", "symmetric-blind", "pfnet/cell_ifps", "pfnet/ifps", "mirror")
+IDEAL = "ideal-exterior"  # the reference row of the real-car table, scored like the methods
+REAL_ROWS = (*REAL_METHODS, IDEAL)
 REAL_DENSITIES = (2048, 10048)
 OCCLUSION_BINS = (0.0, 0.6, 0.7, 0.8, 1.0)
 TEST_SEED = 10_000  # training data uses small seeds; these vehicles are new
@@ -130,6 +134,12 @@ def real_car_rows(completer: Completer, densities: Sequence[int], per_mesh: int)
                         m: asdict(real_cars.score(_predict(completer, m, v.partial, context), v))
                         for m in REAL_METHODS
                     }
+                    ideal = real_cars.ideal_exterior(v, completer.config.detail)
+                    scores[IDEAL] = (
+                        asdict(real_cars.score(ideal, v))
+                        if ideal is not None
+                        else dict.fromkeys(scores[REAL_METHODS[0]], math.nan)
+                    )
                     raw = dict(
                         zip(
                             ("length_error", "width_error", "centre_error"),
@@ -143,7 +153,7 @@ def real_car_rows(completer: Completer, densities: Sequence[int], per_mesh: int)
     rows = []
     for (view, density, b), items in sorted(groups.items()):
         # a view with nothing of its exterior hidden has no exterior errors (NaN): left out
-        mean = {m: {k: _mean([s[m][k] for s, _ in items]) for k in items[0][0][m]} for m in REAL_METHODS}
+        mean = {m: {k: _mean([s[m][k] for s, _ in items]) for k in items[0][0][m]} for m in REAL_ROWS}
         raw = {k: float(np.mean([r[k] for _, r in items])) for k in items[0][1]}
         rows.append(
             RealRow(view, density, f"{OCCLUSION_BINS[b]}-{OCCLUSION_BINS[b + 1]}", len(items), mean, raw)
@@ -159,7 +169,7 @@ def real_totals(rows: Sequence[RealRow]) -> dict[tuple[str, int], RealRow]:
         n = sum(r.count for r in part)
         scores = {
             m: {k: sum(r.scores[m][k] * r.count for r in part) / n for k in part[0].scores[m]}
-            for m in REAL_METHODS
+            for m in REAL_ROWS
         }
         raw = {k: sum(r.raw[k] * r.count for r in part) / n for k in part[0].raw}
         out[key] = RealRow(key[0], key[1], "all", n, scores, raw)
@@ -318,7 +328,7 @@ def format_real(rows: Sequence[RealRow]) -> list[str]:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in [*rows, *real_totals(rows).values()]:
-        for m in REAL_METHODS:
+        for m in REAL_ROWS:
             s = r.scores[m]
             lines.append(
                 f"| {r.view} | {r.density} | {r.occlusion} | {r.count} | {m} | {s['pred_gt_cm2']:.0f} | "
@@ -331,6 +341,17 @@ def format_real(rows: Sequence[RealRow]) -> list[str]:
         lines.append(
             f"| {r.view} | {r.density} | {r.occlusion} | {r.count} | raw partial | | | | | | | "
             f"{raw['length_error']:.2f} / {raw['width_error']:.2f} / {raw['centre_error']:.2f} |"
+        )
+    lines += [
+        "",
+        f"GT->Pred of the default against {IDEAL} (the true hidden exterior itself), cm^2: the part "
+        "of the whole truth's that the surfaces no ray reaches cost any completion of a scan",
+    ]
+    for (view, density), r in real_totals(rows).items():
+        s, ideal = r.scores["symmetric"], r.scores[IDEAL]
+        lines.append(
+            f"- {view} {density}: whole truth {s['gt_pred_cm2']:.0f} against {ideal['gt_pred_cm2']:.0f}, "
+            f"exterior alone {s['gt_pred_exterior_cm2']:.0f} against {ideal['gt_pred_exterior_cm2']:.0f}"
         )
     lines += ["", "Real-car targets:"]
     lines += [f"- {text}: {_verdict(ok)}" for text, ok in real_checks(rows)]

@@ -17,6 +17,8 @@ length, width and centre errors in metres. Both errors also against the hidden p
 car's exterior alone (`View.exterior`, `seen_from_outside`): real meshes hold surface that no
 ray from outside reaches (a cabin's insides, the floor pan, panels inside the body; on
 trigger-rally's cars about 40% of the hidden samples), which no completion of a scan can know.
+How much that costs is what `ideal_exterior` scores: the true hidden exterior itself, as many
+points as a prediction, spread by exact farthest point sampling.
 """
 
 from __future__ import annotations
@@ -85,6 +87,21 @@ class View:
     def missing_exterior(self) -> np.ndarray:
         """The hidden samples on the car's exterior (m', 3)."""
         return self.complete[~self.visible & self.exterior]
+
+
+def ideal_exterior(v: View, count: int = 512) -> np.ndarray | None:
+    """(count, 3): the hidden exterior of view v itself, `count` of its samples by exact farthest
+    point sampling (all of them, repeated in turn, when fewer); None when none is hidden. It
+    stands for a completion that gets every surface a sensor could see exactly right: its
+    GT->Pred against the whole truth is about what the surfaces no ray reaches cost alone."""
+    from completion.sampling import ifps
+
+    hidden = v.missing_exterior
+    if len(hidden) == 0:
+        return None
+    if len(hidden) <= count:
+        return hidden[np.arange(count) % len(hidden)]
+    return hidden[ifps(hidden, count, start=0)]
 
 
 def seen_from_outside(mesh_id: str, samples: np.ndarray, caster: str = "embree") -> np.ndarray:

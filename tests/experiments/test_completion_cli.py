@@ -79,6 +79,9 @@ def test_bench_completion_prints_scores_and_latency(capsys):
     assert "| held-out | 2048 | 2 |" in out and "| sumo-data | 2048 | 1 |" in out
     assert "Cell-IFPS within 3% of exact IFPS" in out
     assert "Latency, one vehicle of 10048 points, one core" in out and "vehicles/s" in out
+    # the real cars, with the true hidden exterior scored beside the methods
+    assert "| self-occluded | 2048 | all |" in out and "| ideal-exterior |" in out
+    assert "- occluded 10048: whole truth " in out and "Real-car targets:" in out
 
 
 def test_train_command_writes_weights_that_complete(tmp_path, capsys):

@@ -85,3 +85,29 @@ def test_the_hidden_exterior_is_most_of_a_sumo_car_and_scores_the_truth_perfectl
     perfect = real_cars.score(v.missing_exterior, v)
     assert perfect.gt_pred_exterior_cm2 == 0.0 and perfect.pred_gt_exterior_cm2 == 0.0
     assert perfect.gt_pred_cm2 > 0.0  # the rest of the hidden surface is not covered
+
+
+def test_the_ideal_exterior_is_hidden_exterior_spread_out_and_scores_what_no_ray_reaches(views):
+    v = views["self-occluded"]
+    ideal = real_cars.ideal_exterior(v, 512)
+    assert ideal.shape == (512, 3) and len(np.unique(ideal, axis=0)) == 512
+    hidden = {tuple(p) for p in v.missing_exterior}
+    assert all(tuple(p) in hidden for p in ideal)
+    s = real_cars.score(ideal, v)
+    assert s.pred_gt_exterior_cm2 == 0.0 and s.pred_gt_cm2 == 0.0  # every point on the truth
+    # 512 spread points leave little of the exterior uncovered; the rest of the truth costs more
+    assert 0.0 < s.gt_pred_exterior_cm2 < 100.0
+    assert s.gt_pred_cm2 > s.gt_pred_exterior_cm2
+    # spread by farthest points, they cover the exterior better than the first 512 samples do
+    first = real_cars.score(v.missing_exterior[:512], v)
+    assert s.gt_pred_exterior_cm2 < first.gt_pred_exterior_cm2
+    few = real_cars.ideal_exterior(v, len(v.missing_exterior) + 7)  # all of them, repeated in turn
+    np.testing.assert_array_equal(few[-7:], v.missing_exterior[:7])
+
+
+def test_no_ideal_exterior_where_nothing_of_the_exterior_is_hidden(views):
+    from dataclasses import replace
+
+    v = views["self-occluded"]
+    seen_whole = replace(v, visible=np.ones_like(v.visible))
+    assert real_cars.ideal_exterior(seen_whole) is None
