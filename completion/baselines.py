@@ -20,14 +20,6 @@ WIDTHS = (1.4, 2.6)  # m: the widths a car's mirror plane may imply
 # with PF-Net's prediction, 92% of the planes the same as scoring both on all, 7% more than
 # 2 cm apart, and the errors against the true plane as before (mean 4.5-15 cm by group)
 COARSE_STRIDE = 4
-# the fine search halves its step this many times about the best plane so far, from a coarse
-# step either side of the coarse grid's best (2 planes a halving, to an eighth of a coarse
-# step, 0.2-1.4 cm by the partial's width): against a fine grid of 11 planes a fifth of a step
-# apart, the symmetric completion of a 10048-point car took 0.92x the time, and on the 144
-# real-car views 10% of the planes moved by more than 1 cm (at most 4 cm), every group's errors
-# within 1% and footprints within 0.2 cm, but the width behind occluders at 10048 points
-# (0.115 -> 0.104 m)
-FINE_HALVINGS = 3
 BOUND_FACTOR = 3.0  # mirror_plane's searches stop at this times the best plane's score so far
 
 
@@ -89,8 +81,8 @@ def mirror_plane(points: np.ndarray, reference: np.ndarray | None = None) -> flo
 
         return score
 
-    # the coarse grid on a quarter of the points (COARSE_STRIDE), then a search by halving
-    # steps around its best plane on all of them
+    # the coarse grid on a quarter of the points (COARSE_STRIDE), then a finer grid around its
+    # best plane on all of them
     coarse_score, fine_score = scorer(subset[::COARSE_STRIDE]), scorer(subset)
     coarse = np.linspace(lo, hi, 25)
     # first the plane through the middle of what is scored against: likely near the best, it
@@ -99,11 +91,7 @@ def mirror_plane(points: np.ndarray, reference: np.ndarray | None = None) -> flo
     coarse_score(float(coarse[np.argmin(np.abs(coarse - middle))]))
     best = float(min(coarse, key=coarse_score))
     step = (hi - lo) / 24
-    for _ in range(FINE_HALVINGS):
-        step /= 2
-        # the best so far first: its score bounds the others' searches (and wins a tie)
-        best = min((best, best - step, best + step), key=fine_score)
-    return float(best)
+    return float(min(np.linspace(best - step, best + step, 11), key=fine_score))
 
 
 def _trimmed_distance(tree: NearestTree, points: np.ndarray, keep: int, best: float) -> float:

@@ -178,7 +178,7 @@ def _mirror_plane_by_exhaustive_search(points, reference):
     """mirror_plane the slow way: every plane of both grids scored by an unbounded search."""
     from scipy.spatial import cKDTree
 
-    from completion.baselines import COARSE_STRIDE, FINE_HALVINGS, WIDTHS
+    from completion.baselines import COARSE_STRIDE, WIDTHS
 
     y_lo, y_hi = points[:, 1].min(), points[:, 1].max()
     lo, hi = y_hi - WIDTHS[1] / 2, y_lo + WIDTHS[1] / 2
@@ -189,13 +189,10 @@ def _mirror_plane_by_exhaustive_search(points, reference):
             return np.inf
         return np.sort(tree.query(sample * (1, -1, 1) + (0, 2 * c, 0))[0])[: max(1, len(sample) // 2)].mean()
 
-    # the coarse grid on a subset of the points, then halving steps on all of them
+    # the coarse grid on a subset of the points, the fine one on all of them
     best = float(min(np.linspace(lo, hi, 25), key=lambda c: score(c, subset[::COARSE_STRIDE])))
     step = (hi - lo) / 24
-    for _ in range(FINE_HALVINGS):
-        step /= 2
-        best = min((best, best - step, best + step), key=lambda c: score(c, subset))
-    return float(best)
+    return float(min(np.linspace(best - step, best + step, 11), key=lambda c: score(c, subset)))
 
 
 def test_the_bounded_mirror_plane_search_finds_the_exhaustive_searchs_plane(completer):
