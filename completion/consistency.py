@@ -29,7 +29,12 @@ each end of either horizontal axis is bounded where the scan saw through the spa
 it: a curtain of probes END_PROBE beyond the partial's extent there, END_ACROSS positions
 across the car by END_HEIGHTS heights from OCCLUDER_HEIGHT above the ground to just under the
 roof, seen through for END_SHARE of them (an occluder in front of that end, a hood under a
-raked windshield or a rounded nose past a corner keeps it open). The prediction is held to
+raked windshield or a rounded nose past a corner keeps it open). Behind an occluder, where that
+curtain is half hidden, an end that the partial reaches at bumper height (BUMPER_BAND above the
+ground, not a tyre seen under the body) is bounded BUMPER_MARGIN out wherever the probes just
+past it, low down, show nothing but the car itself in front of them (no occluder's return
+nearer; a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
+front of what lies past it); this needs the scan's other returns. The prediction is held to
 the known extent itself: its allowances are the only slack. (On the 144 real-car views of
 `real_car_rows(..., 3)` it cuts 0.8% of the true cars' surface on average, where a flat 3 cm
 more cut 0.4%, but that slack widened the completed footprint in `occbench run` by 2-4 cm
@@ -60,6 +65,11 @@ END_PROBE = 0.15  # m past an end where the scan must have seen through to bound
 END_HEIGHTS = 5  # probe heights, from OCCLUDER_HEIGHT above the ground to under the roof
 END_ACROSS = 9  # probe positions across the end, over the partial's extent
 END_SHARE = 0.8  # share of an end's probes seen through that bounds it
+BUMPER_BAND = (0.2, 0.8)  # m above the ground: the partial's points in it at an end are a bumper's
+BUMPER_HEIGHTS = 3  # probe heights past such an end, from OCCLUDER_HEIGHT to the band's top - 0.1
+BUMPER_BLOCKED = 0.1  # share of those probes not clear of other returns that still bounds it
+BUMPER_MARGIN = 0.3  # m past the bumper's last seen point: a rounded nose beyond it hides in the
+# car's own shadow (on the real cars one end 0.36 m past it; the others 0.0-0.2 m)
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,19 +123,22 @@ def _rays(points: np.ndarray, sensor: np.ndarray) -> tuple[np.ndarray, np.ndarra
 @dataclass(frozen=True, eq=False)
 class Rays:
     """A scan's rays seen from its sensor, for finding those around a direction: sensor (3,),
-    ranges (n,) and unit directions (n, 3) of the hits, and the directions' tree. Any frame,
-    any unit (angles do not change with the scale)."""
+    ranges (n,) and unit directions (n, 3) of the hits, and the directions' tree; the first
+    `own` hits are the vehicle's own (the partial's), the rest other returns. Any frame, any
+    unit (angles do not change with the scale)."""
 
     sensor: np.ndarray
     ranges: np.ndarray
     directions: np.ndarray
     tree: cKDTree
+    own: int
 
     @classmethod
-    def of(cls, hits: np.ndarray, sensor: np.ndarray) -> Rays:
+    def of(cls, hits: np.ndarray, sensor: np.ndarray, own: int | None = None) -> Rays:
+        """own: how many of the hits, first, are the vehicle's (default: all)."""
         sensor = np.asarray(sensor, dtype=np.float64)
         directions, ranges = _rays(np.asarray(hits, dtype=np.float64), sensor)
-        return cls(sensor, ranges, directions, cKDTree(directions))
+        return cls(sensor, ranges, directions, cKDTree(directions), len(hits) if own is None else own)
 
     def _nearest(self, points: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
         """The points' directions (m, 3) and ranges (m,) from the sensor, and their k nearest
@@ -134,6 +147,20 @@ class Rays:
         distance, nearest = self.tree.query(directions, k=k, distance_upper_bound=MAX_ANGLE)
         m = len(points)
         return directions, ranges, nearest.reshape(m, k), np.isfinite(distance.reshape(m, k))
+
+    def clear_of_others(self, points: np.ndarray) -> np.ndarray:
+        """(m,) bool: whether the NEIGHBOUR_RAYS rays nearest each point's direction (all
+        within MAX_ANGLE) show nothing but the vehicle itself nearer the sensor than the point
+        by more than FREE_MARGIN: no occluder stands in front of it."""
+        m, k = len(points), min(NEIGHBOUR_RAYS, self.tree.n)
+        if m == 0:
+            return np.zeros(0, dtype=bool)
+        _, ranges, nearest, found = self._nearest(points, k)
+        other_nearer = np.zeros((m, k), dtype=bool)
+        other_nearer[found] = (nearest[found] >= self.own) & (
+            self.ranges[nearest[found]] < np.broadcast_to(ranges[:, None], (m, k))[found] - FREE_MARGIN
+        )
+        return found.all(axis=1) & ~other_nearer.any(axis=1)
 
     def seen_through(self, points: np.ndarray) -> np.ndarray:
         """(m,) bool, the filter's rule: every one of the NEIGHBOUR_RAYS rays nearest a point's
@@ -197,7 +224,7 @@ def checker(partial: np.ndarray, context: ScanContext) -> Callable[[np.ndarray],
     rays = None
     if context.sensor is not None:
         hits = partial if context.scan is None else np.concatenate([partial, context.scan])
-        rays = Rays.of(hits, context.sensor)
+        rays = Rays.of(hits, context.sensor, own=len(partial))
     lo, hi = known_extent(partial, context, rays)
 
     def check(prediction: np.ndarray) -> np.ndarray:
@@ -245,8 +272,9 @@ def known_extent(
         _bound_by_seen_sides(p_lo, p_hi, context.sensor, lo, hi)
     if rays is None:
         hits = partial if context.scan is None else np.concatenate([partial, context.scan])
-        rays = Rays.of(hits, context.sensor)
+        rays = Rays.of(hits, context.sensor, own=len(partial))
     _bound_by_ends_seen_past(partial, p_lo, p_hi, context, rays, lo, hi)
+    _bound_by_bumpers(partial, p_lo, p_hi, context, rays, lo, hi)
     return lo, hi
 
 
@@ -301,6 +329,44 @@ def _bound_by_ends_seen_past(
                     lo[axis] = max(lo[axis], end)
                 else:
                     hi[axis] = min(hi[axis], end)
+
+
+def _bound_by_bumpers(
+    partial: np.ndarray,
+    p_lo: np.ndarray,
+    p_hi: np.ndarray,
+    context: ScanContext,
+    rays: Rays,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> None:
+    """Each horizontal end still open that the partial reaches at bumper height (BUMPER_BAND
+    above the ground: not a tyre seen under the body) where nothing but the car stands in front
+    of the space just past it low down bounds that end, BUMPER_MARGIN out (lo and hi in place):
+    a car is longest at its bumpers, and an end cut off by an occluder has the occluder's
+    returns in front of what lies past it. p_lo, p_hi (3,): the partial's bounding box."""
+    if context.scan is None:
+        return  # without the other returns, nothing says what stands in front
+    floor = context.ground if context.ground is not None else float(p_lo[2])
+    band_lo, band_hi = floor + BUMPER_BAND[0], floor + BUMPER_BAND[1]
+    heights = np.linspace(floor + OCCLUDER_HEIGHT, band_hi - 0.1, BUMPER_HEIGHTS)
+    for axis in (0, 1):
+        across = np.linspace(p_lo[1 - axis], p_hi[1 - axis], END_ACROSS)
+        for sign, end in ((-1.0, p_lo[axis]), (1.0, p_hi[axis])):
+            if np.isfinite(lo[axis] if sign < 0 else hi[axis]):
+                continue  # bounded already
+            at_end = (np.abs(partial[:, axis] - end) <= END_EDGE) & (partial[:, 2] >= band_lo)
+            if (at_end & (partial[:, 2] <= band_hi)).sum() < NEIGHBOUR_RAYS:
+                continue
+            probes = np.zeros((END_ACROSS * BUMPER_HEIGHTS, 3))
+            probes[:, axis] = end + sign * END_PROBE
+            probes[:, 1 - axis] = np.repeat(across, BUMPER_HEIGHTS)
+            probes[:, 2] = np.tile(heights, END_ACROSS)
+            if rays.clear_of_others(probes).mean() >= 1.0 - BUMPER_BLOCKED:
+                if sign < 0:
+                    lo[axis] = end - BUMPER_MARGIN
+                else:
+                    hi[axis] = end + BUMPER_MARGIN
 
 
 def enforce(prediction: np.ndarray, partial: np.ndarray, context: ScanContext | None) -> np.ndarray:

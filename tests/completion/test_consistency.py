@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from completion.consistency import (
+    BUMPER_MARGIN,
     MAX_HIDDEN_END,
     ScanContext,
     consistent,
@@ -21,6 +22,27 @@ def _side(rng, n=3000):
         [rng.uniform(-2.2, 2.2, n // 3), rng.uniform(-0.9, 0.0, n // 3), np.full(n // 3, 1.5)]
     )
     return np.concatenate([side, roof])
+
+
+def _wall(rng, x_range, z_range, y=-6.0, n=600):
+    """Returns of an occluder, a wall across the sensor's view at y."""
+    return np.column_stack([rng.uniform(*x_range, n), np.full(n, y), rng.uniform(*z_range, n)])
+
+
+def _behind(points, x_range, z_range, y=-6.0):
+    """(n,) bool: which points the wall at y (x_range by z_range) hides from SENSOR."""
+    t = (y - SENSOR[1]) / (points[:, 1] - SENSOR[1])
+    at = SENSOR + t[:, None] * (points - SENSOR)
+    inside_x = (at[:, 0] >= x_range[0]) & (at[:, 0] <= x_range[1])
+    return inside_x & (at[:, 2] >= z_range[0]) & (at[:, 2] <= z_range[1])
+
+
+def _scanned_behind_wall(rng, partial, ground, x_range, z_range):
+    """The partial and the ground as a scan behind the wall sees them, and the scan's other
+    returns (the ground it does not hide, the wall)."""
+    seen = partial[~_behind(partial, x_range, z_range)]
+    scan = np.concatenate([ground[~_behind(ground, x_range, z_range)], _wall(rng, x_range, z_range)])
+    return seen, scan
 
 
 def _ground_behind(rng, n=4000):
@@ -71,7 +93,8 @@ def test_a_side_seen_whole_bounds_the_length_unless_something_stands_in_front():
     clear = ScanContext.of(sensor=SENSOR, ground=0.0, scan=ground)
     lo, hi = known_extent(partial, clear)
     assert lo[0] == pytest.approx(partial[:, 0].min()) and hi[0] == pytest.approx(partial[:, 0].max())
-    assert np.isinf(lo[1]) and np.isinf(hi[1])  # the width is not seen
+    assert np.isinf(hi[1])  # the far side is not seen (the near one bounds only itself)
+    assert lo[1] <= partial[:, 1].min()
     # the roof is seen from above, but at 2 degrees: all of it only as far as MAX_HIDDEN_END
     assert hi[2] == pytest.approx(1.5 + MAX_HIDDEN_END)
     high = ScanContext.of(
@@ -79,11 +102,33 @@ def test_a_side_seen_whole_bounds_the_length_unless_something_stands_in_front():
     )  # 24 degrees: 17 cm
     assert 1.5 < known_extent(partial, high)[1][2] < 1.5 + 0.2
     assert not consistent(past_bumper, partial, clear).any()
-    occluder = np.column_stack([rng.uniform(-1, 1, 50), np.full(50, -6.0), rng.uniform(0.5, 1.4, 50)])
-    blocked = ScanContext.of(sensor=SENSOR, ground=0.0, scan=np.concatenate([ground, occluder]))
-    assert np.isinf(known_extent(partial, blocked)[0]).all()
+    # an occluder standing before the whole side, hiding all but its top: neither the side's
+    # ends nor its bumpers say anything
+    seen, scan = _scanned_behind_wall(rng, partial, ground, (-3.0, 3.0), (0.0, 1.6))
+    lo, hi = known_extent(seen, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))
+    assert np.isinf([lo[0], hi[0], hi[1]]).all()
     without_scan = ScanContext.of(sensor=SENSOR, ground=0.0)
     assert np.isinf(known_extent(partial, without_scan)[1]).all()  # nothing known to stand clear
+
+
+def test_an_end_reached_at_bumper_height_bounds_the_car_behind_an_occluder():
+    rng = np.random.default_rng(4)
+    partial, ground = _side(rng), _ground_behind(rng)
+    # an occluder before the middle of the side: the seen side no longer bounds the length
+    middle = ((-0.4, 0.4), (0.0, 1.4))
+    seen, scan = _scanned_behind_wall(rng, partial, ground, *middle)
+    lo, hi = known_extent(seen, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))
+    # both ends reach down to the bumpers (the side from 0.3 m up) with nothing but the car
+    # in front of the space past them: bounded BUMPER_MARGIN out
+    assert lo[0] == pytest.approx(seen[:, 0].min() - BUMPER_MARGIN)
+    assert hi[0] == pytest.approx(seen[:, 0].max() + BUMPER_MARGIN)
+    # an end seen only above the bumpers (a hood or a trunk may reach further below) stays open
+    high_front = seen[(seen[:, 0] < 1.8) | (seen[:, 2] > 1.0)]
+    assert np.isinf(known_extent(high_front, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))[1][0])
+    # nor does a tyre seen under the body (points below BUMPER_BAND) make an end
+    tyre = np.column_stack([rng.uniform(2.6, 2.7, 20), np.full(20, -0.9), rng.uniform(0.0, 0.1, 20)])
+    with_tyre = np.concatenate([high_front, tyre])
+    assert np.isinf(known_extent(with_tyre, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))[1][0])
 
 
 def test_the_check_holds_the_prediction_to_the_known_extent_itself():
@@ -127,7 +172,10 @@ def test_the_known_extent_of_real_scans_keeps_the_whole_true_car(real_views):
         assert inside.all(), (v.view, v.sensor, lo, hi)
 
 
-def test_the_ends_the_scan_saw_past_bound_the_car_even_behind_an_occluder(real_views):
+def test_the_ends_the_scan_saw_past_bound_the_car_even_behind_an_occluder(real_views, monkeypatch):
+    import completion.consistency as consistency
+
+    monkeypatch.setattr(consistency, "BUMPER_BAND", (9.0, 9.5))  # the curtain alone (bumpers: below)
     for v in real_views:
         lo, hi = known_extent(v.partial, ScanContext.of(v.sensor, 0.0, v.context))
         if v.view == "self-occluded":  # nothing in front: the length is bounded at both ends
@@ -148,3 +196,24 @@ def test_the_ends_the_scan_saw_past_bound_the_car_even_behind_an_occluder(real_v
         assert (np.abs(lo[:2] - v.lo[:2])[finite_lo] < 0.1).all() and (
             np.abs(hi[:2] - v.hi[:2])[finite_hi] < 0.1
         ).all()
+
+
+def test_a_bumper_seen_behind_an_occluder_bounds_that_end_outside_the_true_car(real_views, monkeypatch):
+    import completion.consistency as consistency
+
+    def extent(v):
+        return known_extent(v.partial, ScanContext.of(v.sensor, 0.0, v.context))
+
+    occluded = [v for v in real_views if v.view == "occluded"]
+    with_bumpers = [extent(v) for v in occluded]
+    monkeypatch.setattr(consistency, "BUMPER_BAND", (9.0, 9.5))  # no point is a bumper's
+    without = [extent(v) for v in occluded]
+    newly = 0
+    for v, (lo, hi), (lo0, hi0) in zip(occluded, with_bumpers, without, strict=True):
+        for bound, before, true, outward in ((lo, lo0, v.lo, -1.0), (hi, hi0, v.hi, 1.0)):
+            new = np.isfinite(bound[:2]) & np.isinf(before[:2])
+            newly += int(new.sum())
+            # never inside the true car, at most the margin and a few centimetres past it
+            gap = outward * (bound[:2] - true[:2])[new]
+            assert ((gap > -0.02) & (gap < BUMPER_MARGIN + 0.05)).all(), (v.sensor, bound, true)
+    assert newly >= 1
