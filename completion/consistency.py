@@ -273,8 +273,7 @@ def known_extent(
     if rays is None:
         hits = partial if context.scan is None else np.concatenate([partial, context.scan])
         rays = Rays.of(hits, context.sensor, own=len(partial))
-    _bound_by_ends_seen_past(partial, p_lo, p_hi, context, rays, lo, hi)
-    _bound_by_bumpers(partial, p_lo, p_hi, context, rays, lo, hi)
+    _bound_by_ends(partial, p_lo, p_hi, context, rays, lo, hi)
     return lo, hi
 
 
@@ -299,7 +298,17 @@ def _bound_by_seen_sides(
         hi[2] = p_hi[2] + _hidden_past((sensor[2] - p_hi[2]) / max(float(np.hypot(*offset)), 1e-9))
 
 
-def _bound_by_ends_seen_past(
+def _probes_past(axis: int, sign: float, end: float, across: np.ndarray, heights: np.ndarray) -> np.ndarray:
+    """(len(across) * len(heights), 3): a curtain of points END_PROBE past the end (`sign`: -1
+    the low one, 1 the high one) of a horizontal axis, at each position across and height."""
+    probes = np.zeros((len(across) * len(heights), 3))
+    probes[:, axis] = end + sign * END_PROBE
+    probes[:, 1 - axis] = np.repeat(across, len(heights))
+    probes[:, 2] = np.tile(heights, len(across))
+    return probes
+
+
+def _bound_by_ends(
     partial: np.ndarray,
     p_lo: np.ndarray,
     p_hi: np.ndarray,
@@ -309,64 +318,38 @@ def _bound_by_ends_seen_past(
     hi: np.ndarray,
 ) -> None:
     """Each horizontal end past which the scan saw through a curtain of probes across the car's
-    whole width (or length) and height bounds that end (lo and hi in place): past a corner
-    seen alone, a rounded nose may still reach further in the middle. p_lo, p_hi (3,): the
-    partial's bounding box."""
+    whole width (or length) and height bounds that end (past a corner seen alone, a rounded
+    nose may still reach further in the middle); one still open that the partial reaches at
+    bumper height (BUMPER_BAND above the ground: not a tyre seen under the body), where nothing
+    but the car stands in front of the space just past it low down, bounds it BUMPER_MARGIN
+    out (a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
+    front of what lies past it; that needs the scan's other returns). lo and hi in place;
+    p_lo, p_hi (3,): the partial's bounding box."""
     floor = context.ground if context.ground is not None else float(p_lo[2])
-    top = max(p_hi[2] - 0.1, floor + OCCLUDER_HEIGHT)
-    heights = np.linspace(floor + OCCLUDER_HEIGHT, top, END_HEIGHTS)
-    for axis in (0, 1):
-        across = np.linspace(p_lo[1 - axis], p_hi[1 - axis], END_ACROSS)
-        for sign, end in ((-1.0, p_lo[axis]), (1.0, p_hi[axis])):
-            if (np.abs(partial[:, axis] - end) <= END_EDGE).sum() < NEIGHBOUR_RAYS:
-                continue  # a lone point out there is no end to speak of
-            probes = np.zeros((END_ACROSS * END_HEIGHTS, 3))
-            probes[:, axis] = end + sign * END_PROBE
-            probes[:, 1 - axis] = np.repeat(across, END_HEIGHTS)
-            probes[:, 2] = np.tile(heights, END_ACROSS)
-            if rays.seen_through(probes).mean() >= END_SHARE:
-                if sign < 0:
-                    lo[axis] = max(lo[axis], end)
-                else:
-                    hi[axis] = min(hi[axis], end)
-
-
-def _bound_by_bumpers(
-    partial: np.ndarray,
-    p_lo: np.ndarray,
-    p_hi: np.ndarray,
-    context: ScanContext,
-    rays: Rays,
-    lo: np.ndarray,
-    hi: np.ndarray,
-) -> None:
-    """Each horizontal end still open that the partial reaches at bumper height (BUMPER_BAND
-    above the ground: not a tyre seen under the body) where nothing but the car stands in front
-    of the space just past it low down bounds that end, BUMPER_MARGIN out (lo and hi in place):
-    a car is longest at its bumpers, and an end cut off by an occluder has the occluder's
-    returns in front of what lies past it. p_lo, p_hi (3,): the partial's bounding box."""
-    if context.scan is None:
-        return  # without the other returns, nothing says what stands in front
-    floor = context.ground if context.ground is not None else float(p_lo[2])
+    curtain = np.linspace(floor + OCCLUDER_HEIGHT, max(p_hi[2] - 0.1, floor + OCCLUDER_HEIGHT), END_HEIGHTS)
     band_lo, band_hi = floor + BUMPER_BAND[0], floor + BUMPER_BAND[1]
-    heights = np.linspace(floor + OCCLUDER_HEIGHT, band_hi - 0.1, BUMPER_HEIGHTS)
+    low = np.linspace(floor + OCCLUDER_HEIGHT, band_hi - 0.1, BUMPER_HEIGHTS)
     for axis in (0, 1):
         across = np.linspace(p_lo[1 - axis], p_hi[1 - axis], END_ACROSS)
         for sign, end in ((-1.0, p_lo[axis]), (1.0, p_hi[axis])):
-            if np.isfinite(lo[axis] if sign < 0 else hi[axis]):
-                continue  # bounded already
-            at_end = (np.abs(partial[:, axis] - end) <= END_EDGE) & (partial[:, 2] >= band_lo)
-            if (at_end & (partial[:, 2] <= band_hi)).sum() < NEIGHBOUR_RAYS:
-                continue
-            probes = np.zeros((END_ACROSS * BUMPER_HEIGHTS, 3))
-            probes[:, axis] = end + sign * END_PROBE
-            probes[:, 1 - axis] = np.repeat(across, BUMPER_HEIGHTS)
-            probes[:, 2] = np.tile(heights, END_ACROSS)
-            if rays.clear_of_others(probes).mean() >= 1.0 - BUMPER_BLOCKED:
+            at_end = np.abs(partial[:, axis] - end) <= END_EDGE
+            if at_end.sum() < NEIGHBOUR_RAYS:
+                continue  # a lone point out there is no end to speak of
+            bound = None
+            if rays.seen_through(_probes_past(axis, sign, end, across, curtain)).mean() >= END_SHARE:
+                bound = end
+            elif context.scan is not None and np.isinf(lo[axis] if sign < 0 else hi[axis]):
+                bumper = ((partial[at_end, 2] >= band_lo) & (partial[at_end, 2] <= band_hi)).sum()
+                if bumper >= NEIGHBOUR_RAYS and (
+                    rays.clear_of_others(_probes_past(axis, sign, end, across, low)).mean()
+                    >= 1.0 - BUMPER_BLOCKED
+                ):
+                    bound = end + sign * BUMPER_MARGIN
+            if bound is not None:
                 if sign < 0:
-                    lo[axis] = end - BUMPER_MARGIN
+                    lo[axis] = max(lo[axis], bound)
                 else:
-                    hi[axis] = end + BUMPER_MARGIN
+                    hi[axis] = min(hi[axis], bound)
 
 
 def enforce(prediction: np.ndarray, partial: np.ndarray, context: ScanContext | None) -> np.ndarray:
