@@ -69,7 +69,7 @@ BUMPER_BAND = (0.2, 0.8)  # m above the ground: the partial's points in it at an
 BUMPER_HEIGHTS = 3  # probe heights past such an end, from OCCLUDER_HEIGHT to the band's top - 0.1
 BUMPER_BLOCKED = 0.1  # share of those probes not clear of other returns that still bounds it
 BUMPER_MARGIN = 0.3  # m past the bumper's last seen point: a rounded nose beyond it hides in the
-# car's own shadow (on the real cars one end 0.36 m past it; the others 0.0-0.2 m)
+# car's own shadow (on the real cars one true end lay 0.36 m past it, the other 15 within 0.1 m)
 
 
 @dataclass(frozen=True, eq=False)

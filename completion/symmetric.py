@@ -121,11 +121,11 @@ def fuse(
     partial_tree = mirror.partial_tree
     mirrored = mirror.image if check is None else mirror.image[check(mirror.image)]
     if len(mirrored) and len(predicted):
-        gap = radius * diagonal(partial)
+        lo, hi = bounds(partial)
+        gap = radius * float(np.linalg.norm(hi - lo))
         unmirrored = farther_than(predicted, mirrored, gap)
         unseen = farther_than(predicted, partial_tree, gap)
         keep = unmirrored & unseen
-        lo, hi = bounds(partial)
         if max(hi[0] - lo[0], hi[1] - lo[1]) >= PIECE_EXTENT:
             both = np.concatenate([partial[:, 1], mirrored[:, 1]])
             keep &= (predicted[:, 1] >= both.min() - WIDTH_MARGIN) & (
