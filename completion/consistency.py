@@ -140,6 +140,13 @@ class Rays:
         directions, ranges = _rays(np.asarray(hits, dtype=np.float64), sensor)
         return cls(sensor, ranges, directions, cKDTree(directions), len(hits) if own is None else own)
 
+    @classmethod
+    def of_scan(cls, partial: np.ndarray, context: ScanContext) -> Rays:
+        """The rays of the partial's hits, then of the context's other returns (context.sensor
+        must be known)."""
+        hits = partial if context.scan is None else np.concatenate([partial, context.scan])
+        return cls.of(hits, context.sensor, own=len(partial))
+
     def _nearest(self, points: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
         """The points' directions (m, 3) and ranges (m,) from the sensor, and their k nearest
         rays (m, k): indices, and whether each lies within MAX_ANGLE."""
@@ -223,8 +230,7 @@ def checker(partial: np.ndarray, context: ScanContext) -> Callable[[np.ndarray],
     callers that check several sets of points against the same scan."""
     rays = None
     if context.sensor is not None:
-        hits = partial if context.scan is None else np.concatenate([partial, context.scan])
-        rays = Rays.of(hits, context.sensor, own=len(partial))
+        rays = Rays.of_scan(partial, context)
     lo, hi = known_extent(partial, context, rays)
 
     def check(prediction: np.ndarray) -> np.ndarray:
@@ -271,8 +277,7 @@ def known_extent(
     if unoccluded(partial, context):
         _bound_by_seen_sides(p_lo, p_hi, context.sensor, lo, hi)
     if rays is None:
-        hits = partial if context.scan is None else np.concatenate([partial, context.scan])
-        rays = Rays.of(hits, context.sensor, own=len(partial))
+        rays = Rays.of_scan(partial, context)
     _bound_by_ends(partial, p_lo, p_hi, context, rays, lo, hi)
     return lo, hi
 
