@@ -30,7 +30,10 @@ it: a curtain of probes END_PROBE beyond the partial's extent there, END_ACROSS 
 across the car by END_HEIGHTS heights from OCCLUDER_HEIGHT above the ground to just under the
 roof, seen through for END_SHARE of them (an occluder in front of that end, a hood under a
 raked windshield or a rounded nose past a corner keeps it open). Behind an occluder, where that
-curtain is half hidden, an end that the partial reaches at bumper height (BUMPER_BAND above the
+curtain is half hidden, an end whose curtain is seen through above the bumper band (its heights
+over BUMPER_BAND's top, END_SHARE of them) is bounded BUMPER_MARGIN out: what of the car lies
+past it lies lower, a bumper or a nose (a hood or a pickup's bed past it fills a row of those
+probes and keeps it open). An end that the partial reaches at bumper height (BUMPER_BAND above the
 ground, not a tyre seen under the body) is bounded BUMPER_MARGIN out wherever the probes just
 past it, low down, show nothing but the car itself in front of them (no occluder's return
 nearer; a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
@@ -324,7 +327,9 @@ def _bound_by_ends(
 ) -> None:
     """Each horizontal end past which the scan saw through a curtain of probes across the car's
     whole width (or length) and height bounds that end (past a corner seen alone, a rounded
-    nose may still reach further in the middle); one still open that the partial reaches at
+    nose may still reach further in the middle); one whose curtain is seen through above the
+    bumper band alone bounds it BUMPER_MARGIN out (only a bumper or a nose can lie past it);
+    one still open that the partial reaches at
     bumper height (BUMPER_BAND above the ground: not a tyre seen under the body), where nothing
     but the car stands in front of the space just past it low down, bounds it BUMPER_MARGIN
     out (a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
@@ -341,8 +346,12 @@ def _bound_by_ends(
             if at_end.sum() < NEIGHBOUR_RAYS:
                 continue  # a lone point out there is no end to speak of
             bound = None
-            if rays.seen_through(_probes_past(axis, sign, end, across, curtain)).mean() >= END_SHARE:
+            seen = rays.seen_through(_probes_past(axis, sign, end, across, curtain)).reshape(END_ACROSS, -1)
+            above = curtain >= band_hi  # a car too low for two rows above the band says nothing there
+            if seen.mean() >= END_SHARE:
                 bound = end
+            elif above.sum() >= 2 and seen[:, above].mean() >= END_SHARE:
+                bound = end + sign * BUMPER_MARGIN
             elif context.scan is not None and np.isinf(lo[axis] if sign < 0 else hi[axis]):
                 bumper = ((partial[at_end, 2] >= band_lo) & (partial[at_end, 2] <= band_hi)).sum()
                 if bumper >= NEIGHBOUR_RAYS and (

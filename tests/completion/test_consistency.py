@@ -131,6 +131,51 @@ def test_an_end_reached_at_bumper_height_bounds_the_car_behind_an_occluder():
     assert np.isinf(known_extent(with_tyre, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))[1][0])
 
 
+def _far_ground(rng, n=40000):
+    """Ground returns around the car out to 45 m behind it, where rays over an occluder land."""
+    xy = np.column_stack([rng.uniform(-16.0, 16.0, n), rng.uniform(-3.0, 45.0, n)])
+    outside = (np.abs(xy[:, 0]) > 2.25) | (xy[:, 1] > 0.9) | (xy[:, 1] < -0.95)
+    return np.column_stack([xy[outside], np.zeros(outside.sum())])
+
+
+def _hooded(rng, n=3000):
+    """The near side and top of a box car whose front metre is a hood 1.0 m high (x 1.2..2.2)
+    in front of a 1.5 m cabin."""
+    side = np.column_stack([rng.uniform(-2.2, 2.2, n), np.full(n, -0.9), rng.uniform(0.3, 1.5, n)])
+    side = side[(side[:, 0] < 1.2) | (side[:, 2] <= 1.0)]
+    x = rng.uniform(-2.2, 2.2, n // 3)
+    top = np.column_stack([x, rng.uniform(-0.9, 0.0, n // 3), np.where(x < 1.2, 1.5, 1.0)])
+    return np.concatenate([side, top])
+
+
+def test_an_end_seen_clear_above_the_bumpers_bounds_the_car_behind_a_low_occluder(monkeypatch):
+    import completion.consistency as consistency
+
+    # the bumper rule off (no share of blocked probes is low enough): these ends are bounded
+    # by the space seen above the bumper band alone
+    monkeypatch.setattr(consistency, "BUMPER_BLOCKED", -1.0)
+    rng = np.random.default_rng(5)
+    ground = _far_ground(rng)
+    # a wall before the whole side hiding it below about 0.8 m: no end reaches the bumpers,
+    # but the rays over the wall went on past both ends above them
+    seen, scan = _scanned_behind_wall(rng, _side(rng), ground, (-3.0, 3.0), (0.0, 1.36))
+    assert 0.7 < seen[:, 2].min() < 0.85
+    lo, hi = known_extent(seen, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))
+    assert lo[0] == pytest.approx(seen[:, 0].min() - BUMPER_MARGIN)
+    assert hi[0] == pytest.approx(seen[:, 0].max() + BUMPER_MARGIN)
+    # a hood hidden past the cabin's end fills the space just past it above the bumpers: the
+    # front stays open (the rear, a vertical end, is bounded as before)
+    car = _hooded(rng)
+    seen, scan = _scanned_behind_wall(rng, car, ground, (-3.0, 3.0), (0.0, 1.5))
+    assert seen[:, 0].max() < 1.25  # the hood is hidden
+    lo, hi = known_extent(seen, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))
+    assert np.isinf(hi[0])
+    # seen down to the bumpers' top, the hood's end bounds the car
+    seen, scan = _scanned_behind_wall(rng, car, ground, (-3.0, 3.0), (0.0, 1.36))
+    lo, hi = known_extent(seen, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))
+    assert hi[0] == pytest.approx(seen[:, 0].max() + BUMPER_MARGIN)
+
+
 def test_the_check_holds_the_prediction_to_the_known_extent_itself():
     # no slack on top of the known extent's own allowances: a flat margin there widened the
     # completed footprint where the scan shows the whole car (completion.consistency)
@@ -198,7 +243,7 @@ def test_the_ends_the_scan_saw_past_bound_the_car_even_behind_an_occluder(real_v
         ).all()
 
 
-def test_a_bumper_seen_behind_an_occluder_bounds_that_end_outside_the_true_car(real_views, monkeypatch):
+def test_an_end_bounded_behind_an_occluder_lies_outside_the_true_car(real_views, monkeypatch):
     import completion.consistency as consistency
 
     def extent(v):
@@ -206,14 +251,16 @@ def test_a_bumper_seen_behind_an_occluder_bounds_that_end_outside_the_true_car(r
 
     occluded = [v for v in real_views if v.view == "occluded"]
     with_bumpers = [extent(v) for v in occluded]
-    monkeypatch.setattr(consistency, "BUMPER_BAND", (9.0, 9.5))  # no point is a bumper's
+    # no point is a bumper's, and no curtain height lies above the band
+    monkeypatch.setattr(consistency, "BUMPER_BAND", (9.0, 9.5))
     without = [extent(v) for v in occluded]
     newly = 0
     for v, (lo, hi), (lo0, hi0) in zip(occluded, with_bumpers, without, strict=True):
         for bound, before, true, outward in ((lo, lo0, v.lo, -1.0), (hi, hi0, v.hi, 1.0)):
             new = np.isfinite(bound[:2]) & np.isinf(before[:2])
             newly += int(new.sum())
-            # never inside the true car, at most the margin and a few centimetres past it
+            # never inside the true car; the margin past the partial's end, which range noise
+            # and a side mirror put up to centimetres past the true box
             gap = outward * (bound[:2] - true[:2])[new]
-            assert ((gap > -0.02) & (gap < BUMPER_MARGIN + 0.05)).all(), (v.sensor, bound, true)
+            assert ((gap > -0.02) & (gap < BUMPER_MARGIN + 0.1)).all(), (v.sensor, bound, true)
     assert newly >= 1
