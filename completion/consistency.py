@@ -54,6 +54,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from completion.inputs import bounds
+
 GROUND_TOLERANCE = 0.05  # m below the ground still taken as on it (range noise, a tilted road)
 FREE_MARGIN = 0.15  # m a ray must pass beyond a point to clear it (range noise, thin parts)
 NEIGHBOUR_RAYS = 3  # the rays nearest a point's direction that must all have passed it
@@ -276,7 +278,7 @@ def known_extent(
     lo, hi = np.full(3, -np.inf), np.full(3, np.inf)
     if context.sensor is None:
         return lo, hi
-    p_lo, p_hi = partial.min(axis=0), partial.max(axis=0)
+    p_lo, p_hi = bounds(partial)
     if unoccluded(partial, context):
         _bound_by_seen_sides(p_lo, p_hi, context.sensor, lo, hi)
     if rays is None:
