@@ -33,7 +33,8 @@ raked windshield or a rounded nose past a corner keeps it open). Behind an occlu
 curtain is half hidden, an end whose curtain is seen through above the bumper band (its heights
 over BUMPER_BAND's top, END_SHARE of them) is bounded BUMPER_MARGIN out: what of the car lies
 past it lies lower, a bumper or a nose (a hood or a pickup's bed past it fills a row of those
-probes and keeps it open). An end that the partial reaches at bumper height (BUMPER_BAND above the
+probes and keeps it open); an end along x only where the partial spans SEEN_LENGTH along x,
+not a face seen from an end. An end that the partial reaches at bumper height (BUMPER_BAND above the
 ground, not a tyre seen under the body) is bounded BUMPER_MARGIN out wherever the probes just
 past it, low down, show nothing but the car itself in front of them (no occluder's return
 nearer; a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
@@ -73,6 +74,7 @@ END_SHARE = 0.8  # share of an end's probes seen through that bounds it
 BUMPER_BAND = (0.2, 0.8)  # m above the ground: the partial's points in it at an end are a bumper's
 BUMPER_HEIGHTS = 3  # probe heights past such an end, from OCCLUDER_HEIGHT to the band's top - 0.1
 BUMPER_BLOCKED = 0.1  # share of those probes not clear of other returns that still bounds it
+SEEN_LENGTH = 2.0  # m along x a partial spans for its x-ends seen above the bumpers to bound them
 BUMPER_MARGIN = 0.3  # m past the bumper's last seen point: a rounded nose beyond it hides in the
 # car's own shadow (on the real cars one true end lay 0.36 m past it, the other 15 within 0.1 m)
 
@@ -330,7 +332,8 @@ def _bound_by_ends(
     """Each horizontal end past which the scan saw through a curtain of probes across the car's
     whole width (or length) and height bounds that end (past a corner seen alone, a rounded
     nose may still reach further in the middle); one whose curtain is seen through above the
-    bumper band alone bounds it BUMPER_MARGIN out (only a bumper or a nose can lie past it);
+    bumper band alone bounds it BUMPER_MARGIN out (only a bumper or a nose can lie past it;
+    along x only for a partial SEEN_LENGTH long);
     one still open that the partial reaches at
     bumper height (BUMPER_BAND above the ground: not a tyre seen under the body), where nothing
     but the car stands in front of the space just past it low down, bounds it BUMPER_MARGIN
@@ -341,6 +344,10 @@ def _bound_by_ends(
     curtain = np.linspace(floor + OCCLUDER_HEIGHT, max(p_hi[2] - 0.1, floor + OCCLUDER_HEIGHT), END_HEIGHTS)
     band_lo, band_hi = floor + BUMPER_BAND[0], floor + BUMPER_BAND[1]
     low = np.linspace(floor + OCCLUDER_HEIGHT, band_hi - 0.1, BUMPER_HEIGHTS)
+    # PF-Net's guess for a shorter piece along x (a face seen from an end, far away) lies about
+    # as far past its seen end as short of the far one: bounding the seen end alone shortened
+    # the footprints of the study's random traffic (README)
+    long_enough = p_hi[0] - p_lo[0] >= SEEN_LENGTH
     for axis in (0, 1):
         across = np.linspace(p_lo[1 - axis], p_hi[1 - axis], END_ACROSS)
         for sign, end in ((-1.0, p_lo[axis]), (1.0, p_hi[axis])):
@@ -352,7 +359,7 @@ def _bound_by_ends(
             above = curtain >= band_hi  # a car too low for two rows above the band says nothing there
             if seen.mean() >= END_SHARE:
                 bound = end
-            elif above.sum() >= 2 and seen[:, above].mean() >= END_SHARE:
+            elif (axis == 1 or long_enough) and above.sum() >= 2 and seen[:, above].mean() >= END_SHARE:
                 bound = end + sign * BUMPER_MARGIN
             elif context.scan is not None and np.isinf(lo[axis] if sign < 0 else hi[axis]):
                 bumper = ((partial[at_end, 2] >= band_lo) & (partial[at_end, 2] <= band_hi)).sum()

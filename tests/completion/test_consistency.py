@@ -6,6 +6,7 @@ import pytest
 from completion.consistency import (
     BUMPER_MARGIN,
     MAX_HIDDEN_END,
+    SEEN_LENGTH,
     ScanContext,
     consistent,
     enforce,
@@ -163,6 +164,12 @@ def test_an_end_seen_clear_above_the_bumpers_bounds_the_car_behind_a_low_occlude
     lo, hi = known_extent(seen, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))
     assert lo[0] == pytest.approx(seen[:, 0].min() - BUMPER_MARGIN)
     assert hi[0] == pytest.approx(seen[:, 0].max() + BUMPER_MARGIN)
+    # a face seen from an end, not the car's length: its ends along x stay open (PF-Net guesses
+    # the car past them), its sides are bounded
+    piece = seen[seen[:, 0] > 0.5]
+    lo, hi = known_extent(piece, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))
+    assert piece[:, 0].max() - piece[:, 0].min() < SEEN_LENGTH
+    assert np.isinf(hi[0])
     # a hood hidden past the cabin's end fills the space just past it above the bumpers: the
     # front stays open (the rear, a vertical end, is bounded as before)
     car = _hooded(rng)
