@@ -1,5 +1,7 @@
 """Bad input gets a clear error that names the problem, from every sampler."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -117,7 +119,9 @@ def test_start_seed_fill_representative_threads():
             ValueError, match=r"threads must lie in 1\.\.\d+ on this machine's \d+ cores, got 10+"
         ):
             sample(10**12)
-    np.testing.assert_array_equal(ifps([GOOD, GOOD], 3, threads=8), ifps([GOOD, GOOD], 3, threads=1))
+    # more threads than clouds (as many as this machine allows, up to 8) change nothing
+    most = min(8, 4 * len(os.sched_getaffinity(0)))
+    np.testing.assert_array_equal(ifps([GOOD, GOOD], 3, threads=most), ifps([GOOD, GOOD], 3, threads=1))
     with pytest.raises(ValueError, match=r"takes one cloud of shape \(n, 3\)"):
         cell_ifps_details(np.stack([GOOD, GOOD]), 3)
 
