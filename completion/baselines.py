@@ -21,6 +21,7 @@ WIDTHS = (1.4, 2.6)  # m: the widths a car's mirror plane may imply
 # 2 cm apart, and the errors against the true plane as before (mean 4.5-15 cm by group)
 COARSE_STRIDE = 4
 BOUND_FACTOR = 3.0  # mirror_plane's searches stop at this times the best plane's score so far
+MIRROR_SLACK = 0.05  # m a mirror image may reach past the y extent the scan shows (noise, side mirrors)
 
 
 def _at_most(points: np.ndarray, count: int) -> np.ndarray:
@@ -49,19 +50,30 @@ def none(points: np.ndarray, count: int = COUNT) -> np.ndarray:
     return _at_most(points, count)
 
 
-def mirror_plane(points: np.ndarray, reference: np.ndarray | None = None) -> float:
+def mirror_plane(
+    points: np.ndarray, reference: np.ndarray | None = None, within: tuple[float, float] | None = None
+) -> float:
     """y of the longitudinal symmetry plane (y = c), estimated from the points: the c whose
     mirror image best overlaps the cloud (trimmed mean distance of the mirrored points to
     their nearest originals), among the planes that give the car a width within WIDTHS. A
     wall seen alone is symmetric about itself; the width bound is what rules that plane out.
     With `reference` (r, 3), the mirror image is scored against it instead (the partial with
-    a prediction of the hidden side, which tells the width a lone wall cannot)."""
+    a prediction of the hidden side, which tells the width a lone wall cannot). With
+    `within` (y_lo, y_hi; -inf / inf for none), only planes whose mirror image of the points
+    stays inside that y extent (the scan's, completion.consistency) by MIRROR_SLACK: the
+    image of a side seen flat cannot lie past the other side the scan shows (unless no plane
+    within WIDTHS can keep it inside; then the widths alone decide)."""
     y_lo, y_hi = float(points[:, 1].min()), float(points[:, 1].max())
     half_lo, half_hi = WIDTHS[0] / 2, WIDTHS[1] / 2
     # the width c implies is 2 * max(y_hi - c, c - y_lo)
     lo, hi = y_hi - half_hi, y_lo + half_hi
     if lo > hi:  # wider than any car: no plane fits the bound, keep the middle
         return (y_lo + y_hi) / 2
+    if within is not None:
+        # the image spans 2c - y_hi .. 2c - y_lo
+        inside_lo, inside_hi = (within[0] + y_hi - MIRROR_SLACK) / 2, (within[1] + y_lo + MIRROR_SLACK) / 2
+        if max(lo, inside_lo) <= min(hi, inside_hi):
+            lo, hi = max(lo, inside_lo), min(hi, inside_hi)
     tree = NearestTree(points if reference is None else reference)
     subset = points[:: max(1, len(points) // 512)]
 

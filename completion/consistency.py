@@ -49,7 +49,6 @@ their noise, README.)
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -232,25 +231,34 @@ def consistent(prediction: np.ndarray, partial: np.ndarray, context: ScanContext
     return checker(partial, context)(prediction)
 
 
-def checker(partial: np.ndarray, context: ScanContext) -> Callable[[np.ndarray], np.ndarray]:
+@dataclass(frozen=True, eq=False)
+class Check:
     """`consistent` for one partial and context, its rays and known extent found once, for
-    callers that check several sets of points against the same scan."""
-    rays = None
-    if context.sensor is not None:
-        rays = Rays.of_scan(partial, context)
-    lo, hi = known_extent(partial, context, rays)
+    callers that check several sets of points against the same scan: call it on points
+    (m, 3) for the (m,) bool of those that agree. lo, hi (3,): the known extent (-inf / inf
+    where the scan shows none), the partial's frame."""
 
-    def check(prediction: np.ndarray) -> np.ndarray:
+    context: ScanContext
+    rays: Rays | None
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def __call__(self, prediction: np.ndarray) -> np.ndarray:
         keep = np.ones(len(prediction), dtype=bool)
-        if context.ground is not None:
-            keep &= prediction[:, 2] >= context.ground - GROUND_TOLERANCE
-        if rays is None or len(prediction) == 0:
+        if self.context.ground is not None:
+            keep &= prediction[:, 2] >= self.context.ground - GROUND_TOLERANCE
+        if self.rays is None or len(prediction) == 0:
             return keep
-        keep &= ~rays.seen_through(prediction)
-        keep &= ((prediction >= lo) & (prediction <= hi)).all(axis=1)
+        keep &= ~self.rays.seen_through(prediction)
+        keep &= ((prediction >= self.lo) & (prediction <= self.hi)).all(axis=1)
         return keep
 
-    return check
+
+def checker(partial: np.ndarray, context: ScanContext) -> Check:
+    """The Check of one partial (n, 3) and its context."""
+    rays = Rays.of_scan(partial, context) if context.sensor is not None else None
+    lo, hi = known_extent(partial, context, rays)
+    return Check(context, rays, lo, hi)
 
 
 def on_ground(points: np.ndarray, context: ScanContext | None) -> np.ndarray:

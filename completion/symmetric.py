@@ -5,7 +5,8 @@ real surface wherever it lands, but covers only the mirror of what was seen; PF-
 the whole hidden region, blurred. The fusion keeps the best of each:
 - the plane is the one whose mirror image best overlaps the partial together with PF-Net's
   prediction (completion.baselines.mirror_plane): the prediction tells the car's width
-  where a lone side seen flat cannot;
+  where a lone side seen flat cannot; with a scan context, among the planes whose image stays
+  inside the y extent the scan shows (an image past a side the scan bounds is no car's);
 - the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
   denser mirror image only costs time, as `count` points come out; on the real-car views
   all 10048 points against 2512 change the errors by at most 3%) not already covered by the
@@ -32,13 +33,12 @@ Frames: everything in the partial's frame, metres, vehicle axes (x forward, y le
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from completion.baselines import farther_than, mirror_plane, new_points
-from completion.consistency import ScanContext, checker, on_ground
+from completion.consistency import Check, ScanContext, checker, on_ground
 from completion.inputs import bounds, diagonal
 from completion.nearest import NearestTree
 from completion.sampling import ifps
@@ -58,7 +58,7 @@ class Mirror:
 
     plane: float
     image: np.ndarray
-    check: Callable[[np.ndarray], np.ndarray] | None
+    check: Check | None
     partial_tree: NearestTree
 
 
@@ -71,10 +71,11 @@ def mirror_image(partial: np.ndarray, plane: float, tree: NearestTree | None = N
     return new_points(seen * (1, -1, 1) + (0, 2 * plane, 0), partial, tree)
 
 
-def _mirror(partial: np.ndarray, predicted: np.ndarray, check) -> Mirror:
+def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> Mirror:
     """The Mirror whose plane best overlaps the partial with `predicted` (points the scan
-    does not contradict)."""
-    plane = mirror_plane(partial, reference=np.concatenate([partial, predicted]))
+    does not contradict), its image held inside the y extent the scan shows."""
+    within = None if check is None else (float(check.lo[1]), float(check.hi[1]))
+    plane = mirror_plane(partial, reference=np.concatenate([partial, predicted]), within=within)
     tree = NearestTree(partial)
     return Mirror(plane, mirror_image(partial, plane, tree), check, tree)
 

@@ -5,7 +5,7 @@ import pytest
 
 import completion
 from completion import Completer, complete
-from completion.baselines import fitted_box, mirror, mirror_plane
+from completion.baselines import MIRROR_SLACK, WIDTHS, fitted_box, mirror, mirror_plane
 from experiments.completion_benchmark import held_out_samples as held_out
 from experiments.metrics import errors
 
@@ -172,6 +172,23 @@ def test_complete_and_the_completer_take_the_weights_own_sampler_by_default(scan
     ):
         assert result.sampler == "ifps"
     assert complete(partial, method="pfnet", weights=path, sampler="cell_ifps").sampler == "cell_ifps"
+
+
+def test_the_mirror_plane_keeps_its_image_inside_the_extent_the_scan_shows():
+    rng = np.random.default_rng(7)
+    # the left side (y = 0.96) and 1.2 m of the front of a car whose far side is hidden: its
+    # own mirror image overlaps it best about a plane 1.4 m-car-wide, that image past the side
+    side = np.column_stack([rng.uniform(-2.2, 2.2, 600), np.full(600, 0.96), rng.uniform(0.3, 1.3, 600)])
+    front = np.column_stack([np.full(300, 2.2), rng.uniform(-0.25, 0.96, 300), rng.uniform(0.3, 1.3, 300)])
+    partial = np.concatenate([side, front])
+    free = mirror_plane(partial)
+    assert 2 * free - partial[:, 1].min() > 0.96 + MIRROR_SLACK  # past the seen side
+    held = mirror_plane(partial, within=(-np.inf, 0.96))
+    assert 2 * held - partial[:, 1].min() <= 0.96 + MIRROR_SLACK + 1e-9
+    assert 2 * max(0.96 - held, held + 0.25) >= WIDTHS[0] - 1e-9  # still a car's width
+    # an extent no plane within WIDTHS can keep the image inside (here one the partial itself
+    # does not fit): the widths alone decide
+    assert mirror_plane(partial, within=(-np.inf, -0.5)) == free
 
 
 def _mirror_plane_by_exhaustive_search(points, reference):

@@ -8,6 +8,7 @@ from completion.consistency import (
     MAX_HIDDEN_END,
     SEEN_LENGTH,
     ScanContext,
+    checker,
     consistent,
     enforce,
     known_extent,
@@ -193,6 +194,10 @@ def test_the_check_holds_the_prediction_to_the_known_extent_itself():
     hidden = np.array([[end - 0.02, 0.5, 1.0], [end + 0.02, 0.5, 1.0]])  # behind the seen side
     assert known_extent(partial, context)[1][0] == pytest.approx(end, abs=1e-3)
     assert consistent(hidden, partial, context).tolist() == [True, False]
+    # the Check carries that extent for the fusion's mirror plane, and tests as consistent does
+    check = checker(partial, context)
+    np.testing.assert_array_equal(np.stack([check.lo, check.hi]), np.stack(known_extent(partial, context)))
+    assert check(hidden).tolist() == [True, False]
 
 
 def test_enforce_keeps_the_count_and_drops_what_contradicts():
