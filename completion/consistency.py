@@ -341,8 +341,7 @@ def _bound_by_ends(
     whole width (or length) and height bounds that end (past a corner seen alone, a rounded
     nose may still reach further in the middle); one whose curtain is seen through above the
     bumper band alone bounds it BUMPER_MARGIN out (only a bumper or a nose can lie past it;
-    along x only for a partial SEEN_LENGTH long);
-    one still open that the partial reaches at
+    along x only for a partial SEEN_LENGTH long); one still open that the partial reaches at
     bumper height (BUMPER_BAND above the ground: not a tyre seen under the body), where nothing
     but the car stands in front of the space just past it low down, bounds it BUMPER_MARGIN
     out (a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
