@@ -355,6 +355,7 @@ def _bound_by_ends(
     # as far past its seen end as short of the far one: bounding the seen end alone shortened
     # the footprints of the study's random traffic (README)
     long_enough = p_hi[0] - p_lo[0] >= SEEN_LENGTH
+    above = curtain >= band_hi  # a car too low for two rows above the band says nothing there
     for axis in (0, 1):
         across = np.linspace(p_lo[1 - axis], p_hi[1 - axis], END_ACROSS)
         for sign, end in ((-1.0, p_lo[axis]), (1.0, p_hi[axis])):
@@ -363,7 +364,6 @@ def _bound_by_ends(
                 continue  # a lone point out there is no end to speak of
             bound = None
             seen = rays.seen_through(_probes_past(axis, sign, end, across, curtain)).reshape(END_ACROSS, -1)
-            above = curtain >= band_hi  # a car too low for two rows above the band says nothing there
             if seen.mean() >= END_SHARE:
                 bound = end
             elif (axis == 1 or long_enough) and above.sum() >= 2 and seen[:, above].mean() >= END_SHARE:
