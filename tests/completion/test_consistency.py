@@ -47,9 +47,10 @@ def _scanned_behind_wall(rng, partial, ground, x_range, z_range):
     return seen, scan
 
 
-def _ground_behind(rng, n=4000):
-    """Ground returns around the car, as the sensor's rays past it would give."""
-    xy = np.column_stack([rng.uniform(-4.0, 4.0, n), rng.uniform(-3.0, 8.0, n)])
+def _ground_behind(rng, n=4000, across=4.0, behind=8.0):
+    """Ground returns around the car, as the sensor's rays past it would give: x within
+    +-across, y from -3 m to `behind`."""
+    xy = np.column_stack([rng.uniform(-across, across, n), rng.uniform(-3.0, behind, n)])
     outside = (np.abs(xy[:, 0]) > 2.25) | (xy[:, 1] > 0.9) | (xy[:, 1] < -0.95)
     return np.column_stack([xy[outside], np.zeros(outside.sum())])
 
@@ -133,13 +134,6 @@ def test_an_end_reached_at_bumper_height_bounds_the_car_behind_an_occluder():
     assert np.isinf(known_extent(with_tyre, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))[1][0])
 
 
-def _far_ground(rng, n=40000):
-    """Ground returns around the car out to 45 m behind it, where rays over an occluder land."""
-    xy = np.column_stack([rng.uniform(-16.0, 16.0, n), rng.uniform(-3.0, 45.0, n)])
-    outside = (np.abs(xy[:, 0]) > 2.25) | (xy[:, 1] > 0.9) | (xy[:, 1] < -0.95)
-    return np.column_stack([xy[outside], np.zeros(outside.sum())])
-
-
 def _hooded(rng, n=3000):
     """The near side and top of a box car whose front metre is a hood 1.0 m high (x 1.2..2.2)
     in front of a 1.5 m cabin."""
@@ -157,7 +151,7 @@ def test_an_end_seen_clear_above_the_bumpers_bounds_the_car_behind_a_low_occlude
     # by the space seen above the bumper band alone
     monkeypatch.setattr(consistency, "BUMPER_BLOCKED", -1.0)
     rng = np.random.default_rng(5)
-    ground = _far_ground(rng)
+    ground = _ground_behind(rng, 40000, 16.0, 45.0)  # out to where rays over an occluder land
     # a wall before the whole side hiding it below about 0.8 m: no end reaches the bumpers,
     # but the rays over the wall went on past both ends above them
     seen, scan = _scanned_behind_wall(rng, _side(rng), ground, (-3.0, 3.0), (0.0, 1.36))
