@@ -26,6 +26,16 @@ the whole hidden region, blurred. The fusion keeps the best of each:
 - with a scan context (completion.consistency), points of either that contradict it are left
   out first (PF-Net's before the plane is chosen); when the scan contradicts every one, the
   prediction is returned as it came;
+- for a whole car's partial (not a piece, above), PF-Net's LENGTH_TAIL farthest points past
+  each end of it along x that the scan leaves open are left out (`within_length_tails`):
+  PF-Net blurs the hidden ends, the farthest point sampling below takes the farthest strays
+  first, and a footprint fitted to the cloud reaches as far as they do; an end the known
+  extent bounds is held there already, and along y the mirror image and the width hold bound
+  them. A piece's hidden length is PF-Net's guess alone: trimmed, `occbench run`'s 95% hidden
+  sedan came out 1.1 m short against 0.45. (On 256 of PF-Net's own validation cars, val1k,
+  without a scan context: the completed footprint's length error 0.48 -> 0.18 m, the raw
+  partial's 0.45; Pred->GT 317 -> 303 cm^2, GT->Pred 349 -> 367; a share of 1% gave 0.22 m,
+  4% 0.18 m with GT->Pred 391. README.)
 - exactly `count` points come out, by farthest point sampling of the fused set (so each
   region is covered by area), repeated in turn if fewer are left.
 Frames: everything in the partial's frame, metres, vehicle axes (x forward, y left, z up).
@@ -47,6 +57,7 @@ RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored o
 MIRRORED = 2048  # at most about this many of the partial's points are mirrored
 PIECE_EXTENT = 2.0  # m: a partial shorter than this along x and y is a piece of a car
 WIDTH_MARGIN = 0.03  # m: PF-Net's points kept past the width the partial and its mirror image span
+LENGTH_TAIL = 0.02  # share of PF-Net's points, at each end along x, whose reach past the partial is blur
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,6 +107,30 @@ def beyond_mirror(points: np.ndarray, mirrored: np.ndarray, partial: np.ndarray)
     return farther_than(points, mirrored, RADIUS * diagonal(partial))
 
 
+def within_length_tails(
+    predicted: np.ndarray, partial: np.ndarray, check: Check | None = None, share: float = LENGTH_TAIL
+) -> np.ndarray:
+    """(m,) bool: which of PF-Net's points (m, 3) reach no farther past the partial's (n, 3)
+    extent along x, at each end the check's known extent leaves open (both without a check),
+    than all but `share` of them do (ties kept); the points within the partial's extent are
+    all kept. For a whole car's partial, not a piece of one (`fuse`)."""
+    keep = np.ones(len(predicted), dtype=bool)
+    drop = int(share * len(predicted))
+    if drop == 0:
+        return keep
+    last = len(predicted) - 1 - drop
+    for sign, known in (
+        (-1.0, check is not None and check.lo[0] > -np.inf),
+        (1.0, check is not None and check.hi[0] < np.inf),
+    ):
+        if known:  # the known extent holds this end already, PF-Net's strays and all
+            continue
+        reach = sign * predicted[:, 0]
+        limit = max(float((sign * partial[:, 0]).max()), float(np.partition(reach, last)[last]))
+        keep &= reach <= limit
+    return keep
+
+
 def fuse(
     partial: np.ndarray,
     predicted: np.ndarray,
@@ -117,17 +152,20 @@ def fuse(
         check = checker(partial, context) if context is not None else None
     if check is not None:  # what the scan contradicts tells nothing, not even the width
         predicted = predicted[check(predicted)]
+    lo, hi = bounds(partial)
+    whole = max(hi[0] - lo[0], hi[1] - lo[1]) >= PIECE_EXTENT  # not a piece of a car
+    if whole:
+        predicted = predicted[within_length_tails(predicted, partial, check)]
     if mirror is None:
         mirror = _mirror(partial, predicted, check)
     partial_tree = mirror.partial_tree
     mirrored = mirror.image if check is None else mirror.image[check(mirror.image)]
     if len(mirrored) and len(predicted):
-        lo, hi = bounds(partial)
         gap = radius * float(np.linalg.norm(hi - lo))
         unmirrored = farther_than(predicted, mirrored, gap)
         unseen = farther_than(predicted, partial_tree, gap)
         keep = unmirrored & unseen
-        if max(hi[0] - lo[0], hi[1] - lo[1]) >= PIECE_EXTENT:
+        if whole:
             both = np.concatenate([partial[:, 1], mirrored[:, 1]])
             keep &= (predicted[:, 1] >= both.min() - WIDTH_MARGIN) & (
                 predicted[:, 1] <= both.max() + WIDTH_MARGIN

@@ -1,9 +1,11 @@
 """completion.symmetric: the mirror image and PF-Net's prediction fused."""
 
+import dataclasses
+
 import numpy as np
 
-from completion.consistency import FREE_MARGIN, ScanContext
-from completion.symmetric import beyond_mirror, fuse, mirror_image
+from completion.consistency import FREE_MARGIN, ScanContext, checker
+from completion.symmetric import LENGTH_TAIL, beyond_mirror, fuse, mirror_image, within_length_tails
 
 
 def _car_half(rng, n=2000, width=1.8):
@@ -80,3 +82,52 @@ def test_the_mirror_image_a_mirror_input_model_sees_and_what_lies_beyond_it():
     rear = np.column_stack([np.full(50, -2.2), rng.uniform(-0.9, 0.9, 50), rng.uniform(0.3, 1.5, 50)])
     assert not beyond_mirror(far_side, image, partial).any()
     assert beyond_mirror(rear, image, partial).mean() > 0.9
+
+
+def test_the_strays_of_a_blurred_end_are_left_out_of_the_length():
+    rng = np.random.default_rng(5)
+    partial = _car_half(rng)
+    far_side = np.column_stack([rng.uniform(-2.2, 2.2, 400), np.full(400, 0.9), rng.uniform(0.3, 1.5, 400)])
+    rear = np.column_stack([np.full(104, -2.2), rng.uniform(-0.9, 0.9, 104), rng.uniform(0.3, 1.5, 104)])
+    # 8 of 512 points (1.6%) strayed up to 80 cm past the rear, as PF-Net's blur does
+    strays = np.column_stack(
+        [rng.uniform(-3.0, -2.4, 8), rng.uniform(-0.9, 0.9, 8), rng.uniform(0.3, 1.5, 8)]
+    )
+    guess = np.concatenate([far_side, rear, strays])
+    assert not within_length_tails(guess, partial)[-8:].any()
+    fused = fuse(partial, guess)
+    assert fused[:, 0].min() > -2.2 - 1e-9  # a fitted footprint ends at the rear, not 80 cm past it
+    assert (np.abs(fused[:, 0] + 2.2) < 1e-9).sum() > 0  # the rear itself kept
+
+
+def test_a_hidden_end_predicted_whole_keeps_all_but_its_farthest_points():
+    rng = np.random.default_rng(6)
+    piece = _car_half(rng)
+    piece = piece[piece[:, 0] > 1.0]  # the front 1.2 m seen, the rest of the car hidden
+    guess = np.column_stack(
+        [rng.uniform(-2.2, 2.0, 1000), rng.uniform(-0.9, 0.9, 1000), rng.uniform(0.3, 1.5, 1000)]
+    )
+    keep = within_length_tails(guess, piece)
+    # nothing reaches past the seen front; past the hidden rear the farthest
+    # LENGTH_TAIL of the points go, those within the piece's extent all stay
+    assert (~keep).sum() == int(LENGTH_TAIL * 1000)
+    assert guess[~keep, 0].max() < guess[keep, 0].min() + 0.05
+    assert keep[guess[:, 0] >= 1.0].all()
+
+
+def test_an_end_the_scan_bounds_and_a_piece_of_a_car_keep_their_tails():
+    rng = np.random.default_rng(7)
+    partial = _car_half(rng)
+    guess = np.column_stack(
+        [rng.uniform(-3.0, 2.2, 500), rng.uniform(-0.9, 0.9, 500), rng.uniform(0.3, 1.5, 500)]
+    )
+    context = ScanContext.of(sensor=np.array([0.0, -10.0, 1.8]), ground=0.0)
+    bounded = checker(partial, context)
+    bounded = dataclasses.replace(bounded, lo=np.array([-2.5, -np.inf, -np.inf]))
+    # the known extent holds the rear at -2.5: nothing more of it is trimmed there
+    assert within_length_tails(guess, partial, bounded).all()
+    assert not within_length_tails(guess, partial).all()
+    # a piece (the front 1.2 m): PF-Net's far rear is its only guess of the length
+    piece = partial[partial[:, 0] > 1.0]
+    fused = fuse(piece, guess)
+    assert fused[:, 0].min() < -2.95
