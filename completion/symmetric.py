@@ -16,7 +16,12 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   WIDTH_MARGIN beyond the width the partial and its mirror image span: that width is the
   car's (with `radius` there, about 10 cm, the completed footprint of `occbench run`'s lightly
   occluded cars was 5.5 cm too wide against 3.1 cm now, the real cars' about the same or
-  narrower). Not for a piece of a car (a partial under PIECE_EXTENT in both horizontal
+  narrower). On a side the scan leaves open (its known extent, completion.consistency; both
+  sides without a scan context) they are held no nearer than a car OPEN_SIDE_WIDTH wide
+  measured from the other side: there the plane is the overlap score's guess, which for a
+  lone side or a cut-off face seen from afar sits at the narrow end of WIDTHS, and a
+  footprint too narrow says a colliding path is clear (random traffic's false-safe share
+  5.4% -> 3.7%, README). Not for a piece of a car (a partial under PIECE_EXTENT in both horizontal
   directions, as behind an occluder): its mirror image, wherever the plane goes, spans too
   little to bound the width, and PF-Net's is the better guess (on 48 real-car views hidden
   88-95%, the 8 pieces' completed width error 0.45 -> 0.40 m; in `occbench run`'s most
@@ -57,6 +62,9 @@ RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored o
 MIRRORED = 2048  # at most about this many of the partial's points are mirrored
 PIECE_EXTENT = 2.0  # m: a partial shorter than this along x and y is a piece of a car
 WIDTH_MARGIN = 0.03  # m: PF-Net's points kept past the width the partial and its mirror image span
+# m: about the narrowest fifth of the training fleet (val1k's widths: median 1.89, 5% 1.72);
+# 1.7 and 1.9 measured beside it (README)
+OPEN_SIDE_WIDTH = 1.8
 LENGTH_TAIL = 0.02  # share of PF-Net's points, at each end along x, whose reach past the partial is blur
 
 
@@ -131,6 +139,20 @@ def within_length_tails(
     return keep
 
 
+def _held_width(spanned: np.ndarray, check: Check | None) -> tuple[float, float]:
+    """The y limits (lo, hi) PF-Net's points are held to, given the y (k,) of the partial and
+    its mirror image (module docstring): WIDTH_MARGIN past what they span, and on a side the
+    check's known extent leaves open (both without a check) no nearer than OPEN_SIDE_WIDTH
+    from the other side's extreme."""
+    lo, hi = float(spanned.min()), float(spanned.max())
+    held_lo, held_hi = lo - WIDTH_MARGIN, hi + WIDTH_MARGIN
+    if check is None or check.lo[1] == -np.inf:
+        held_lo = min(held_lo, hi - OPEN_SIDE_WIDTH)
+    if check is None or check.hi[1] == np.inf:
+        held_hi = max(held_hi, lo + OPEN_SIDE_WIDTH)
+    return held_lo, held_hi
+
+
 def fuse(
     partial: np.ndarray,
     predicted: np.ndarray,
@@ -166,10 +188,8 @@ def fuse(
         unseen = farther_than(predicted, partial_tree, gap)
         keep = unmirrored & unseen
         if whole:
-            both = np.concatenate([partial[:, 1], mirrored[:, 1]])
-            keep &= (predicted[:, 1] >= both.min() - WIDTH_MARGIN) & (
-                predicted[:, 1] <= both.max() + WIDTH_MARGIN
-            )
+            held_lo, held_hi = _held_width(np.concatenate([partial[:, 1], mirrored[:, 1]]), check)
+            keep &= (predicted[:, 1] >= held_lo) & (predicted[:, 1] <= held_hi)
         predicted = predicted[keep]
     fused = np.concatenate([mirrored, predicted])
     if len(fused) == 0:  # the scan contradicts every candidate: nothing better is known

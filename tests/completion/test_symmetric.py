@@ -5,7 +5,16 @@ import dataclasses
 import numpy as np
 
 from completion.consistency import FREE_MARGIN, ScanContext, checker
-from completion.symmetric import LENGTH_TAIL, beyond_mirror, fuse, mirror_image, within_length_tails
+from completion.nearest import NearestTree
+from completion.symmetric import (
+    LENGTH_TAIL,
+    OPEN_SIDE_WIDTH,
+    Mirror,
+    beyond_mirror,
+    fuse,
+    mirror_image,
+    within_length_tails,
+)
 
 
 def _car_half(rng, n=2000, width=1.8):
@@ -131,3 +140,26 @@ def test_an_end_the_scan_bounds_and_a_piece_of_a_car_keep_their_tails():
     piece = partial[partial[:, 0] > 1.0]
     fused = fuse(piece, guess)
     assert fused[:, 0].min() < -2.95
+
+
+def _narrow_mirror(partial, check):
+    """The image through y = 0.2, a 1.4 m car (the narrow end of WIDTHS) where it is 1.8 m."""
+    return Mirror(0.2, mirror_image(partial, 0.2), check, NearestTree(partial))
+
+
+def test_a_side_the_scan_leaves_open_keeps_a_car_wide_guess_past_a_narrow_image():
+    rng = np.random.default_rng(8)
+    left = _car_half(rng) * (1, -1, 1)  # the left half seen (y > 0), the right hidden
+    far_side = np.column_stack([rng.uniform(-2.2, 2.2, 512), np.full(512, -0.85), rng.uniform(0.3, 1.5, 512)])
+    # without a scan, nothing bounds the right side: PF-Net's far side 1.75 m from the left
+    # stays, where the narrow image alone would make the car 1.4 m wide
+    assert 0.9 - OPEN_SIDE_WIDTH < -0.85
+    fused = fuse(left, far_side, mirror=_narrow_mirror(left, None))
+    assert (np.abs(fused[:, 1] + 0.85) < 1e-9).sum() > 50
+    # a scan whose known extent bounds the right side (here at -1.2 m) leaves the width to
+    # the image: PF-Net's far side past it goes
+    context = ScanContext.of(sensor=np.array([0.0, 10.0, 1.8]), ground=0.0)
+    bounded = dataclasses.replace(checker(left, context), lo=np.array([-np.inf, -1.2, -np.inf]))
+    assert bounded(far_side).all()  # the scan itself does not contradict those points
+    fused = fuse(left, far_side, mirror=_narrow_mirror(left, bounded))
+    assert fused[:, 1].min() > -0.5 - 0.1
