@@ -51,7 +51,10 @@ def none(points: np.ndarray, count: int = COUNT) -> np.ndarray:
 
 
 def mirror_plane(
-    points: np.ndarray, reference: np.ndarray | None = None, within: tuple[float, float] | None = None
+    points: np.ndarray,
+    reference: np.ndarray | None = None,
+    within: tuple[float, float] | None = None,
+    reach: float | None = None,
 ) -> float:
     """y of the longitudinal symmetry plane (y = c), estimated from the points: the c whose
     mirror image best overlaps the cloud (trimmed mean distance of the mirrored points to
@@ -62,7 +65,10 @@ def mirror_plane(
     `within` (y_lo, y_hi; -inf / inf for none), only planes whose mirror image of the points
     stays inside that y extent (the scan's, completion.consistency) by MIRROR_SLACK: the
     image of a side seen flat cannot lie past the other side the scan shows (unless no plane
-    within WIDTHS can keep it inside; then the widths alone decide)."""
+    within WIDTHS can keep it inside; then the widths alone decide). With `reach` (a y
+    below or above the points), only planes whose image reaches at least that far: for a
+    caller that knows the car extends at least so far (ignored where no plane within the
+    other bounds can)."""
     y_lo, y_hi = float(points[:, 1].min()), float(points[:, 1].max())
     half_lo, half_hi = WIDTHS[0] / 2, WIDTHS[1] / 2
     # the width c implies is 2 * max(y_hi - c, c - y_lo)
@@ -74,6 +80,13 @@ def mirror_plane(
         inside_lo, inside_hi = (within[0] + y_hi - MIRROR_SLACK) / 2, (within[1] + y_lo + MIRROR_SLACK) / 2
         if max(lo, inside_lo) <= min(hi, inside_hi):
             lo, hi = max(lo, inside_lo), min(hi, inside_hi)
+    if reach is not None:
+        if reach < y_lo:  # the image's low end, 2c - y_hi, at or below it
+            reach_lo, reach_hi = lo, min(hi, (reach + y_hi) / 2)
+        else:  # its high end, 2c - y_lo, at or above it
+            reach_lo, reach_hi = max(lo, (reach + y_lo) / 2), hi
+        if reach_lo <= reach_hi:
+            lo, hi = reach_lo, reach_hi
     tree = NearestTree(points if reference is None else reference)
     subset = points[:: max(1, len(points) // 512)]
 
@@ -103,7 +116,8 @@ def mirror_plane(
     coarse_score(float(coarse[np.argmin(np.abs(coarse - middle))]))
     best = float(min(coarse, key=coarse_score))
     step = (hi - lo) / 24
-    return float(min(np.linspace(best - step, best + step, 11), key=fine_score))
+    # the fine grid kept inside the bounds: past them lie planes they rule out
+    return float(min(np.linspace(max(lo, best - step), min(hi, best + step), 11), key=fine_score))
 
 
 def _trimmed_distance(tree: NearestTree, points: np.ndarray, keep: int, best: float) -> float:

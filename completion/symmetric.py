@@ -7,6 +7,11 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   prediction (completion.baselines.mirror_plane): the prediction tells the car's width
   where a lone side seen flat cannot; with a scan context, among the planes whose image stays
   inside the y extent the scan shows (an image past a side the scan bounds is no car's);
+  for a whole car's partial under LONE_SIDE across (a side seen alone, or a front cut off by
+  an occluder: a face is symmetric about its own middle, and the best overlap then folds the
+  seen part onto itself) whose far side the scan leaves open, among the planes whose image
+  reaches a car OPEN_SIDE_WIDTH wide from the seen side, not the narrow end
+  of WIDTHS (random traffic's false-safe share 3.7% -> 1.0%, README);
 - the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
   denser mirror image only costs time, as `count` points come out; on the real-car views
   all 10048 points against 2512 change the errors by at most 3%) not already covered by the
@@ -65,6 +70,7 @@ WIDTH_MARGIN = 0.03  # m: PF-Net's points kept past the width the partial and it
 # m: about the narrowest fifth of the training fleet (val1k's widths: median 1.89, 5% 1.72);
 # 1.7 and 1.9 measured beside it (README)
 OPEN_SIDE_WIDTH = 1.8
+LONE_SIDE = 1.0  # m across y: a whole car's partial narrower says nothing of the width (a lone side)
 LENGTH_TAIL = 0.02  # share of PF-Net's points, at each end along x, whose reach past the partial is blur
 
 
@@ -90,11 +96,37 @@ def mirror_image(partial: np.ndarray, plane: float, tree: NearestTree | None = N
     return new_points(seen * (1, -1, 1) + (0, 2 * plane, 0), partial, tree)
 
 
+def _reach(partial: np.ndarray, check: Check | None) -> float | None:
+    """The y the mirror image must reach (module docstring): the far side of a car
+    OPEN_SIDE_WIDTH wide from the seen side, for a whole car's partial under LONE_SIDE across
+    whose far side the check leaves open (the open one; of two, the one away from the
+    sensor); else None."""
+    if check is None:
+        return None
+    lo, hi = bounds(partial)
+    if hi[1] - lo[1] >= LONE_SIDE or max(hi[0] - lo[0], hi[1] - lo[1]) < PIECE_EXTENT:
+        return None
+    open_lo, open_hi = check.lo[1] == -np.inf, check.hi[1] == np.inf
+    if open_lo and open_hi:  # the far side is the one away from the sensor
+        sensor_left = check.context.sensor[1] > (lo[1] + hi[1]) / 2
+        open_lo, open_hi = sensor_left, not sensor_left
+    if open_lo:
+        return float(hi[1]) - OPEN_SIDE_WIDTH
+    if open_hi:
+        return float(lo[1]) + OPEN_SIDE_WIDTH
+    return None
+
+
 def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> Mirror:
     """The Mirror whose plane best overlaps the partial with `predicted` (points the scan
     does not contradict), its image held inside the y extent the scan shows."""
     within = None if check is None else (float(check.lo[1]), float(check.hi[1]))
-    plane = mirror_plane(partial, reference=np.concatenate([partial, predicted]), within=within)
+    plane = mirror_plane(
+        partial,
+        reference=np.concatenate([partial, predicted]),
+        within=within,
+        reach=_reach(partial, check),
+    )
     tree = NearestTree(partial)
     return Mirror(plane, mirror_image(partial, plane, tree), check, tree)
 

@@ -191,6 +191,22 @@ def test_the_mirror_plane_keeps_its_image_inside_the_extent_the_scan_shows():
     assert mirror_plane(partial, within=(-np.inf, -0.5)) == free
 
 
+def test_the_mirror_plane_reaches_as_far_as_the_caller_knows_the_car_extends():
+    rng = np.random.default_rng(8)
+    # a lone left side (y = 0.9) seen edge-on: symmetric about itself, so the overlap is
+    # best at the narrow end of WIDTHS, a car 1.4 m wide
+    side = np.column_stack(
+        [rng.uniform(-2.2, 2.2, 600), rng.uniform(0.65, 0.9, 600), rng.uniform(0.3, 1.3, 600)]
+    )
+    narrow = mirror_plane(side)
+    assert 2 * narrow - 0.9 > -0.6
+    # told that the car reaches y = -0.9 at least, the image's far side gets there
+    assert 2 * mirror_plane(side, reach=-0.9) - 0.9 <= -0.9 + 1e-9
+    assert 2 * mirror_plane(side, reach=2.6) - 0.65 >= 2.6 - 1e-9  # the other way
+    # a reach no plane within WIDTHS gets to is ignored
+    assert mirror_plane(side, reach=-5.0) == narrow
+
+
 def _mirror_plane_by_exhaustive_search(points, reference):
     """mirror_plane the slow way: every plane of both grids scored by an unbounded search."""
     from scipy.spatial import cKDTree
@@ -209,7 +225,8 @@ def _mirror_plane_by_exhaustive_search(points, reference):
     # the coarse grid on a subset of the points, the fine one on all of them
     best = float(min(np.linspace(lo, hi, 25), key=lambda c: score(c, subset[::COARSE_STRIDE])))
     step = (hi - lo) / 24
-    return float(min(np.linspace(best - step, best + step, 11), key=lambda c: score(c, subset)))
+    fine = np.linspace(max(lo, best - step), min(hi, best + step), 11)
+    return float(min(fine, key=lambda c: score(c, subset)))
 
 
 def test_the_bounded_mirror_plane_search_finds_the_exhaustive_searchs_plane(completer):

@@ -163,3 +163,22 @@ def test_a_side_the_scan_leaves_open_keeps_a_car_wide_guess_past_a_narrow_image(
     assert bounded(far_side).all()  # the scan itself does not contradict those points
     fused = fuse(left, far_side, mirror=_narrow_mirror(left, bounded))
     assert fused[:, 1].min() > -0.5 - 0.1
+
+
+def test_a_lone_side_whose_far_side_the_scan_leaves_open_is_completed_a_car_wide():
+    rng = np.random.default_rng(9)
+    # the left side of a 1.8 m car, seen edge-on from 100 m behind: a wall 25 cm across
+    side = np.column_stack(
+        [rng.uniform(-2.2, 2.2, 1500), rng.uniform(0.65, 0.9, 1500), rng.uniform(0.3, 1.3, 1500)]
+    )
+    context = ScanContext.of(sensor=np.array([-100.0, 3.0, 1.7]), ground=0.0)
+    # PF-Net centred on the partial: its guess reaches only 0.5 m past the wall's middle
+    guess = np.column_stack(
+        [rng.uniform(-2.2, 2.2, 512), rng.uniform(-0.4, 0.9, 512), rng.uniform(0.3, 1.3, 512)]
+    )
+    fused = fuse(side, guess, context)
+    width = np.concatenate([side, fused])[:, 1]
+    assert width.max() - width.min() >= OPEN_SIDE_WIDTH - 0.05
+    # without the scan nothing says which side is the far one: the narrow image stays
+    blind = np.concatenate([side, fuse(side, guess)])[:, 1]
+    assert blind.max() - blind.min() < 1.6
