@@ -9,9 +9,10 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   inside the y extent the scan shows (an image past a side the scan bounds is no car's);
   for a whole car's partial under LONE_SIDE across (a side seen alone, or a front cut off by
   an occluder: a face is symmetric about its own middle, and the best overlap then folds the
-  seen part onto itself) whose far side the scan leaves open, among the planes whose image
-  reaches a car OPEN_SIDE_WIDTH wide from the seen side, not the narrow end
-  of WIDTHS (random traffic's false-safe share 3.7% -> 1.0%, README);
+  seen part onto itself) whose far side the scan leaves open (of two open sides, the one
+  away from the sensor), among the planes whose image reaches a car OPEN_SIDE_WIDTH wide
+  from the seen side, not the narrow end of WIDTHS (random traffic's false-safe share 3.7%
+  -> 1.1%, README);
 - the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
   denser mirror image only costs time, as `count` points come out; on the real-car views
   all 10048 points against 2512 change the errors by at most 3%) not already covered by the
