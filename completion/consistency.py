@@ -253,6 +253,10 @@ class Check:
         keep &= ((prediction >= self.lo) & (prediction <= self.hi)).all(axis=1)
         return keep
 
+    def open_ends(self, axis: int) -> tuple[bool, bool]:
+        """Whether the known extent leaves the low and the high end of `axis` open."""
+        return bool(self.lo[axis] == -np.inf), bool(self.hi[axis] == np.inf)
+
 
 def checker(partial: np.ndarray, context: ScanContext) -> Check:
     """The Check of one partial (n, 3) and its context."""

@@ -97,6 +97,12 @@ def mirror_image(partial: np.ndarray, plane: float, tree: NearestTree | None = N
     return new_points(seen * (1, -1, 1) + (0, 2 * plane, 0), partial, tree)
 
 
+def _whole(lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether a partial whose box is (lo, hi) shows a whole car, not a piece of one
+    (PIECE_EXTENT)."""
+    return max(hi[0] - lo[0], hi[1] - lo[1]) >= PIECE_EXTENT
+
+
 def _reach(partial: np.ndarray, check: Check | None) -> float | None:
     """The y the mirror image must reach (module docstring): the far side of a car
     OPEN_SIDE_WIDTH wide from the seen side, for a whole car's partial under LONE_SIDE across
@@ -105,9 +111,9 @@ def _reach(partial: np.ndarray, check: Check | None) -> float | None:
     if check is None:
         return None
     lo, hi = bounds(partial)
-    if hi[1] - lo[1] >= LONE_SIDE or max(hi[0] - lo[0], hi[1] - lo[1]) < PIECE_EXTENT:
+    if hi[1] - lo[1] >= LONE_SIDE or not _whole(lo, hi):
         return None
-    open_lo, open_hi = check.lo[1] == -np.inf, check.hi[1] == np.inf
+    open_lo, open_hi = check.open_ends(1)
     if open_lo and open_hi:  # the far side is the one away from the sensor
         sensor_left = check.context.sensor[1] > (lo[1] + hi[1]) / 2
         open_lo, open_hi = sensor_left, not sensor_left
@@ -160,11 +166,9 @@ def within_length_tails(
     if drop == 0:
         return keep
     last = len(predicted) - 1 - drop
-    for sign, known in (
-        (-1.0, check is not None and check.lo[0] > -np.inf),
-        (1.0, check is not None and check.hi[0] < np.inf),
-    ):
-        if known:  # the known extent holds this end already, PF-Net's strays and all
+    ends = (True, True) if check is None else check.open_ends(0)
+    for sign, open_end in zip((-1.0, 1.0), ends, strict=True):
+        if not open_end:  # the known extent holds this end already, PF-Net's strays and all
             continue
         reach = sign * predicted[:, 0]
         limit = max(float((sign * partial[:, 0]).max()), float(np.partition(reach, last)[last]))
@@ -179,9 +183,10 @@ def _held_width(spanned: np.ndarray, check: Check | None) -> tuple[float, float]
     from the other side's extreme."""
     lo, hi = float(spanned.min()), float(spanned.max())
     held_lo, held_hi = lo - WIDTH_MARGIN, hi + WIDTH_MARGIN
-    if check is None or check.lo[1] == -np.inf:
+    open_lo, open_hi = (True, True) if check is None else check.open_ends(1)
+    if open_lo:
         held_lo = min(held_lo, hi - OPEN_SIDE_WIDTH)
-    if check is None or check.hi[1] == np.inf:
+    if open_hi:
         held_hi = max(held_hi, lo + OPEN_SIDE_WIDTH)
     return held_lo, held_hi
 
@@ -208,7 +213,7 @@ def fuse(
     if check is not None:  # what the scan contradicts tells nothing, not even the width
         predicted = predicted[check(predicted)]
     lo, hi = bounds(partial)
-    whole = max(hi[0] - lo[0], hi[1] - lo[1]) >= PIECE_EXTENT  # not a piece of a car
+    whole = _whole(lo, hi)
     if whole:
         predicted = predicted[within_length_tails(predicted, partial, check)]
     if mirror is None:
