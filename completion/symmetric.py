@@ -97,6 +97,12 @@ def mirror_image(partial: np.ndarray, plane: float, tree: NearestTree | None = N
     return new_points(seen * (1, -1, 1) + (0, 2 * plane, 0), partial, tree)
 
 
+def _open_ends(check: Check | None, axis: int) -> tuple[bool, bool]:
+    """Whether the low and the high end of `axis` are open: the check's known extent's, both
+    without a check (nothing is known)."""
+    return (True, True) if check is None else check.open_ends(axis)
+
+
 def _whole(lo: np.ndarray, hi: np.ndarray) -> bool:
     """Whether a partial whose box is (lo, hi) shows a whole car, not a piece of one
     (PIECE_EXTENT)."""
@@ -166,13 +172,12 @@ def within_length_tails(
     if drop == 0:
         return keep
     last = len(predicted) - 1 - drop
-    ends = (True, True) if check is None else check.open_ends(0)
-    for sign, open_end in zip((-1.0, 1.0), ends, strict=True):
+    for sign, open_end in zip((-1.0, 1.0), _open_ends(check, 0), strict=True):
         if not open_end:  # the known extent holds this end already, PF-Net's strays and all
             continue
-        reach = sign * predicted[:, 0]
-        limit = max(float((sign * partial[:, 0]).max()), float(np.partition(reach, last)[last]))
-        keep &= reach <= limit
+        out = sign * predicted[:, 0]  # how far out along x at this end
+        limit = max(float((sign * partial[:, 0]).max()), float(np.partition(out, last)[last]))
+        keep &= out <= limit
     return keep
 
 
@@ -183,7 +188,7 @@ def _held_width(spanned: np.ndarray, check: Check | None) -> tuple[float, float]
     from the other side's extreme."""
     lo, hi = float(spanned.min()), float(spanned.max())
     held_lo, held_hi = lo - WIDTH_MARGIN, hi + WIDTH_MARGIN
-    open_lo, open_hi = (True, True) if check is None else check.open_ends(1)
+    open_lo, open_hi = _open_ends(check, 1)
     if open_lo:
         held_lo = min(held_lo, hi - OPEN_SIDE_WIDTH)
     if open_hi:
