@@ -721,7 +721,9 @@ def _register_regress(commands) -> None:
     from experiments.regression import DEFAULT_BASELINE
 
     regress = commands.add_parser(
-        "regress", help="compare accuracy per occlusion bin with a committed baseline; fail if worse"
+        "regress",
+        help="compare PF-Net's and the default completion's errors and footprints per occlusion bin "
+        "with a committed baseline; fail if worse",
     )
     regress.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE, help="the baseline JSON")
     regress.add_argument("--weights", type=Path, default=None, help="weights to check (default: shipped)")

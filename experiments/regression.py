@@ -1,10 +1,17 @@
 """`occbench regress`: guard a completion model against getting worse as occlusion grows.
 
 A fixed small study: `count` held-out vehicles (experiments.completion_benchmark's scans, the
-same for every run) at one density, completed by PF-Net with the given weights and sampler.
-Pred->GT and GT->Pred (normalised units) are averaged per occlusion bin and compared with a
-baseline JSON: a bin fails when an error exceeds the baseline's by more than the tolerance
-(relative). `--write-baseline` records the current figures as the new baseline.
+same for every run) at one density, completed with the given weights and sampler by each of
+the config's methods: "pfnet", the model alone (what the weights themselves do), and
+"symmetric", the default completion (the model fused with the mirror image, told the sensor's
+position and the ground, as `completion.complete` is by a caller who knows them). Per method
+and occlusion bin it averages Pred->GT and GT->Pred (normalised units) and the length and
+width errors of the footprint a planner fits to the partial with the prediction
+(experiments.clearance.footprint, metres), and compares them with a baseline JSON: a bin fails
+when an error exceeds the baseline's by more than the tolerance (relative; a footprint's also
+by more than FOOTPRINT_SLACK, so that a change within a scan's range noise passes a bin whose
+error is a few millimetres). `--write-baseline` records the current figures as the new
+baseline.
 """
 
 from __future__ import annotations
@@ -22,7 +29,9 @@ from storage.atomic import written_whole
 from storage.json_files import read_json
 
 DEFAULT_BASELINE = Path(__file__).parent / "baselines" / "regress_default.json"
-FORMAT = "occbench-regress-1"
+FORMAT = "occbench-regress-2"  # 1: PF-Net alone, no footprints
+METHODS = ("pfnet", "symmetric")
+FOOTPRINT_SLACK = 0.01  # m a footprint error may grow by beyond the tolerance (range noise)
 
 
 @dataclass(frozen=True)
@@ -32,43 +41,55 @@ class RegressConfig:
     sampler: str = "cell_ifps"
     bins: tuple[float, ...] = (0.0, 0.6, 0.7, 0.8, 0.9)
     tolerance: float = 0.10  # relative worsening allowed per bin and error
+    methods: tuple[str, ...] = METHODS
 
 
 @dataclass(frozen=True)
 class Bin:
+    """One method's mean errors over the vehicles of one occlusion bin (lo, hi]."""
+
+    method: str
     lo: float
     hi: float
     count: int
-    pred_gt: float
+    pred_gt: float  # normalised units, as experiments.metrics.errors
     gt_pred: float
+    length: float  # m, |footprint length - true length| of the partial with the prediction
+    width: float  # m, the same across
+
+
+def _prediction(completer, method: str, sample: dict, sampler: str) -> np.ndarray:
+    """A method's predicted missing region (p, 3) of a held-out sample, its vehicle frame."""
+    if method == "pfnet":
+        return completer.complete(sample["partial"], sampler=sampler).missing
+    # the samples' vehicles stand on the ground at z = 0 of their frame
+    context = {"sensor": sample["sensor_position"], "ground": 0.0}
+    return completer.complete(sample["partial"], sampler=sampler, symmetric=True, **context).missing
 
 
 def measure(config: RegressConfig, weights: str | Path | None = None) -> list[Bin]:
-    """The per-bin mean errors of the fixed study (module docstring)."""
+    """The per-method, per-bin mean errors of the fixed study (module docstring)."""
     from completion import Completer
+    from experiments.clearance import footprint
     from experiments.completion_benchmark import held_out_samples
     from experiments.metrics import errors
 
     completer = Completer.from_pretrained(weights)
-    scored = []
-    for s in held_out_samples("held-out", config.density, config.count):
-        result = completer.complete(s["partial"], sampler=config.sampler)
-        e = errors(result.missing, s["complete"][~s["visible"]], s["complete"])
-        scored.append((float(s["occlusion"]), e.pred_gt, e.gt_pred))
-    bins = []
+    samples = held_out_samples("held-out", config.density, config.count)
     edges = [*config.bins, 1.0]
-    for lo, hi in itertools.pairwise(edges):
-        inside = [x for x in scored if lo < x[0] <= hi or (lo == 0.0 and x[0] == 0.0)]
-        if inside:
-            bins.append(
-                Bin(
-                    lo,
-                    hi,
-                    len(inside),
-                    float(np.mean([x[1] for x in inside])),
-                    float(np.mean([x[2] for x in inside])),
-                )
-            )
+    bins = []
+    for method in config.methods:
+        scored = []
+        for s in samples:
+            missing = _prediction(completer, method, s, config.sampler)
+            e = errors(missing, s["complete"][~s["visible"]], s["complete"])
+            fp = footprint(np.concatenate([s["partial"], missing]))
+            length, width = abs(fp.length - s["dims"][0]), abs(fp.width - s["dims"][1])
+            scored.append((float(s["occlusion"]), e.pred_gt, e.gt_pred, length, width))
+        for lo, hi in itertools.pairwise(edges):
+            inside = np.array([x[1:] for x in scored if lo < x[0] <= hi or (lo == 0.0 and x[0] == 0.0)])
+            if len(inside):
+                bins.append(Bin(method, lo, hi, len(inside), *(float(v) for v in inside.mean(axis=0))))
     return bins
 
 
@@ -96,10 +117,15 @@ def _check_baseline(config: RegressConfig, bins: list[Bin]) -> None:
         raise ValueError("it has no bins: it would check nothing")
     if not (math.isfinite(config.tolerance) and config.tolerance >= 0):
         raise ValueError(f"its tolerance must be a finite number >= 0, got {config.tolerance}")
+    unknown = sorted({*config.methods, *(b.method for b in bins)} - set(METHODS))
+    if unknown or not config.methods:
+        raise ValueError(f"its methods must be some of {METHODS}, got {unknown or list(config.methods)}")
     for b in bins:
-        figures = (b.lo, b.hi, b.pred_gt, b.gt_pred)
+        figures = (b.lo, b.hi, b.pred_gt, b.gt_pred, b.length, b.width)
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in figures):
-            raise ValueError(f"bin {b.lo}-{b.hi} has a figure that is not a finite number: {figures}")
+            raise ValueError(
+                f"bin {b.method} {b.lo}-{b.hi} has a figure that is not a finite number: {figures}"
+            )
 
 
 def read_baseline(path: Path) -> tuple[RegressConfig, list[Bin], str]:
@@ -108,8 +134,11 @@ def read_baseline(path: Path) -> tuple[RegressConfig, list[Bin], str]:
         if not isinstance(data, dict):
             raise ValueError("not a JSON object")
         if data.get("format") != FORMAT:
-            raise ValueError(f"format {data.get('format')!r}, expected {FORMAT!r}")
-        config = RegressConfig(**{**data["config"], "bins": tuple(data["config"]["bins"])})
+            raise ValueError(
+                f"format {data.get('format')!r}, expected {FORMAT!r}; record it again with --write-baseline"
+            )
+        given = data["config"]
+        config = RegressConfig(**{**given, "bins": tuple(given["bins"]), "methods": tuple(given["methods"])})
         bins = [Bin(**b) for b in data["bins"]]
         _check_baseline(config, bins)
         return config, bins, data.get("weights_sha256", "")
@@ -118,29 +147,36 @@ def read_baseline(path: Path) -> tuple[RegressConfig, list[Bin], str]:
 
 
 def compare(baseline: list[Bin], current: list[Bin], tolerance: float) -> tuple[bool, str]:
-    """(passed, a Markdown table of every bin with its verdict)."""
-    now = {(b.lo, b.hi): b for b in current}
+    """(passed, a Markdown table of every method and bin with its verdict)."""
+    now = {(b.method, b.lo, b.hi): b for b in current}
     lines = [
-        "| occlusion | vehicles | Pred->GT base | now | GT->Pred base | now | verdict |",
-        "|---|---|---|---|---|---|---|",
+        "| method | occlusion | vehicles | Pred->GT base | now | GT->Pred base | now "
+        "| length base | now | width base | now | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     passed = True
     for b in baseline:
-        c = now.get((b.lo, b.hi))
+        c = now.get((b.method, b.lo, b.hi))
+        base = (1e3 * b.pred_gt, 1e3 * b.gt_pred, b.length, b.width)
         if c is None:
-            lines.append(
-                f"| {b.lo:g}-{b.hi:g} | 0 | {1e3 * b.pred_gt:.3f} | - | {1e3 * b.gt_pred:.3f} | - | EMPTY |"
-            )
+            cells = " | ".join(f"{v:.3f} | -" for v in base)
+            lines.append(f"| {b.method} | {b.lo:g}-{b.hi:g} | 0 | {cells} | EMPTY |")
             passed = False
             continue
-        pairs = (("Pred->GT", b.pred_gt, c.pred_gt), ("GT->Pred", b.gt_pred, c.gt_pred))
-        worse = [name for name, old, new in pairs if new > old * (1 + tolerance)]
+        checks = (
+            ("Pred->GT", b.pred_gt, c.pred_gt, 0.0),
+            ("GT->Pred", b.gt_pred, c.gt_pred, 0.0),
+            ("length", b.length, c.length, FOOTPRINT_SLACK),
+            ("width", b.width, c.width, FOOTPRINT_SLACK),
+        )
+        worse = [name for name, old, new, slack in checks if new > old * (1 + tolerance) + slack]
         passed &= not worse
         verdict = "ok" if not worse else "WORSE: " + ", ".join(worse)
-        lines.append(
-            f"| {b.lo:g}-{b.hi:g} | {c.count} | {1e3 * b.pred_gt:.3f} | {1e3 * c.pred_gt:.3f} | "
-            f"{1e3 * b.gt_pred:.3f} | {1e3 * c.gt_pred:.3f} | {verdict} |"
+        cells = " | ".join(
+            f"{old:.3f} | {new:.3f}"
+            for old, new in zip(base, (1e3 * c.pred_gt, 1e3 * c.gt_pred, c.length, c.width), strict=True)
         )
+        lines.append(f"| {b.method} | {b.lo:g}-{b.hi:g} | {c.count} | {cells} | {verdict} |")
     return passed, "\n".join(lines)
 
 
@@ -149,7 +185,8 @@ def regress(baseline: Path = DEFAULT_BASELINE, weights: str | Path | None = None
     config, bins, _ = read_baseline(baseline)
     passed, table = compare(bins, measure(config, weights), config.tolerance)
     header = (
-        f"errors x 1000 (normalised units) per occlusion bin, {config.count} held-out vehicles at "
-        f"{config.density} points, {config.sampler}; tolerance {config.tolerance:.0%}"
+        f"errors x 1000 (normalised units) and footprint errors (m) per method and occlusion bin, "
+        f"{config.count} held-out vehicles at {config.density} points, {config.sampler}; tolerance "
+        f"{config.tolerance:.0%} (footprints: and {100 * FOOTPRINT_SLACK:g} cm)"
     )
     return passed, header + "\n\n" + table

@@ -1,4 +1,5 @@
-"""occbench regress: the committed baseline holds for the shipped weights, and a worse model fails."""
+"""occbench regress: the committed baseline holds for the shipped weights and the default
+completion, and a worse model fails."""
 
 import pytest
 import torch
@@ -8,15 +9,23 @@ from completion.pfnet import Generator
 from completion.weights import load_weights, save_weights
 from experiments.cli import main
 from experiments.regression import DEFAULT_BASELINE as GATE
-from experiments.regression import Bin, compare, read_baseline
+from experiments.regression import FOOTPRINT_SLACK, METHODS, Bin, compare, read_baseline
 
 
 def test_the_shipped_weights_pass_the_committed_gate(capsys):
     assert main(["regress"]) == 0
     out = capsys.readouterr().out
-    assert "regression gate: passed" in out and "| occlusion | vehicles |" in out
+    assert "regression gate: passed" in out and "| method | occlusion | vehicles |" in out
     config, bins, digest = read_baseline(GATE)
-    assert sum(b.count for b in bins) == config.count and len(digest) == 64
+    assert config.methods == METHODS and len(digest) == 64
+    for method in METHODS:
+        assert sum(b.count for b in bins if b.method == method) == config.count
+    # the footprint the default completion gives a planner is what the gate guards beside the
+    # errors: on these cars it is the better one in every bin
+    by = {(b.method, b.lo): b for b in bins}
+    for b in bins:
+        if b.method == "symmetric":
+            assert b.length < by["pfnet", b.lo].length and b.width < by["pfnet", b.lo].width
 
 
 def test_a_worse_model_fails_with_a_readable_table(tmp_path, capsys):
@@ -30,13 +39,35 @@ def test_a_worse_model_fails_with_a_readable_table(tmp_path, capsys):
 
 
 def test_compare_names_each_worse_bin():
-    base = [Bin(0.0, 0.6, 5, 0.010, 0.020), Bin(0.6, 0.7, 5, 0.010, 0.020)]
-    now = [Bin(0.0, 0.6, 5, 0.0105, 0.020), Bin(0.6, 0.7, 5, 0.010, 0.030)]
+    base = [
+        Bin("pfnet", 0.0, 0.6, 5, 0.010, 0.020, 0.3, 0.1),
+        Bin("pfnet", 0.6, 0.7, 5, 0.010, 0.020, 0.3, 0.1),
+    ]
+    now = [
+        Bin("pfnet", 0.0, 0.6, 5, 0.0105, 0.020, 0.3, 0.1),
+        Bin("pfnet", 0.6, 0.7, 5, 0.010, 0.030, 0.3, 0.1),
+    ]
     passed, table = compare(base, now, 0.10)
     assert not passed
     rows = table.splitlines()[2:]
     assert rows[0].endswith("| ok |") and rows[1].endswith("| WORSE: GT->Pred |")
     passed, table = compare(base, now[:1], 0.10)
+    assert not passed and "EMPTY" in table
+
+
+def test_a_footprint_fails_past_the_tolerance_and_the_slack_alone():
+    base = [Bin("symmetric", 0.6, 0.7, 5, 0.010, 0.020, 0.100, 0.020)]
+    length = 0.100 * 1.1 + FOOTPRINT_SLACK
+    within = [
+        Bin("symmetric", 0.6, 0.7, 5, 0.010, 0.020, length - 1e-6, 0.020 * 1.1 + FOOTPRINT_SLACK - 1e-6)
+    ]
+    assert compare(base, within, 0.10)[0]
+    past = [Bin("symmetric", 0.6, 0.7, 5, 0.010, 0.020, length + 1e-6, 0.020)]
+    passed, table = compare(base, past, 0.10)
+    assert not passed and table.splitlines()[2].endswith("| WORSE: length |")
+    # another method's bin does not stand for this one's
+    other = [Bin("pfnet", 0.6, 0.7, 5, 0.010, 0.020, 0.100, 0.020)]
+    passed, table = compare(base, other, 0.10)
     assert not passed and "EMPTY" in table
 
 
@@ -46,6 +77,10 @@ def test_compare_names_each_worse_bin():
         (lambda d: d.update(bins=[]), "no bins"),
         (lambda d: d["config"].update(tolerance=float("nan")), "tolerance must be a finite"),
         (lambda d: d["bins"][0].update(pred_gt=float("nan")), "not a finite number"),
+        (lambda d: d["bins"][0].update(width=float("inf")), "not a finite number"),
+        (lambda d: d["config"].update(methods=["pfnet", "magic"]), "its methods must be some of"),
+        (lambda d: d["config"].update(methods=[]), "its methods must be some of"),
+        (lambda d: d.update(format="occbench-regress-1"), "record it again with --write-baseline"),
     ],
 )
 def test_a_baseline_that_could_never_fail_is_refused(tmp_path, capsys, change, message):
