@@ -20,11 +20,11 @@ of the visible surface; the other returns (the ground behind the car, an occlude
 it) also clear the space around it, past the bumpers and above the roof.
 
 The known extent (`known_extent`) bounds the prediction where rays alone cannot: behind the
-car's own body, past a bumper seen edge-on. A side seen whole, with nothing standing between
-the sensor and the car, bounds the other horizontal axis near the partial's extent, and the
-roof seen from above the height: GRAZING_EXTENT past it when seen at a slope of GRAZING from
-edge-on, more the flatter it is seen (the rounded far corner hides more), at most
-MAX_HIDDEN_END. And
+car's own body, past a bumper seen edge-on. A side seen whole (down into BUMPER_BAND, with
+nothing standing between the sensor and the car) bounds the other horizontal axis near the
+partial's extent, and the roof seen from above the height: GRAZING_EXTENT past it when seen
+at a slope of GRAZING from edge-on, more the flatter it is seen (the rounded far corner hides
+more), at most MAX_HIDDEN_END. And
 each end of either horizontal axis is bounded where the scan saw through the space just past
 it: a curtain of probes END_PROBE beyond the partial's extent there, END_ACROSS positions
 across the car by END_HEIGHTS heights from OCCLUDER_HEIGHT above the ground to just under the
@@ -273,12 +273,17 @@ def on_ground(points: np.ndarray, context: ScanContext | None) -> np.ndarray:
     return points
 
 
+def _floor(context: ScanContext, bottom: float) -> float:
+    """The ground's height (m), or the partial's bottom where the context does not give it."""
+    return context.ground if context.ground is not None else bottom
+
+
 def unoccluded(partial: np.ndarray, context: ScanContext) -> bool:
     """Whether the scan shows nothing between the sensor and the car: no return of `scan`
     above the ground nearer to the sensor than the car's nearest hit. False without a scan."""
     if context.sensor is None or context.scan is None:
         return False
-    floor = context.ground if context.ground is not None else float(partial[:, 2].min())
+    floor = _floor(context, float(partial[:, 2].min()))
     standing = context.scan[context.scan[:, 2] > floor + OCCLUDER_HEIGHT]
     nearest_hit = float(np.linalg.norm(partial - context.sensor, axis=1).min())
     return not (np.linalg.norm(standing - context.sensor, axis=1) < nearest_hit).any()
@@ -293,7 +298,12 @@ def known_extent(
     if context.sensor is None:
         return lo, hi
     p_lo, p_hi = bounds(partial)
-    if unoccluded(partial, context):
+    floor = _floor(context, float(p_lo[2]))
+    # A side seen no lower than the bumper band's top shows its upper body only: an occluder
+    # may hide the rest without a return in the scan (a sparse sensor's rings lie farther
+    # apart than a car's lower body at range: VLP-16, a car 42 m out behind another, its
+    # partial 1.2 m up, its width held to what the scan saw, 0.4 m narrow)
+    if unoccluded(partial, context) and p_lo[2] <= floor + BUMPER_BAND[1]:
         _bound_by_seen_sides(p_lo, p_hi, context.sensor, lo, hi)
     if rays is None:
         rays = Rays.of_scan(partial, context)
@@ -351,7 +361,7 @@ def _bound_by_ends(
     out (a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
     front of what lies past it; that needs the scan's other returns). lo and hi in place;
     p_lo, p_hi (3,): the partial's bounding box."""
-    floor = context.ground if context.ground is not None else float(p_lo[2])
+    floor = _floor(context, float(p_lo[2]))
     curtain = np.linspace(floor + OCCLUDER_HEIGHT, max(p_hi[2] - 0.1, floor + OCCLUDER_HEIGHT), END_HEIGHTS)
     band_lo, band_hi = floor + BUMPER_BAND[0], floor + BUMPER_BAND[1]
     low = np.linspace(floor + OCCLUDER_HEIGHT, band_hi - 0.1, BUMPER_HEIGHTS)

@@ -114,6 +114,20 @@ def test_a_side_seen_whole_bounds_the_length_unless_something_stands_in_front():
     assert np.isinf(known_extent(partial, without_scan)[1]).all()  # nothing known to stand clear
 
 
+def test_a_side_seen_only_above_the_bumpers_bounds_nothing_across_though_no_occluder_shows():
+    # an occluder hides the car's lower body and no ray of the scan meets it (a sparse sensor's
+    # rings passing above and below it): only the upper body is seen, which says nothing of
+    # what lies behind it, nor (seen from the side) of how high the far roof goes
+    rng = np.random.default_rng(2)
+    whole, ground = _side(rng), _ground_behind(rng)
+    upper = whole[whole[:, 2] > 0.9]
+    clear = ScanContext.of(sensor=SENSOR, ground=0.0, scan=ground)
+    assert known_extent(whole, clear)[1][2] == pytest.approx(1.5 + MAX_HIDDEN_END)
+    assert np.isinf(known_extent(upper, clear)[1][2])
+    # without the ground's height the partial's own bottom stands for it, as before
+    assert np.isfinite(known_extent(upper, ScanContext.of(sensor=SENSOR, scan=ground))[1][2])
+
+
 def test_an_end_reached_at_bumper_height_bounds_the_car_behind_an_occluder():
     rng = np.random.default_rng(4)
     partial, ground = _side(rng), _ground_behind(rng)
