@@ -99,7 +99,10 @@ def read_cloud(path: str | Path) -> np.ndarray:
         else:
             import trimesh
 
-            loaded = trimesh.load(path, process=False)
+            try:
+                loaded = trimesh.load(path, process=False)
+            except KeyError as missing:  # trimesh's reader of a vertex element without x, y or z
+                raise ValueError(f"its vertices have no {missing} coordinate") from None
             points = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))))
     except ValueError as error:
         raise ValueError(f"{path}: cannot read the cloud: {error}") from None

@@ -43,6 +43,13 @@ def test_broken_files_are_named(tmp_path):
     (tmp_path / "junk.npy").write_bytes(b"\x93NUMPY garbage")
     with pytest.raises(ValueError, match=r"junk\.npy: cannot read the cloud"):
         read_cloud(tmp_path / "junk.npy")
+    (tmp_path / "flat.ply").write_text(
+        "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nend_header\n1\n2\n"
+    )
+    with pytest.raises(
+        ValueError, match=r"flat\.ply: cannot read the cloud: its vertices have no 'y' coordinate"
+    ):
+        read_cloud(tmp_path / "flat.ply")
     np.save(tmp_path / "flat.npy", np.zeros((5, 2)))
     with pytest.raises(ValueError, match=r"flat\.npy: .*expected an \(n, 3\)"):
         read_cloud(tmp_path / "flat.npy")
