@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -19,30 +21,34 @@ def the_block(language: str, containing: str) -> str:
     return found[0]
 
 
-def make_the_readme_scene(folder: Path) -> None:
-    """scene.json in `folder`, by the README's scene command (its plot is for the reader)."""
+@pytest.fixture(scope="module")
+def readme_folder(tmp_path_factory) -> Path:
+    """A fresh folder holding scene.json, made by the README's scene command (its plot is for
+    the reader)."""
+    folder = tmp_path_factory.mktemp("readme")
     command = shlex.split(the_block("bash", "occbench scene --backend sumo").strip())
     assert command[0] == "occbench"
     if "--plot" in command:
         at = command.index("--plot")
         del command[at : at + 2]
     subprocess.run([shutil.which("occbench"), *command[1:]], cwd=folder, check=True, capture_output=True)
+    return folder
 
 
-def test_the_readme_scan_example_runs_on_the_readme_scene(tmp_path):
-    make_the_readme_scene(tmp_path)
+def test_the_readme_scan_example_runs_on_the_readme_scene(readme_folder):
     code = the_block("python", "target_clouds(world, frame")
     # what the example says it gives: the target's 2048 hits, its truth, and the scan's hits on it
     check = "\nprint(len(t.partial), len(t.complete), len(t.missing), len(s.of('slow_van')), t.occlusion)"
-    done = subprocess.run([sys.executable, "-c", code + check], cwd=tmp_path, capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, "-c", code + check], cwd=readme_folder, capture_output=True, text=True
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     partial, complete, missing, hits, occlusion = done.stdout.split()
     assert (int(partial), int(complete)) == (2048, 16384)
     assert 0 < int(missing) < 16384 and 0 < float(occlusion) < 1 and int(hits) > 0
 
 
-def test_the_readme_sampling_and_completion_examples_run_on_a_scanned_car(tmp_path):
-    make_the_readme_scene(tmp_path)
+def test_the_readme_sampling_and_completion_examples_run_on_a_scanned_car(readme_folder):
     # the names the examples take as given: the car of the scan example (saved as car.npy, as
     # the sampling example loads it), its scan context, and a frame of three cars
     given = (
@@ -60,5 +66,5 @@ def test_the_readme_sampling_and_completion_examples_run_on_a_scanned_car(tmp_pa
     }
     for containing, claims in examples.items():
         code = given + the_block("python", containing) + "\n" + claims
-        done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+        done = subprocess.run([sys.executable, "-c", code], cwd=readme_folder, capture_output=True, text=True)
         assert done.returncode == 0, done.stderr[-2000:]
