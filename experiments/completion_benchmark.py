@@ -88,15 +88,22 @@ def held_out_samples(vehicles: str, density: int, count: int) -> list[dict]:
     return [make_sample(config, i) for i in range(count)]
 
 
-def _predict(
-    completer: Completer, method: str, partial: np.ndarray, context: dict | None = None
+def predict(
+    completer: Completer,
+    method: str,
+    partial: np.ndarray,
+    context: dict | None = None,
+    sampler: str | None = None,
 ) -> np.ndarray:
-    """One method's prediction; "symmetric" uses the scan context when one is given."""
+    """One method's predicted missing region (p, 3) of a partial (n, 3), its frame: "pfnet/S"
+    is PF-Net alone with sampler S; "symmetric" the default completion, told `context` (the
+    keyword arguments sensor, ground, scan) when one is given, with `sampler` (default: the
+    weights'); "symmetric-blind" the same told nothing; any other a baseline's."""
     if method.startswith("pfnet/"):
         return completer.complete(partial, sampler=method.split("/")[1]).missing
     if method in ("symmetric", "symmetric-blind"):
         known = context if method == "symmetric" and context is not None else {}
-        return completer.complete(partial, symmetric=True, **known).missing
+        return completer.complete(partial, sampler=sampler, symmetric=True, **known).missing
     return complete(partial, method=method).missing
 
 
@@ -131,7 +138,7 @@ def real_car_rows(completer: Completer, densities: Sequence[int], per_mesh: int)
                     v = real_cars.make_view(mesh_id, view, density, i)
                     context = {"sensor": v.sensor, "ground": 0.0, "scan": v.context}
                     scores = {
-                        m: asdict(real_cars.score(_predict(completer, m, v.partial, context), v))
+                        m: asdict(real_cars.score(predict(completer, m, v.partial, context), v))
                         for m in REAL_METHODS
                     }
                     ideal = real_cars.ideal_exterior(v, completer.config.detail)
@@ -181,7 +188,7 @@ def accuracy(completer: Completer, vehicles: str, density: int, count: int) -> A
     for s in held_out_samples(vehicles, density, count):
         missing = s["complete"][~s["visible"]]
         for method in METHODS:
-            e = errors(_predict(completer, method, s["partial"].astype(np.float64)), missing, s["complete"])
+            e = errors(predict(completer, method, s["partial"].astype(np.float64)), missing, s["complete"])
             scores[method][0].append(e.pred_gt)
             scores[method][1].append(e.gt_pred)
     return AccuracyRow(

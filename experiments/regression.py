@@ -58,20 +58,11 @@ class Bin:
     width: float  # m, the same across
 
 
-def _prediction(completer, method: str, sample: dict, sampler: str) -> np.ndarray:
-    """A method's predicted missing region (p, 3) of a held-out sample, its vehicle frame."""
-    if method == "pfnet":
-        return completer.complete(sample["partial"], sampler=sampler).missing
-    # the samples' vehicles stand on the ground at z = 0 of their frame
-    context = {"sensor": sample["sensor_position"], "ground": 0.0}
-    return completer.complete(sample["partial"], sampler=sampler, symmetric=True, **context).missing
-
-
 def measure(config: RegressConfig, weights: str | Path | None = None) -> list[Bin]:
     """The per-method, per-bin mean errors of the fixed study (module docstring)."""
     from completion import Completer
     from experiments.clearance import footprint
-    from experiments.completion_benchmark import held_out_samples
+    from experiments.completion_benchmark import held_out_samples, predict
     from experiments.metrics import errors
 
     completer = Completer.from_pretrained(weights)
@@ -81,7 +72,11 @@ def measure(config: RegressConfig, weights: str | Path | None = None) -> list[Bi
     for method in config.methods:
         scored = []
         for s in samples:
-            missing = _prediction(completer, method, s, config.sampler)
+            # the samples' vehicles stand on the ground at z = 0 of their frame; PF-Net alone
+            # is told nothing
+            name = f"pfnet/{config.sampler}" if method == "pfnet" else method
+            context = {"sensor": s["sensor_position"], "ground": 0.0}
+            missing = predict(completer, name, s["partial"], context, sampler=config.sampler)
             e = errors(missing, s["complete"][~s["visible"]], s["complete"])
             fp = footprint(np.concatenate([s["partial"], missing]))
             length, width = abs(fp.length - s["dims"][0]), abs(fp.width - s["dims"][1])
