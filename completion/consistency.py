@@ -38,13 +38,17 @@ not a face seen from an end. An end that the partial reaches at bumper height (B
 ground, not a tyre seen under the body) is bounded BUMPER_MARGIN out wherever the probes just
 past it, low down, show nothing but the car itself in front of them (no occluder's return
 nearer; a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
-front of what lies past it); this needs the scan's other returns. The prediction is held to
-the known extent itself: its allowances are the only slack. (On the 144 real-car views of
-`real_car_rows(..., 3)` it cuts 0.8% of the true cars' surface on average, where a flat 3 cm
-more cut 0.4%, but that slack widened the completed footprint in `occbench run` by 2-4 cm
-where the scan shows the whole width, and its clearance errors from 0.7 occlusion up to
-twice the raw partial's; the real cars' footprints and both errors were the same within
-their noise, README.)
+front of what lies past it); this needs the scan's other returns. Neither bumper rule bounds
+an end seen from behind (the sensor back from it, off the car's middle across by less than
+END_SLOPE times that): the car itself hides all that lies past such an end, and what the
+partial shows there is whatever stood out last (a minibus seen broadside from below its
+roof: the far side of its width "reached at bumper height" by its bumpers' corners, 0.4 m
+into its 2 m). The prediction is held to the known extent itself: its allowances are the
+only slack. (On the 144 real-car views of `real_car_rows(..., 3)` it cuts 0.8% of the true
+cars' surface on average, where a flat 3 cm more cut 0.4%, but that slack widened the
+completed footprint in `occbench run` by 2-4 cm where the scan shows the whole width, and
+its clearance errors from 0.7 occlusion up to twice the raw partial's; the real cars'
+footprints and both errors were the same within their noise, README.)
 """
 
 from __future__ import annotations
@@ -74,6 +78,7 @@ BUMPER_BAND = (0.2, 0.8)  # m above the ground: the partial's points in it at an
 BUMPER_HEIGHTS = 3  # probe heights past such an end, from OCCLUDER_HEIGHT to the band's top - 0.1
 BUMPER_BLOCKED = 0.1  # share of those probes not clear of other returns that still bounds it
 SEEN_LENGTH = 2.0  # m along x a partial spans for its x-ends seen above the bumpers to bound them
+END_SLOPE = 0.5  # an end seen within atan(0.5) = 27 degrees of straight from behind is in the car's shadow
 BUMPER_MARGIN = 0.3  # m past the bumper's last seen point: a rounded nose beyond it hides in the
 # car's own shadow (on the real cars one true end lay 0.36 m past it, the other 15 within 0.1 m)
 
@@ -342,6 +347,17 @@ def _probes_past(axis: int, sign: float, end: float, across: np.ndarray, heights
     return probes
 
 
+def _seen_from_behind(
+    axis: int, sign: float, end: float, p_lo: np.ndarray, p_hi: np.ndarray, sensor: np.ndarray
+) -> bool:
+    """Whether the sensor sees an end of a partial whose box is (p_lo, p_hi) from behind (the
+    end at `end` along horizontal `axis`, `sign` -1 the low one, 1 the high one): not beyond
+    it, and less than END_SLOPE times as far off the car's middle across as from the end along."""
+    behind = sign * (end - sensor[axis])  # m the sensor stands back from the end, inward
+    across = abs(sensor[1 - axis] - (p_lo[1 - axis] + p_hi[1 - axis]) / 2)
+    return bool(behind > 0 and across < END_SLOPE * behind)
+
+
 def _bound_by_ends(
     partial: np.ndarray,
     p_lo: np.ndarray,
@@ -359,8 +375,9 @@ def _bound_by_ends(
     bumper height (BUMPER_BAND above the ground: not a tyre seen under the body), where nothing
     but the car stands in front of the space just past it low down, bounds it BUMPER_MARGIN
     out (a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
-    front of what lies past it; that needs the scan's other returns). lo and hi in place;
-    p_lo, p_hi (3,): the partial's bounding box."""
+    front of what lies past it; that needs the scan's other returns). Neither bumper rule
+    holds for an end seen from behind (`_seen_from_behind`). lo and hi in place; p_lo, p_hi
+    (3,): the partial's bounding box."""
     floor = _floor(context, float(p_lo[2]))
     curtain = np.linspace(floor + OCCLUDER_HEIGHT, max(p_hi[2] - 0.1, floor + OCCLUDER_HEIGHT), END_HEIGHTS)
     band_lo, band_hi = floor + BUMPER_BAND[0], floor + BUMPER_BAND[1]
@@ -377,12 +394,18 @@ def _bound_by_ends(
             if at_end.sum() < NEIGHBOUR_RAYS:
                 continue  # a lone point out there is no end to speak of
             bound = None
+            behind = _seen_from_behind(axis, sign, end, p_lo, p_hi, context.sensor)
             seen = rays.seen_through(_probes_past(axis, sign, end, across, curtain)).reshape(END_ACROSS, -1)
             if seen.mean() >= END_SHARE:
                 bound = end
-            elif (axis == 1 or long_enough) and above.sum() >= 2 and seen[:, above].mean() >= END_SHARE:
+            elif (
+                not behind
+                and (axis == 1 or long_enough)
+                and above.sum() >= 2
+                and seen[:, above].mean() >= END_SHARE
+            ):
                 bound = end + sign * BUMPER_MARGIN
-            elif context.scan is not None and np.isinf(lo[axis] if sign < 0 else hi[axis]):
+            elif not behind and context.scan is not None and np.isinf(lo[axis] if sign < 0 else hi[axis]):
                 bumper = ((partial[at_end, 2] >= band_lo) & (partial[at_end, 2] <= band_hi)).sum()
                 if bumper >= NEIGHBOUR_RAYS and (
                     rays.clear_of_others(_probes_past(axis, sign, end, across, low)).mean()

@@ -230,6 +230,23 @@ def real_views():
     ]
 
 
+def test_an_end_seen_from_behind_is_not_bounded_by_the_bumpers_it_shows():
+    # a 2.1 m minibus seen broadside from 7 m by a sensor 2.0 m up, below its roof: the partial
+    # is its near side, 0.4 m deep where its bumpers' corners wrap round, and the far side of
+    # its width lies in its own shadow. Those corners reach the partial's far y at bumper
+    # height with nothing but the car in front of the space past them, which bounded the
+    # width there, 1.3 m inside the true far side
+    from experiments.real_cars import make_view
+
+    v = make_view("procedural:minibus:7000000", "self-occluded", 2048, 1, caster="pybullet")
+    assert v.sensor[1] > 6 and abs(v.sensor[0]) < 0.5 and v.partial[:, 1].min() > 0.5  # as described
+    lo, hi = known_extent(v.partial, ScanContext.of(v.sensor, 0.0, v.context))
+    assert lo[1] <= v.lo[1]  # the far side is left open (or bounded outside the car)
+    # its length, seen from the side, is still bounded, within centimetres of the truth
+    assert np.isfinite([lo[0], hi[0]]).all()
+    assert abs(lo[0] - v.lo[0]) < 0.1 and abs(hi[0] - v.hi[0]) < 0.1
+
+
 def test_the_known_extent_of_real_scans_keeps_the_whole_true_car(real_views):
     for v in real_views:
         lo, hi = known_extent(v.partial, ScanContext.of(v.sensor, 0.0, v.context))
