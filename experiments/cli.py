@@ -155,6 +155,7 @@ def _bench_completion(args: argparse.Namespace) -> int:
             repeats=args.repeats,
             real_densities=args.real_densities,
             real_per_mesh=args.real_per_mesh,
+            procedural_per_body=args.procedural_per_body,
             progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
         )
     except ValueError as error:
@@ -188,6 +189,12 @@ def _register_bench_completion(benches) -> None:
     )
     bench_completion.add_argument(
         "--real-per-mesh", type=int, default=2, help="views per real mesh, view kind and density (0: none)"
+    )
+    bench_completion.add_argument(
+        "--procedural-per-body",
+        type=int,
+        default=1,
+        help="held-out procedural cars per body type seen in the same views, the control group (0: none)",
     )
     bench_completion.set_defaults(handler=_bench_completion)
 

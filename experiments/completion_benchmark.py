@@ -12,6 +12,9 @@ trigger-rally-data's where installed) in self-occluded views and behind occluder
 `real_densities`; per view, density and occlusion bin every method's Pred->GT, GT->Pred
 (cm^2), CD-L1, F-score, share of points more than 10 cm outside the true box, and the
 footprint length / width / centre errors of partial + prediction beside the raw partial's.
+Beside them, in the same views, the control group: `procedural_per_body` held-out cars of
+each procedural body type (real_cars.procedural_mesh_ids), so that the errors the step to
+real meshes adds can be told from the model's errors on its own generator's cars.
 "symmetric" is the default completion with what the scan shows (sensor, ground, the other
 returns); "symmetric-blind" the same without them. Beside them, as a reference and not a
 method, "ideal-exterior" (experiments.real_cars.ideal_exterior): 512 points of the true hidden
@@ -117,6 +120,7 @@ class RealRow:
     count: int
     scores: dict[str, dict[str, float]]  # method -> Score field -> mean
     raw: dict[str, float]  # the raw partial's footprint errors
+    meshes: str = "real"  # "real", or "procedural": the control group (real_cars.procedural_mesh_ids)
 
 
 def _mean(values: Sequence[float]) -> float:
@@ -124,14 +128,30 @@ def _mean(values: Sequence[float]) -> float:
     return float(np.mean(finite)) if finite else math.nan
 
 
-def real_car_rows(completer: Completer, densities: Sequence[int], per_mesh: int) -> list[RealRow]:
-    """The real-car evaluation (module docstring), grouped by view, density and occlusion bin."""
+def real_car_rows(
+    completer: Completer, densities: Sequence[int], per_mesh: int, procedural_per_body: int = 0
+) -> list[RealRow]:
+    """The real-car evaluation (module docstring), grouped by view, density and occlusion bin;
+    then, with `procedural_per_body`, the same of the procedural control group
+    (real_cars.procedural_mesh_ids), its rows marked meshes="procedural"."""
+    from experiments import real_cars
+
+    rows = _view_rows(completer, real_cars.real_mesh_ids(), densities, per_mesh, "real")
+    if procedural_per_body:
+        ids = real_cars.procedural_mesh_ids(procedural_per_body)
+        rows += _view_rows(completer, ids, densities, per_mesh, "procedural")
+    return rows
+
+
+def _view_rows(
+    completer: Completer, mesh_ids: Sequence[str], densities: Sequence[int], per_mesh: int, meshes: str
+) -> list[RealRow]:
     from dataclasses import asdict
 
     from experiments import real_cars
 
     groups: dict[tuple, list] = {}
-    for mesh_id in real_cars.real_mesh_ids():
+    for mesh_id in mesh_ids:
         for view in real_cars.VIEWS:
             for density in densities:
                 for i in range(per_mesh):
@@ -163,13 +183,18 @@ def real_car_rows(completer: Completer, densities: Sequence[int], per_mesh: int)
         mean = {m: {k: _mean([s[m][k] for s, _ in items]) for k in items[0][0][m]} for m in REAL_ROWS}
         raw = {k: float(np.mean([r[k] for _, r in items])) for k in items[0][1]}
         rows.append(
-            RealRow(view, density, f"{OCCLUSION_BINS[b]}-{OCCLUSION_BINS[b + 1]}", len(items), mean, raw)
+            RealRow(
+                view, density, f"{OCCLUSION_BINS[b]}-{OCCLUSION_BINS[b + 1]}", len(items), mean, raw, meshes
+            )
         )
     return rows
 
 
 def real_totals(rows: Sequence[RealRow]) -> dict[tuple[str, int], RealRow]:
-    """The groups of each (view, density) merged over occlusion bins, weighted by count."""
+    """The groups of each (view, density) merged over occlusion bins, weighted by count (rows
+    of one set of meshes)."""
+    if len({r.meshes for r in rows}) > 1:
+        raise ValueError("real_totals merges the rows of one set of meshes; got real and procedural")
     out = {}
     for key in sorted({(r.view, r.density) for r in rows}):
         part = [r for r in rows if (r.view, r.density) == key]
@@ -179,7 +204,7 @@ def real_totals(rows: Sequence[RealRow]) -> dict[tuple[str, int], RealRow]:
             for m in REAL_ROWS
         }
         raw = {k: sum(r.raw[k] * r.count for r in part) / n for k in part[0].raw}
-        out[key] = RealRow(key[0], key[1], "all", n, scores, raw)
+        out[key] = RealRow(key[0], key[1], "all", n, scores, raw, part[0].meshes)
     return out
 
 
@@ -239,6 +264,7 @@ def run_completion_benchmark(
     repeats: int = 15,
     real_densities: Sequence[int] = REAL_DENSITIES,
     real_per_mesh: int = 2,
+    procedural_per_body: int = 1,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[list[AccuracyRow], list[RealRow], Latency]:
     completer = Completer.from_pretrained(weights)
@@ -249,8 +275,10 @@ def run_completion_benchmark(
                 progress(f"{vehicles} vehicles at {density} points")
             rows.append(accuracy(completer, vehicles, density, n))
     if progress:
-        progress("real cars, self-occluded and behind occluders")
-    real = real_car_rows(completer, real_densities, real_per_mesh) if real_per_mesh else []
+        progress("real cars (and the procedural control group), self-occluded and behind occluders")
+    real = []
+    if real_per_mesh:
+        real = real_car_rows(completer, real_densities, real_per_mesh, procedural_per_body)
     if progress:
         progress("latency at 10048 points on one core")
     return rows, real, latency(completer, repeats)
@@ -322,11 +350,23 @@ def real_checks(rows: Sequence[RealRow]) -> list[tuple[str, bool]]:
 
 
 def format_real(rows: Sequence[RealRow]) -> list[str]:
-    """The real-car table: per group, each method's errors and the footprint beside the raw one."""
-    if not rows:
-        return []
+    """The real-car table: per group, each method's errors and the footprint beside the raw one;
+    then the same of the procedural control group, where the rows hold one."""
+    real = [r for r in rows if r.meshes == "real"]
+    procedural = [r for r in rows if r.meshes == "procedural"]
+    lines = _format_views(real, "Real cars (experiments.real_cars)", "Real-car targets") if real else []
+    if procedural:
+        lines += _format_views(
+            procedural,
+            "Held-out procedural cars in the same views, the control group (real_cars.procedural_mesh_ids)",
+            "The same targets on the control group",
+        )
+    return lines
+
+
+def _format_views(rows: Sequence[RealRow], title: str, targets: str) -> list[str]:
     lines = [
-        "Real cars (experiments.real_cars): Pred->GT / GT->Pred cm^2, the same against the hidden "
+        f"{title}: Pred->GT / GT->Pred cm^2, the same against the hidden "
         "exterior alone, CD-L1 cm, F-score, share > 10 cm outside the box, footprint length / width / "
         "centre error m (partial + prediction)",
         "",
@@ -360,7 +400,7 @@ def format_real(rows: Sequence[RealRow]) -> list[str]:
             f"- {view} {density}: whole truth {s['gt_pred_cm2']:.0f} against {ideal['gt_pred_cm2']:.0f}, "
             f"exterior alone {s['gt_pred_exterior_cm2']:.0f} against {ideal['gt_pred_exterior_cm2']:.0f}"
         )
-    lines += ["", "Real-car targets:"]
+    lines += ["", f"{targets}:"]
     lines += [f"- {text}: {_verdict(ok)}" for text, ok in real_checks(rows)]
     return ["", *lines]
 

@@ -37,12 +37,27 @@ MIN_OCCLUDED = 0.65  # share of the surface hidden in an "occluded" view
 OUTSIDE_M = 0.10  # m outside the true box that counts a predicted point as outside
 SEED = 20_000  # views use seeds no dataset of the project draws
 MAX_TRIES = 40
+PROCEDURAL_SEED = 7_000_000  # the control group's first car seed (procedural_mesh_ids)
 # The exterior: surface samples seen from at least one viewpoint of a hemisphere around the car
 # alone, EXTERIOR_RANGE times its bounding box's diagonal from the box's centre.
 EXTERIOR_AZIMUTHS = 24
 # degrees above the centre (a LiDAR 6-30 m away sees a car from 2-10 degrees), then overhead
 EXTERIOR_ELEVATIONS = (3.0, 10.0, 25.0, 50.0)
 EXTERIOR_RANGE = 3.0
+
+
+def procedural_mesh_ids(per_body: int) -> list[str]:
+    """A control group for the real meshes: `per_body` cars of each procedural body type
+    (scene.vehicle_types), seeds PROCEDURAL_SEED on, seen in the same views. Training draws
+    its cars' seeds at random from 2^31, so these are cars no model trained on (bar odds of
+    about one in 40,000 for each). Scored beside the real cars, they tell the model's errors
+    on its own generator's cars from those the step to real meshes adds."""
+    from scene.vehicle_types import BODY_TYPES, vehicle_dims
+
+    if per_body < 0:
+        raise ValueError(f"per_body must be >= 0, got {per_body}")
+    seeds = range(PROCEDURAL_SEED, PROCEDURAL_SEED + per_body)
+    return [vehicle_dims(body, seed).mesh_id for body in sorted(BODY_TYPES) for seed in seeds]
 
 
 def real_mesh_ids() -> list[str]:

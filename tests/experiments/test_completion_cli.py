@@ -82,6 +82,11 @@ def test_bench_completion_prints_scores_and_latency(capsys):
     # the real cars, with the true hidden exterior scored beside the methods
     assert "| self-occluded | 2048 | all |" in out and "| ideal-exterior |" in out
     assert "- occluded 10048: whole truth " in out and "Real-car targets:" in out
+    # and the procedural control group in the same views, after them, with its own targets
+    control = out.index("Held-out procedural cars in the same views")
+    assert control > out.index("Real-car targets:")
+    assert "The same targets on the control group:" in out[control:]
+    assert "| self-occluded | 10048 | all |" in out[control:]
 
 
 def test_train_command_writes_weights_that_complete(tmp_path, capsys):

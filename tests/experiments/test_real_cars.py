@@ -111,3 +111,18 @@ def test_no_ideal_exterior_where_nothing_of_the_exterior_is_hidden(views):
     v = views["self-occluded"]
     seen_whole = replace(v, visible=np.ones_like(v.visible))
     assert real_cars.ideal_exterior(seen_whole) is None
+
+
+def test_the_control_group_is_cars_of_every_procedural_body_type():
+    from scene.vehicle_types import BODY_TYPES
+    from scene.vehicles import resolve_mesh
+
+    ids = real_cars.procedural_mesh_ids(2)
+    assert len(ids) == 2 * len(BODY_TYPES) == len(set(ids))
+    assert {i.split(":")[1] for i in ids} == set(BODY_TYPES)
+    assert ids[:1] == [f"procedural:{sorted(BODY_TYPES)[0]}:{real_cars.PROCEDURAL_SEED}"]
+    mesh = resolve_mesh(ids[0])
+    assert 3.0 < mesh.dims[0] < 6.5 and len(mesh.vertices) > 100
+    assert real_cars.procedural_mesh_ids(0) == []
+    with pytest.raises(ValueError, match="per_body"):
+        real_cars.procedural_mesh_ids(-1)
