@@ -37,13 +37,15 @@ from storage.dataset_layout import read_manifest, shard_path
 class Examples:
     """scales: three (N, s_i, 3) float32 tensors; truth: (N, primary|secondary|detail, 3);
     sensor (N, 3) and ground (N,) float32 tensors in the model's frame (the sensor NaN where
-    the dataset did not record it); centre (N, 3) and scale (N,) undo the normalisation;
-    occlusion (N,)."""
+    the dataset did not record it); box (N, 2, 3) float32, the true vehicle's box (its complete
+    surface's lowest and highest corner) in the model's frame; centre (N, 3) and scale (N,)
+    undo the normalisation; occlusion (N,)."""
 
     scales: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
     truth: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
     sensor: torch.Tensor
     ground: torch.Tensor
+    box: torch.Tensor
     centre: np.ndarray
     scale: np.ndarray
     occlusion: np.ndarray
@@ -60,6 +62,7 @@ class Examples:
             tuple(g[t] for g in self.truth),
             self.sensor[t],
             self.ground[t],
+            self.box[t],
             self.centre[index],
             self.scale[index],
             self.occlusion[index],
@@ -123,7 +126,7 @@ def make_examples(
     sensor_positions = samples.get("sensor_position", unknown)
     scales = [[], [], []]
     truth = [[], [], []]
-    centres, sizes, sensors, grounds, kept = [], [], [], [], []
+    centres, sizes, sensors, grounds, boxes, kept = [], [], [], [], [], []
     for i in range(len(samples["partial"])):
         hidden = ~samples["visible"][i]
         if not hidden.any():
@@ -148,6 +151,8 @@ def make_examples(
         sizes.append(norm.scale)
         sensors.append(norm.to_model(sensor_positions[i].astype(np.float64)))
         grounds.append(norm.to_model(np.zeros(3))[2])
+        complete = samples["complete"][i].astype(np.float64)
+        boxes.append(norm.to_model(np.stack([complete.min(axis=0), complete.max(axis=0)])))
         kept.append(i)
     if not kept:
         raise ValueError("no sample has a hidden region to learn from")
@@ -158,6 +163,7 @@ def make_examples(
         tuple(stack(t) for t in truth),
         stack(sensors),
         stack(grounds),
+        stack(boxes),
         np.array(centres),
         np.array(sizes),
         samples["occlusion"][kept],

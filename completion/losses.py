@@ -55,6 +55,16 @@ def adversarial_loss(logits: torch.Tensor, real: bool) -> torch.Tensor:
     return F.binary_cross_entropy_with_logits(logits, torch.full_like(logits, 1.0 if real else 0.0))
 
 
+def box_loss(predicted: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
+    """(b,) the mean over points of the squared distance by which predicted points (b, k, 3)
+    lie outside the true vehicle's box (lo, hi: (b, 3) corners), the model's frame. Zero
+    anywhere inside: it says nothing of where in the car a point goes, only that a footprint
+    fitted to the prediction reaches no farther than the car (PF-Net's guesses spill 0.3-0.5 m
+    past it where the scan leaves room, README)."""
+    outside = F.relu(lo[:, None, :] - predicted) + F.relu(predicted - hi[:, None, :])
+    return outside.pow(2).sum(dim=2).mean(dim=1)
+
+
 def scan_loss(
     predicted: torch.Tensor,
     partial: torch.Tensor,

@@ -29,6 +29,7 @@ from completion.losses import (
     LAMBDA_C,
     adversarial_loss,
     alpha,
+    box_loss,
     completion_loss,
     directed,
     scan_loss,
@@ -49,14 +50,16 @@ def epoch_path(out: Path, epoch: int) -> Path:
 
 @dataclass(frozen=True)
 class Batch:
-    """One batch on the device: the three input scales and the three truths (Examples), and
-    what the scan says (sensor (b, 3), ground (b,), scale (b,) metres per model unit)."""
+    """One batch on the device: the three input scales and the three truths (Examples), what
+    the scan says (sensor (b, 3), ground (b,), scale (b,) metres per model unit) and the true
+    box (b, 2, 3)."""
 
     scales: tuple[torch.Tensor, ...]
     truth: tuple[torch.Tensor, ...]
     sensor: torch.Tensor
     ground: torch.Tensor
     scale: torch.Tensor
+    box: torch.Tensor
 
     @classmethod
     def of(cls, examples: Examples, index: torch.Tensor, device: torch.device) -> Batch:
@@ -66,20 +69,22 @@ class Batch:
             examples.sensor[index].to(device),
             examples.ground[index].to(device),
             torch.from_numpy(examples.scale[index.numpy()]).float().to(device),
+            examples.box[index].to(device),
         )
 
 
 def evaluate(generator: Generator, examples: Examples, device: torch.device, batch: int = 64) -> dict:
     """Mean Pred->GT and GT->Pred of the detail points, normalised units (the partial's sphere),
-    and their scan-consistency loss (`scan`, the same units squared)."""
+    their scan-consistency loss (`scan`, the same units squared) and box loss (`box`)."""
     generator.eval()
-    pred_gt, gt_pred, scan = [], [], []
+    pred_gt, gt_pred, scan, box = [], [], [], []
     with torch.inference_mode():
         for lo in range(0, len(examples), batch):
             part = Batch.of(examples, torch.arange(lo, min(lo + batch, len(examples))), device)
             detail = generator(part.scales)[2]
             pred_gt.append(directed(detail, part.truth[2]).cpu())
             gt_pred.append(directed(part.truth[2], detail).cpu())
+            box.append(box_loss(detail, part.box[:, 0], part.box[:, 1]).cpu())
             if not generator.config.mirror_input:  # else the largest scale is not the scan's returns
                 scan.append(scan_loss(detail, part.scales[0], part.sensor, part.ground, part.scale).cpu())
     p, g = torch.cat(pred_gt).mean().item(), torch.cat(gt_pred).mean().item()
@@ -88,6 +93,7 @@ def evaluate(generator: Generator, examples: Examples, device: torch.device, bat
         "gt_pred": g,
         "chamfer": p + g,
         "scan": torch.cat(scan).mean().item() if scan else float("nan"),
+        "box": torch.cat(box).mean().item(),
     }
 
 
@@ -152,10 +158,12 @@ def _batches(config: TrainConfig, epoch: int, count: int) -> list[torch.Tensor]:
     return [b for b in batches if len(b) > 1]
 
 
-def _step(generator, discriminator, optimizers, batch: Batch, a: float, scan_weight: float) -> float:
+def _step(
+    generator, discriminator, optimizers, batch: Batch, a: float, scan_weight: float, box_weight: float = 0.0
+) -> float:
     """One batch: a discriminator step (true missing regions against the detail points), then a
     generator step on LAMBDA_C * equation 1 + LAMBDA_A * the adversarial loss + scan_weight *
-    the scan-consistency loss of the detail points; its loss."""
+    the scan-consistency loss + box_weight * the box loss of the detail points; its loss."""
     predicted = generator(batch.scales)
     d_loss = adversarial_loss(discriminator(batch.truth[2]), True) + adversarial_loss(
         discriminator(predicted[2].detach()), False
@@ -169,6 +177,8 @@ def _step(generator, discriminator, optimizers, batch: Batch, a: float, scan_wei
     if scan_weight > 0:
         scan = scan_loss(predicted[2], batch.scales[0], batch.sensor, batch.ground, batch.scale)
         g_loss = g_loss + scan_weight * scan.mean()
+    if box_weight > 0:
+        g_loss = g_loss + box_weight * box_loss(predicted[2], batch.box[:, 0], batch.box[:, 1]).mean()
     optimizers[0].zero_grad()
     g_loss.backward()
     optimizers[0].step()
@@ -215,7 +225,9 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
         losses = []
         for b in batches if progress is None else progress(batches, f"epoch {epoch + 1}/{config.epochs}"):
             batch = Batch.of(train_set, b, device)
-            losses.append(_step(generator, discriminator, optimizers, batch, a, config.scan_weight))
+            losses.append(
+                _step(generator, discriminator, optimizers, batch, a, config.scan_weight, config.box_weight)
+            )
         scores = evaluate(generator, val_set, device)
         seconds = time.perf_counter() - started
         record = {"epoch": epoch + 1, "loss": float(np.mean(losses)), "seconds": seconds, "lr": lr, **scores}
@@ -223,7 +235,8 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
         summary["epoch"] = epoch + 1
         log(
             f"epoch {epoch + 1}: loss {record['loss']:.5f}  val Pred->GT {scores['pred_gt']:.5f}  "
-            f"GT->Pred {scores['gt_pred']:.5f}  scan {scores['scan']:.6f}  ({record['seconds']:.0f} s)"
+            f"GT->Pred {scores['gt_pred']:.5f}  scan {scores['scan']:.6f}  box {scores['box']:.6f}  "
+            f"({record['seconds']:.0f} s)"
         )
         if summary["best"] is None or scores["chamfer"] < summary["best"]["chamfer"]:
             summary["best"] = record

@@ -41,6 +41,9 @@ class TrainConfig:
     # 1.0 raised both validation errors by 30-40% in a fine-tuning epoch; 0.1 left them as
     # without it (README, "The scan-consistency loss, fine-tuned")
     scan_weight: float = 0.1
+    # weight of the box loss (completion.losses.box_loss: detail points outside the true
+    # vehicle's box, normalised units squared); 0: none
+    box_weight: float = 0.0
     # the encoder sees the partial with its mirror image (PFNetConfig.mirror_input); the scan
     # loss reads the encoder's largest input as the scan's returns, which mirrored points are
     # not, so such a run trains with scan_weight 0
@@ -59,6 +62,8 @@ class TrainConfig:
             raise ValueError(f"lr must be a finite positive number, got {self.lr}")
         if not (math.isfinite(self.scan_weight) and self.scan_weight >= 0):
             raise ValueError(f"scan_weight must be a finite number >= 0, got {self.scan_weight}")
+        if not (math.isfinite(self.box_weight) and self.box_weight >= 0):
+            raise ValueError(f"box_weight must be a finite number >= 0, got {self.box_weight}")
         if self.mirror_input and self.scan_weight > 0:
             raise ValueError(
                 "mirror_input trains without the scan-consistency loss (the mirror image's points are "
@@ -79,4 +84,5 @@ class TrainConfig:
         another machine or core count."""
         where = ("threads", "device", "keep_epochs")
         mine = {k: v for k, v in self.summary().items() if k not in where}
+        stored = {"box_weight": 0.0, **stored}  # runs from before the box loss trained without it
         return mine == {k: v for k, v in stored.items() if k not in where}

@@ -469,6 +469,7 @@ def _train(args: argparse.Namespace) -> int:
             init=args.init,
             keep_epochs=args.keep_epochs,
             scan_weight=args.scan_weight,
+            box_weight=args.box_weight,
             mirror_input=args.mirror_input,
             plane_weights=args.plane_weights,
         )
@@ -522,6 +523,12 @@ def _register_train(commands) -> None:
         default=_default(TrainConfig, "scan_weight"),
         help="weight of the scan-consistency loss (no point below the ground or where the "
         "partial's rays went through); 0: the paper's losses alone",
+    )
+    train.add_argument(
+        "--box-weight",
+        type=float,
+        default=_default(TrainConfig, "box_weight"),
+        help="weight of the box loss (no detail point outside the true vehicle's box); 0: none",
     )
     train.add_argument(
         "--mirror-input",

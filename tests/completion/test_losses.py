@@ -6,7 +6,7 @@ import torch
 
 from completion.consistency import FREE_MARGIN
 from completion.data import make_examples, read_dataset
-from completion.losses import scan_loss
+from completion.losses import box_loss, scan_loss
 from completion.pfnet import PFNetConfig
 from lidar.dataset import DatasetConfig, make_dataset
 
@@ -96,3 +96,21 @@ def test_the_loss_moves_points_out_of_free_space_and_above_the_ground():
     with torch.no_grad():
         points -= 20.0 * points.grad
     assert scan_loss(points, partial, sensor, ground, scale).item() < 0.2 * first.item()
+
+
+def test_the_box_loss_is_the_squared_distance_outside_the_box_and_pulls_points_in():
+    lo, hi = torch.tensor([[-2.0, -1.0, 0.0]]), torch.tensor([[2.0, 1.0, 1.5]])
+    inside = torch.tensor([[[0.0, 0.0, 0.5], [1.9, -0.9, 1.4], [-2.0, 1.0, 0.0]]])
+    assert box_loss(inside, lo, hi).item() == 0.0  # anywhere inside, the faces included
+    # 0.3 past the front, 0.2 beside and 0.1 below: (0.09 + 0.04 + 0.01) over the three points
+    out = torch.tensor([[[2.3, 0.0, 0.5], [0.0, -1.2, 0.5], [0.0, 0.0, -0.1]]], requires_grad=True)
+    loss = box_loss(out, lo, hi)
+    assert loss.item() == pytest.approx(0.14 / 3, rel=1e-5)
+    loss.sum().backward()
+    # each point is pushed back towards the box along the axis it left it by
+    np.testing.assert_allclose(
+        out.grad[0].numpy(), [[0.2, 0, 0], [0, -0.4 / 3, 0], [0, 0, -0.2 / 3]], atol=1e-6
+    )
+    # one loss per sample of a batch
+    both = box_loss(torch.cat([inside, out.detach()]), lo.repeat(2, 1), hi.repeat(2, 1))
+    assert both.shape == (2,) and both[0].item() == 0.0

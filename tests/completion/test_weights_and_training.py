@@ -83,6 +83,10 @@ def test_examples_hold_scales_and_missing_regions_in_the_partials_frame(tiny_dat
     sensor = ex.sensor.numpy() * ex.scale[:, None] + ex.centre
     np.testing.assert_allclose(sensor, samples["sensor_position"], atol=1e-4)
     np.testing.assert_allclose(ex.ground.numpy() * ex.scale + ex.centre[:, 2], 0.0, atol=1e-5)
+    # the true box: the complete surface's corners
+    box = ex.box.numpy() * ex.scale[:, None, None] + ex.centre[:, None, :]
+    np.testing.assert_allclose(box[:, 0], samples["complete"].min(axis=1), atol=1e-4)
+    np.testing.assert_allclose(box[:, 1], samples["complete"].max(axis=1), atol=1e-4)
     # a dataset that did not record its sensors still trains, on the ground alone
     unknown = make_examples({k: v for k, v in samples.items() if k != "sensor_position"}, config, "cell_ifps")
     assert torch.isnan(unknown.sensor).all() and torch.equal(unknown.ground, ex.ground)
@@ -94,6 +98,7 @@ def test_training_writes_weights_resumes_and_refuses_other_runs(tiny_data, tmp_p
     assert summary["epoch"] == 2 and len(summary["history"]) == 2
     assert {"pred_gt", "gt_pred", "scan"} <= set(summary["history"][0])
     assert summary["config"]["scan_weight"] == 0.1 and summary["history"][0]["scan"] >= 0
+    assert summary["config"]["box_weight"] == 0.0 and summary["history"][0]["box"] >= 0
     assert out.exists() and checkpoint_path(out).exists()
     _, _, stored = load_weights(out)
     assert stored["best"]["epoch"] in (1, 2)
@@ -136,6 +141,7 @@ def test_training_settings_that_cannot_work_are_refused_before_any_work(tmp_path
         ({"lr": float("inf")}, "lr must be a finite positive"),
         ({"scan_weight": -1.0}, "scan_weight must be a finite number >= 0"),
         ({"scan_weight": float("nan")}, "scan_weight must be a finite number >= 0"),
+        ({"box_weight": -0.5}, "box_weight must be a finite number >= 0"),
         ({"mirror_input": True}, "mirror_input trains without the scan-consistency loss"),
         ({"out": tmp_path}, "it is a folder"),
         ({"out": tmp_path / "missing" / "w.safetensors"}, "not a writable folder"),
@@ -319,3 +325,18 @@ def test_a_mirror_input_model_sees_the_partial_with_its_mirror_image_and_learns_
         ).mirror_input
         is False
     )
+
+
+def test_the_box_loss_trains_and_runs_from_before_it_still_resume(tiny_data, tmp_path):
+    plain = train(TrainConfig(data=tiny_data, out=tmp_path / "plain.safetensors", **TINY), log=lambda _: None)
+    boxed_config = TrainConfig(data=tiny_data, out=tmp_path / "box.safetensors", **TINY, box_weight=50.0)
+    boxed = train(boxed_config, log=lambda _: None)
+    assert boxed["config"]["box_weight"] == 50.0
+    # the same data order and start, so the loss is what differs: it is in the generator's steps
+    assert boxed["history"][-1]["loss"] != plain["history"][-1]["loss"]
+    # a checkpoint written before the box loss existed is a run without it
+    before = {k: v for k, v in plain["config"].items() if k != "box_weight"}
+    assert TrainConfig(data=tiny_data, out=tmp_path / "plain.safetensors", **TINY).same_run(before)
+    assert not TrainConfig(
+        data=tiny_data, out=tmp_path / "plain.safetensors", **TINY, box_weight=1.0
+    ).same_run(before)
