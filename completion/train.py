@@ -159,7 +159,7 @@ def _batches(config: TrainConfig, epoch: int, count: int) -> list[torch.Tensor]:
 
 
 def _step(
-    generator, discriminator, optimizers, batch: Batch, a: float, scan_weight: float, box_weight: float = 0.0
+    generator, discriminator, optimizers, batch: Batch, a: float, scan_weight: float, box_weight: float
 ) -> float:
     """One batch: a discriminator step (true missing regions against the detail points), then a
     generator step on LAMBDA_C * equation 1 + LAMBDA_A * the adversarial loss + scan_weight *
