@@ -65,6 +65,21 @@ def box_loss(predicted: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> tor
     return outside.pow(2).sum(dim=2).mean(dim=1)
 
 
+def extent_loss(
+    predicted: torch.Tensor, partial: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor
+) -> torch.Tensor:
+    """(b,) the squared error of the footprint's extent that partial + prediction spans: for each
+    end along x and y, (the farthest point of predicted (b, k, 3) and partial (b, n, 3) along
+    it - the true box's end)^2, summed over the four ends; lo, hi (b, 3) the true box's
+    corners, all in the model's frame. Unlike box_loss it also pays for an end left short: a
+    planner fits its box to partial + prediction, and an end the prediction overshoots costs
+    it as much as one it leaves short. Only the farthest point of each end gets a gradient, and
+    none where the partial itself reaches farther (it cannot be changed)."""
+    union = torch.cat([predicted[..., :2], partial[..., :2]], dim=1)
+    over = (union.amax(dim=1) - hi[:, :2]).pow(2).sum(dim=1)
+    return over + (union.amin(dim=1) - lo[:, :2]).pow(2).sum(dim=1)
+
+
 def scan_loss(
     predicted: torch.Tensor,
     partial: torch.Tensor,

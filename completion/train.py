@@ -32,6 +32,7 @@ from completion.losses import (
     box_loss,
     completion_loss,
     directed,
+    extent_loss,
     scan_loss,
 )
 from completion.pfnet import Discriminator, Generator, PFNetConfig
@@ -75,9 +76,10 @@ class Batch:
 
 def evaluate(generator: Generator, examples: Examples, device: torch.device, batch: int = 64) -> dict:
     """Mean Pred->GT and GT->Pred of the detail points, normalised units (the partial's sphere),
-    their scan-consistency loss (`scan`, the same units squared) and box loss (`box`)."""
+    their scan-consistency loss (`scan`, the same units squared), box loss (`box`) and, where
+    the largest scale is the scan's returns, extent loss (`extent`)."""
     generator.eval()
-    pred_gt, gt_pred, scan, box = [], [], [], []
+    pred_gt, gt_pred, scan, box, extent = [], [], [], [], []
     with torch.inference_mode():
         for lo in range(0, len(examples), batch):
             part = Batch.of(examples, torch.arange(lo, min(lo + batch, len(examples))), device)
@@ -87,6 +89,7 @@ def evaluate(generator: Generator, examples: Examples, device: torch.device, bat
             box.append(box_loss(detail, part.box[:, 0], part.box[:, 1]).cpu())
             if not generator.config.mirror_input:  # else the largest scale is not the scan's returns
                 scan.append(scan_loss(detail, part.scales[0], part.sensor, part.ground, part.scale).cpu())
+                extent.append(extent_loss(detail, part.scales[0], part.box[:, 0], part.box[:, 1]).cpu())
     p, g = torch.cat(pred_gt).mean().item(), torch.cat(gt_pred).mean().item()
     return {
         "pred_gt": p,
@@ -94,6 +97,7 @@ def evaluate(generator: Generator, examples: Examples, device: torch.device, bat
         "chamfer": p + g,
         "scan": torch.cat(scan).mean().item() if scan else float("nan"),
         "box": torch.cat(box).mean().item(),
+        "extent": torch.cat(extent).mean().item() if extent else float("nan"),
     }
 
 
@@ -158,12 +162,10 @@ def _batches(config: TrainConfig, epoch: int, count: int) -> list[torch.Tensor]:
     return [b for b in batches if len(b) > 1]
 
 
-def _step(
-    generator, discriminator, optimizers, batch: Batch, a: float, scan_weight: float, box_weight: float
-) -> float:
+def _step(generator, discriminator, optimizers, batch: Batch, a: float, config: TrainConfig) -> float:
     """One batch: a discriminator step (true missing regions against the detail points), then a
-    generator step on LAMBDA_C * equation 1 + LAMBDA_A * the adversarial loss + scan_weight *
-    the scan-consistency loss + box_weight * the box loss of the detail points; its loss."""
+    generator step on LAMBDA_C * equation 1 + LAMBDA_A * the adversarial loss + the config's
+    weights times the scan-consistency, box and extent losses of the detail points; its loss."""
     predicted = generator(batch.scales)
     d_loss = adversarial_loss(discriminator(batch.truth[2]), True) + adversarial_loss(
         discriminator(predicted[2].detach()), False
@@ -174,11 +176,14 @@ def _step(
     g_loss = LAMBDA_C * completion_loss(predicted, batch.truth, a) + LAMBDA_A * adversarial_loss(
         discriminator(predicted[2]), True
     )
-    if scan_weight > 0:
+    lo, hi = batch.box[:, 0], batch.box[:, 1]
+    if config.scan_weight > 0:
         scan = scan_loss(predicted[2], batch.scales[0], batch.sensor, batch.ground, batch.scale)
-        g_loss = g_loss + scan_weight * scan.mean()
-    if box_weight > 0:
-        g_loss = g_loss + box_weight * box_loss(predicted[2], batch.box[:, 0], batch.box[:, 1]).mean()
+        g_loss = g_loss + config.scan_weight * scan.mean()
+    if config.box_weight > 0:
+        g_loss = g_loss + config.box_weight * box_loss(predicted[2], lo, hi).mean()
+    if config.extent_weight > 0:
+        g_loss = g_loss + config.extent_weight * extent_loss(predicted[2], batch.scales[0], lo, hi).mean()
     optimizers[0].zero_grad()
     g_loss.backward()
     optimizers[0].step()
@@ -225,9 +230,7 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
         losses = []
         for b in batches if progress is None else progress(batches, f"epoch {epoch + 1}/{config.epochs}"):
             batch = Batch.of(train_set, b, device)
-            losses.append(
-                _step(generator, discriminator, optimizers, batch, a, config.scan_weight, config.box_weight)
-            )
+            losses.append(_step(generator, discriminator, optimizers, batch, a, config))
         scores = evaluate(generator, val_set, device)
         seconds = time.perf_counter() - started
         record = {"epoch": epoch + 1, "loss": float(np.mean(losses)), "seconds": seconds, "lr": lr, **scores}
@@ -236,6 +239,7 @@ def train(config: TrainConfig, log: Callable[[str], None] = print, progress=None
         log(
             f"epoch {epoch + 1}: loss {record['loss']:.5f}  val Pred->GT {scores['pred_gt']:.5f}  "
             f"GT->Pred {scores['gt_pred']:.5f}  scan {scores['scan']:.6f}  box {scores['box']:.6f}  "
+            f"extent {scores['extent']:.5f}  "
             f"({record['seconds']:.0f} s)"
         )
         if summary["best"] is None or scores["chamfer"] < summary["best"]["chamfer"]:

@@ -44,6 +44,10 @@ class TrainConfig:
     # weight of the box loss (completion.losses.box_loss: detail points outside the true
     # vehicle's box, normalised units squared); 0: none
     box_weight: float = 0.0
+    # weight of the extent loss (completion.losses.extent_loss: how far the ends of partial +
+    # detail points along x and y lie from the true box's, either way, normalised units
+    # squared); 0: none
+    extent_weight: float = 0.0
     # the encoder sees the partial with its mirror image (PFNetConfig.mirror_input); the scan
     # loss reads the encoder's largest input as the scan's returns, which mirrored points are
     # not, so such a run trains with scan_weight 0
@@ -64,10 +68,18 @@ class TrainConfig:
             raise ValueError(f"scan_weight must be a finite number >= 0, got {self.scan_weight}")
         if not (math.isfinite(self.box_weight) and self.box_weight >= 0):
             raise ValueError(f"box_weight must be a finite number >= 0, got {self.box_weight}")
+        if not (math.isfinite(self.extent_weight) and self.extent_weight >= 0):
+            raise ValueError(f"extent_weight must be a finite number >= 0, got {self.extent_weight}")
         if self.mirror_input and self.scan_weight > 0:
             raise ValueError(
                 "mirror_input trains without the scan-consistency loss (the mirror image's points are "
                 f"no returns of the scan): pass scan_weight 0, got {self.scan_weight}"
+            )
+        if self.mirror_input and self.extent_weight > 0:
+            raise ValueError(
+                "mirror_input trains without the extent loss (the encoder's largest input, which it "
+                "reads as the partial, holds the mirror image too): pass extent_weight 0, got "
+                f"{self.extent_weight}"
             )
         if self.threads is not None:
             check_threads(self.threads)
@@ -84,5 +96,6 @@ class TrainConfig:
         another machine or core count."""
         where = ("threads", "device", "keep_epochs")
         mine = {k: v for k, v in self.summary().items() if k not in where}
-        stored = {"box_weight": 0.0, **stored}  # runs from before the box loss trained without it
+        # runs from before the box and extent losses trained without them
+        stored = {"box_weight": 0.0, "extent_weight": 0.0, **stored}
         return mine == {k: v for k, v in stored.items() if k not in where}

@@ -470,6 +470,7 @@ def _train(args: argparse.Namespace) -> int:
             keep_epochs=args.keep_epochs,
             scan_weight=args.scan_weight,
             box_weight=args.box_weight,
+            extent_weight=args.extent_weight,
             mirror_input=args.mirror_input,
             plane_weights=args.plane_weights,
         )
@@ -529,6 +530,13 @@ def _register_train(commands) -> None:
         type=float,
         default=_default(TrainConfig, "box_weight"),
         help="weight of the box loss (no detail point outside the true vehicle's box); 0: none",
+    )
+    train.add_argument(
+        "--extent-weight",
+        type=float,
+        default=_default(TrainConfig, "extent_weight"),
+        help="weight of the extent loss (the ends of partial + prediction along x and y against "
+        "the true vehicle's, either way); 0: none",
     )
     train.add_argument(
         "--mirror-input",

@@ -6,7 +6,7 @@ import torch
 
 from completion.consistency import FREE_MARGIN
 from completion.data import make_examples, read_dataset
-from completion.losses import box_loss, scan_loss
+from completion.losses import box_loss, extent_loss, scan_loss
 from completion.pfnet import PFNetConfig
 from lidar.dataset import DatasetConfig, make_dataset
 
@@ -114,3 +114,35 @@ def test_the_box_loss_is_the_squared_distance_outside_the_box_and_pulls_points_i
     # one loss per sample of a batch
     both = box_loss(torch.cat([inside, out.detach()]), lo.repeat(2, 1), hi.repeat(2, 1))
     assert both.shape == (2,) and both[0].item() == 0.0
+
+
+def test_the_extent_loss_is_the_footprint_ends_error_either_way_and_moves_only_the_farthest_points():
+    lo, hi = torch.tensor([[-2.0, -1.0, 0.0]]), torch.tensor([[2.0, 1.0, 1.5]])
+    # the partial spans the near side (y -1) from x -1.5 to 1.0; the prediction reaches x 2.3
+    # (0.3 past the front), x -1.8 (0.2 short of the back) and y 0.9 (0.1 short of the far side)
+    partial = torch.tensor([[[-1.5, -1.0, 0.5], [1.0, -1.0, 0.5], [0.0, -1.0, 1.0]]])
+    predicted = torch.tensor(
+        [[[2.3, 0.0, 0.5], [-1.8, 0.0, 0.5], [0.0, 0.9, 0.5], [0.0, 0.0, 5.0]]], requires_grad=True
+    )
+    loss = extent_loss(predicted, partial, lo, hi)
+    assert loss.item() == pytest.approx(0.09 + 0.04 + 0.01, rel=1e-5)  # z (the 5.0) is not a footprint's
+    loss.sum().backward()
+    # descent pulls the front back and pushes the back and the far side out; nothing else moves
+    np.testing.assert_allclose(
+        predicted.grad[0].numpy(), [[0.6, 0, 0], [0.4, 0, 0], [0, -0.2, 0], [0, 0, 0]], atol=1e-6
+    )
+    # an end the partial reaches farther than the prediction costs the partial's error, and gives
+    # the prediction no gradient
+    inside = torch.tensor([[[0.0, 0.0, 0.5]]], requires_grad=True)
+    whole = torch.tensor([[[-2.0, -1.0, 0.0], [2.1, 1.0, 1.0]]])
+    assert extent_loss(inside, whole, lo, hi).item() == pytest.approx(0.01, rel=1e-5)
+    extent_loss(inside, whole, lo, hi).sum().backward()
+    assert inside.grad.abs().max().item() == 0.0
+    # one loss per sample of a batch
+    both = extent_loss(
+        torch.cat([predicted.detach(), predicted.detach()]),
+        partial.repeat(2, 1, 1),
+        lo.repeat(2, 1),
+        hi.repeat(2, 1),
+    )
+    assert both.shape == (2,)

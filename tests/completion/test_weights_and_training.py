@@ -142,6 +142,8 @@ def test_training_settings_that_cannot_work_are_refused_before_any_work(tmp_path
         ({"scan_weight": -1.0}, "scan_weight must be a finite number >= 0"),
         ({"scan_weight": float("nan")}, "scan_weight must be a finite number >= 0"),
         ({"box_weight": -0.5}, "box_weight must be a finite number >= 0"),
+        ({"extent_weight": float("inf")}, "extent_weight must be a finite number >= 0"),
+        ({"mirror_input": True, "scan_weight": 0.0, "extent_weight": 1.0}, "without the extent loss"),
         ({"mirror_input": True}, "mirror_input trains without the scan-consistency loss"),
         ({"out": tmp_path}, "it is a folder"),
         ({"out": tmp_path / "missing" / "w.safetensors"}, "not a writable folder"),
@@ -327,16 +329,18 @@ def test_a_mirror_input_model_sees_the_partial_with_its_mirror_image_and_learns_
     )
 
 
-def test_the_box_loss_trains_and_runs_from_before_it_still_resume(tiny_data, tmp_path):
+@pytest.mark.parametrize("weight", ["box_weight", "extent_weight"])
+def test_the_box_and_extent_losses_train_and_runs_from_before_them_still_resume(tiny_data, tmp_path, weight):
     plain = train(TrainConfig(data=tiny_data, out=tmp_path / "plain.safetensors", **TINY), log=lambda _: None)
-    boxed_config = TrainConfig(data=tiny_data, out=tmp_path / "box.safetensors", **TINY, box_weight=50.0)
-    boxed = train(boxed_config, log=lambda _: None)
-    assert boxed["config"]["box_weight"] == 50.0
+    weighted_config = TrainConfig(data=tiny_data, out=tmp_path / "w.safetensors", **TINY, **{weight: 50.0})
+    weighted = train(weighted_config, log=lambda _: None)
+    assert weighted["config"][weight] == 50.0
+    assert weighted["history"][-1]["extent"] >= 0  # validation reports it either way
     # the same data order and start, so the loss is what differs: it is in the generator's steps
-    assert boxed["history"][-1]["loss"] != plain["history"][-1]["loss"]
-    # a checkpoint written before the box loss existed is a run without it
-    before = {k: v for k, v in plain["config"].items() if k != "box_weight"}
+    assert weighted["history"][-1]["loss"] != plain["history"][-1]["loss"]
+    # a checkpoint written before the losses existed is a run without them
+    before = {k: v for k, v in plain["config"].items() if k not in ("box_weight", "extent_weight")}
     assert TrainConfig(data=tiny_data, out=tmp_path / "plain.safetensors", **TINY).same_run(before)
     assert not TrainConfig(
-        data=tiny_data, out=tmp_path / "plain.safetensors", **TINY, box_weight=1.0
+        data=tiny_data, out=tmp_path / "plain.safetensors", **TINY, **{weight: 1.0}
     ).same_run(before)
