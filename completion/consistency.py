@@ -80,7 +80,9 @@ BUMPER_BLOCKED = 0.1  # share of those probes not clear of other returns that st
 SEEN_LENGTH = 2.0  # m along x a partial spans for its x-ends seen above the bumpers to bound them
 END_SLOPE = 0.5  # an end seen within atan(0.5) = 27 degrees of straight from behind is in the car's shadow
 BUMPER_MARGIN = 0.3  # m past the bumper's last seen point: a rounded nose beyond it hides in the
-# car's own shadow (on the real cars one true end lay 0.36 m past it, the other 15 within 0.1 m)
+# car's own shadow (ends so bounded on 272 real and procedural views, the sensor beyond the end:
+# the true end lay at most 0.06 m past it, one van's 0.35 m; ends seen from behind, up to 1.64 m
+# past it, are left open: _seen_from_behind)
 
 
 @dataclass(frozen=True, eq=False)
