@@ -183,7 +183,8 @@ def _step(generator, discriminator, optimizers, batch: Batch, a: float, config: 
     if config.box_weight > 0:
         g_loss = g_loss + config.box_weight * box_loss(predicted[2], lo, hi).mean()
     if config.extent_weight > 0:
-        g_loss = g_loss + config.extent_weight * extent_loss(predicted[2], batch.scales[0], lo, hi).mean()
+        extent = extent_loss(predicted[2], batch.scales[0], lo, hi, config.extent_short)
+        g_loss = g_loss + config.extent_weight * extent.mean()
     optimizers[0].zero_grad()
     g_loss.backward()
     optimizers[0].step()

@@ -48,6 +48,8 @@ class TrainConfig:
     # detail points along x and y lie from the true box's, either way, normalised units
     # squared); 0: none
     extent_weight: float = 0.0
+    # how many times more an end the extent loss finds short costs than one past the true end
+    extent_short: float = 1.0
     # the encoder sees the partial with its mirror image (PFNetConfig.mirror_input); the scan
     # loss reads the encoder's largest input as the scan's returns, which mirrored points are
     # not, so such a run trains with scan_weight 0
@@ -75,6 +77,8 @@ class TrainConfig:
                 "mirror_input trains without the scan-consistency loss (the mirror image's points are "
                 f"no returns of the scan): pass scan_weight 0, got {self.scan_weight}"
             )
+        if not (math.isfinite(self.extent_short) and self.extent_short > 0):
+            raise ValueError(f"extent_short must be a finite number > 0, got {self.extent_short}")
         if self.mirror_input and self.extent_weight > 0:
             raise ValueError(
                 "mirror_input trains without the extent loss (the encoder's largest input, which it "
@@ -97,5 +101,5 @@ class TrainConfig:
         where = ("threads", "device", "keep_epochs")
         mine = {k: v for k, v in self.summary().items() if k not in where}
         # runs from before the box and extent losses trained without them
-        stored = {"box_weight": 0.0, "extent_weight": 0.0, **stored}
+        stored = {"box_weight": 0.0, "extent_weight": 0.0, "extent_short": 1.0, **stored}
         return mine == {k: v for k, v in stored.items() if k not in where}

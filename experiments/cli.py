@@ -471,6 +471,7 @@ def _train(args: argparse.Namespace) -> int:
             scan_weight=args.scan_weight,
             box_weight=args.box_weight,
             extent_weight=args.extent_weight,
+            extent_short=args.extent_short,
             mirror_input=args.mirror_input,
             plane_weights=args.plane_weights,
         )
@@ -537,6 +538,13 @@ def _register_train(commands) -> None:
         default=_default(TrainConfig, "extent_weight"),
         help="weight of the extent loss (the ends of partial + prediction along x and y against "
         "the true vehicle's, either way); 0: none",
+    )
+    train.add_argument(
+        "--extent-short",
+        type=float,
+        default=_default(TrainConfig, "extent_short"),
+        help="how many times more the extent loss charges an end left short than one overshot "
+        "(a footprint too small is the unsafe error)",
     )
     train.add_argument(
         "--mirror-input",

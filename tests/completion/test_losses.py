@@ -138,6 +138,10 @@ def test_the_extent_loss_is_the_footprint_ends_error_either_way_and_moves_only_t
     assert extent_loss(inside, whole, lo, hi).item() == pytest.approx(0.01, rel=1e-5)
     extent_loss(inside, whole, lo, hi).sum().backward()
     assert inside.grad.abs().max().item() == 0.0
+    # ends left short cost `short` times more: the back (0.2 short) and the far side (0.1)
+    assert extent_loss(predicted.detach(), partial, lo, hi, short=4.0).item() == pytest.approx(
+        0.09 + 4 * (0.04 + 0.01), rel=1e-5
+    )
     # one loss per sample of a batch
     both = extent_loss(
         torch.cat([predicted.detach(), predicted.detach()]),

@@ -143,6 +143,7 @@ def test_training_settings_that_cannot_work_are_refused_before_any_work(tmp_path
         ({"scan_weight": float("nan")}, "scan_weight must be a finite number >= 0"),
         ({"box_weight": -0.5}, "box_weight must be a finite number >= 0"),
         ({"extent_weight": float("inf")}, "extent_weight must be a finite number >= 0"),
+        ({"extent_short": 0.0}, "extent_short must be a finite number > 0"),
         ({"mirror_input": True, "scan_weight": 0.0, "extent_weight": 1.0}, "without the extent loss"),
         ({"mirror_input": True}, "mirror_input trains without the scan-consistency loss"),
         ({"out": tmp_path}, "it is a folder"),
@@ -339,7 +340,8 @@ def test_the_box_and_extent_losses_train_and_runs_from_before_them_still_resume(
     # the same data order and start, so the loss is what differs: it is in the generator's steps
     assert weighted["history"][-1]["loss"] != plain["history"][-1]["loss"]
     # a checkpoint written before the losses existed is a run without them
-    before = {k: v for k, v in plain["config"].items() if k not in ("box_weight", "extent_weight")}
+    newer = ("box_weight", "extent_weight", "extent_short")
+    before = {k: v for k, v in plain["config"].items() if k not in newer}
     assert TrainConfig(data=tiny_data, out=tmp_path / "plain.safetensors", **TINY).same_run(before)
     assert not TrainConfig(
         data=tiny_data, out=tmp_path / "plain.safetensors", **TINY, **{weight: 1.0}
