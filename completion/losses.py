@@ -72,13 +72,12 @@ def extent_loss(
     end along x and y, (the farthest point of predicted (b, k, 3) and partial (b, n, 3) along
     it - the true box's end)^2, summed over the four ends; lo, hi (b, 3) the true box's
     corners, all in the model's frame. Unlike box_loss it also pays for an end left short: a
-    planner fits its box to partial + prediction, and an end the prediction overshoots costs
-    it as much as one it leaves short. Only the farthest point of each end gets a gradient, and
-    none where the partial itself reaches farther (it cannot be changed). An end left short of
-    the true one costs `short` times its squared error: a footprint too small says a colliding
-    path is clear, one too large only that a clear one is not (with 1, the error both ways, the
-    fine-tuned model's footprints came out right on average and false-safe where they were
-    not, README)."""
+    planner fits its box to partial + prediction, and errs either way. Only the farthest point
+    of each end gets a gradient, and none where the partial itself reaches farther (it cannot
+    be changed). An end left short of the true one costs `short` times its squared error: a
+    footprint too small says a colliding path is clear, one too large only that a clear one is
+    not (with 1 the fine-tuned model's footprints came out right on average and false-safe
+    where they were not, README)."""
     union = torch.cat([predicted[..., :2], partial[..., :2]], dim=1)
     beyond = torch.cat([union.amax(dim=1) - hi[:, :2], lo[:, :2] - union.amin(dim=1)], dim=1)
     return torch.where(beyond < 0, short, 1.0).mul(beyond.pow(2)).sum(dim=1)

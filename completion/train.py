@@ -77,7 +77,7 @@ class Batch:
 def evaluate(generator: Generator, examples: Examples, device: torch.device, batch: int = 64) -> dict:
     """Mean Pred->GT and GT->Pred of the detail points, normalised units (the partial's sphere),
     their scan-consistency loss (`scan`, the same units squared), box loss (`box`) and, where
-    the largest scale is the scan's returns, extent loss (`extent`)."""
+    the largest scale is the scan's returns, extent loss (`extent`, ends short and past alike)."""
     generator.eval()
     pred_gt, gt_pred, scan, box, extent = [], [], [], [], []
     with torch.inference_mode():
