@@ -4,7 +4,7 @@ that reading the defaults imports no torch: the command line's help is built fro
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 from completion.inputs import check_sampler
@@ -16,6 +16,10 @@ def _cuda_available() -> bool:
     import torch
 
     return torch.cuda.is_available()
+
+
+# Settings added after checkpoints were already written without them (same_run).
+ADDED_AFTER_CHECKPOINTS = ("box_weight", "extent_weight", "extent_short")
 
 
 @dataclass(frozen=True)
@@ -66,19 +70,17 @@ class TrainConfig:
             raise ValueError(f"val_share must lie in (0, 1), got {self.val_share}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"lr must be a finite positive number, got {self.lr}")
-        if not (math.isfinite(self.scan_weight) and self.scan_weight >= 0):
-            raise ValueError(f"scan_weight must be a finite number >= 0, got {self.scan_weight}")
-        if not (math.isfinite(self.box_weight) and self.box_weight >= 0):
-            raise ValueError(f"box_weight must be a finite number >= 0, got {self.box_weight}")
-        if not (math.isfinite(self.extent_weight) and self.extent_weight >= 0):
-            raise ValueError(f"extent_weight must be a finite number >= 0, got {self.extent_weight}")
+        for name in ("scan_weight", "box_weight", "extent_weight"):
+            weight = getattr(self, name)
+            if not (math.isfinite(weight) and weight >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {weight}")
+        if not (math.isfinite(self.extent_short) and self.extent_short > 0):
+            raise ValueError(f"extent_short must be a finite number > 0, got {self.extent_short}")
         if self.mirror_input and self.scan_weight > 0:
             raise ValueError(
                 "mirror_input trains without the scan-consistency loss (the mirror image's points are "
                 f"no returns of the scan): pass scan_weight 0, got {self.scan_weight}"
             )
-        if not (math.isfinite(self.extent_short) and self.extent_short > 0):
-            raise ValueError(f"extent_short must be a finite number > 0, got {self.extent_short}")
         if self.mirror_input and self.extent_weight > 0:
             raise ValueError(
                 "mirror_input trains without the extent loss (the encoder's largest input, which it "
@@ -100,6 +102,7 @@ class TrainConfig:
         another machine or core count."""
         where = ("threads", "device", "keep_epochs")
         mine = {k: v for k, v in self.summary().items() if k not in where}
-        # runs from before the box and extent losses trained without them
-        stored = {"box_weight": 0.0, "extent_weight": 0.0, "extent_short": 1.0, **stored}
+        # a run from before a setting existed trained as its default does
+        defaults = {f.name: f.default for f in fields(self) if f.name in ADDED_AFTER_CHECKPOINTS}
+        stored = {**defaults, **stored}
         return mine == {k: v for k, v in stored.items() if k not in where}
