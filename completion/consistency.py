@@ -53,7 +53,7 @@ footprints and both errors were the same within their noise, README.)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -243,12 +243,16 @@ class Check:
     """`consistent` for one partial and context, its rays and known extent found once, for
     callers that check several sets of points against the same scan: call it on points
     (m, 3) for the (m,) bool of those that agree. lo, hi (3,): the known extent (-inf / inf
-    where the scan shows none), the partial's frame."""
+    where the scan shows none), the partial's frame. at_bumper (2, 3) bool: which of those
+    ends (row 0 the low ones, row 1 the high ones) a bumper rule holds BUMPER_MARGIN past the
+    partial (`known_extent`): the car ends about there, and the margin is only room for a
+    nose the car's own shadow may hide."""
 
     context: ScanContext
     rays: Rays | None
     lo: np.ndarray
     hi: np.ndarray
+    at_bumper: np.ndarray = field(default_factory=lambda: np.zeros((2, 3), dtype=bool))
 
     def __call__(self, prediction: np.ndarray) -> np.ndarray:
         keep = np.ones(len(prediction), dtype=bool)
@@ -264,12 +268,16 @@ class Check:
         """Whether the known extent leaves the low and the high end of `axis` open."""
         return bool(self.lo[axis] == -np.inf), bool(self.hi[axis] == np.inf)
 
+    def bumper_ends(self, axis: int) -> tuple[bool, bool]:
+        """Whether a bumper rule holds the low and the high end of `axis` (at_bumper)."""
+        return bool(self.at_bumper[0, axis]), bool(self.at_bumper[1, axis])
+
 
 def checker(partial: np.ndarray, context: ScanContext) -> Check:
     """The Check of one partial (n, 3) and its context."""
     rays = Rays.of_scan(partial, context) if context.sensor is not None else None
-    lo, hi = known_extent(partial, context, rays)
-    return Check(context, rays, lo, hi)
+    lo, hi, at_bumper = _known_extent(partial, context, rays)
+    return Check(context, rays, lo, hi, at_bumper)
 
 
 def on_ground(points: np.ndarray, context: ScanContext | None) -> np.ndarray:
@@ -301,9 +309,18 @@ def known_extent(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) (3,): the car's extent that the scan shows (module docstring), -inf and inf
     where it shows none. rays: the partial's and the scan's rays, if the caller has them."""
+    lo, hi, _ = _known_extent(partial, context, rays)
+    return lo, hi
+
+
+def _known_extent(
+    partial: np.ndarray, context: ScanContext, rays: Rays | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """known_extent's (lo, hi), and which of its ends a bumper rule holds (Check.at_bumper)."""
     lo, hi = np.full(3, -np.inf), np.full(3, np.inf)
+    at_bumper = np.zeros((2, 3), dtype=bool)
     if context.sensor is None:
-        return lo, hi
+        return lo, hi, at_bumper
     p_lo, p_hi = bounds(partial)
     floor = _floor(context, float(p_lo[2]))
     # A side seen no lower than the bumper band's top shows its upper body only: an occluder
@@ -314,8 +331,8 @@ def known_extent(
         _bound_by_seen_sides(p_lo, p_hi, context.sensor, lo, hi)
     if rays is None:
         rays = Rays.of_scan(partial, context)
-    _bound_by_ends(partial, p_lo, p_hi, context, rays, lo, hi)
-    return lo, hi
+    _bound_by_ends(partial, p_lo, p_hi, context, rays, lo, hi, at_bumper)
+    return lo, hi, at_bumper
 
 
 def _hidden_past(slope: float) -> float:
@@ -368,6 +385,7 @@ def _bound_by_ends(
     rays: Rays,
     lo: np.ndarray,
     hi: np.ndarray,
+    at_bumper: np.ndarray,
 ) -> None:
     """Each horizontal end past which the scan saw through a curtain of probes across the car's
     whole width (or length) and height bounds that end (past a corner seen alone, a rounded
@@ -378,8 +396,9 @@ def _bound_by_ends(
     but the car stands in front of the space just past it low down, bounds it BUMPER_MARGIN
     out (a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
     front of what lies past it; that needs the scan's other returns). Neither bumper rule
-    holds for an end seen from behind (`_seen_from_behind`). lo and hi in place; p_lo, p_hi
-    (3,): the partial's bounding box."""
+    holds for an end seen from behind (`_seen_from_behind`). lo, hi and at_bumper (the ends a
+    bumper rule bounds, where no other bound is tighter) in place; p_lo, p_hi (3,): the
+    partial's bounding box."""
     floor = _floor(context, float(p_lo[2]))
     curtain = np.linspace(floor + OCCLUDER_HEIGHT, max(p_hi[2] - 0.1, floor + OCCLUDER_HEIGHT), END_HEIGHTS)
     band_lo, band_hi = floor + BUMPER_BAND[0], floor + BUMPER_BAND[1]
@@ -415,10 +434,11 @@ def _bound_by_ends(
                 ):
                     bound = end + sign * BUMPER_MARGIN
             if bound is not None:
-                if sign < 0:
-                    lo[axis] = max(lo[axis], bound)
-                else:
-                    hi[axis] = min(hi[axis], bound)
+                side = 0 if sign < 0 else 1
+                held = (lo, hi)[side]
+                if sign * bound <= sign * held[axis]:
+                    held[axis] = bound
+                    at_bumper[side, axis] = bound != end  # past the end: a bumper rule's margin
 
 
 def enforce(prediction: np.ndarray, partial: np.ndarray, context: ScanContext | None) -> np.ndarray:

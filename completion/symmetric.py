@@ -40,10 +40,15 @@ the whole hidden region, blurred. The fusion keeps the best of each:
 - for a whole car's partial (not a piece, above), PF-Net's LENGTH_TAIL farthest points past
   each end of it along x that the scan leaves open are left out (`within_length_tails`):
   PF-Net blurs the hidden ends, the farthest point sampling below takes the farthest strays
-  first, and a footprint fitted to the cloud reaches as far as they do; an end the known
-  extent bounds is held there already, and along y the mirror image and the width hold bound
-  them. A piece's hidden length is PF-Net's guess alone: trimmed, `occbench run`'s 95% hidden
-  sedan came out 1.1 m short against 0.45. (On 256 of PF-Net's own validation cars, val1k,
+  first, and a footprint fitted to the cloud reaches as far as they do. So are they at an end
+  a bumper rule holds (completion.consistency: the car ends about there, its margin is room
+  for a hidden nose): there the farthest of PF-Net's points reached 0.22-0.27 m past the
+  partial in the median view against 0.01-0.04 m of the true car (real and procedural views,
+  README). Any other end the known extent bounds is held there already (where the scan saw
+  past it, or near a side's far corner seen whole, where PF-Net falls short as often as
+  not), and along y the mirror image and the width hold bound them. A piece's hidden length
+  is PF-Net's guess alone: trimmed, `occbench run`'s 95% hidden sedan came out 1.1 m short
+  against 0.45. (On 256 of PF-Net's own validation cars, val1k,
   without a scan context: the completed footprint's length error 0.48 -> 0.18 m, the raw
   partial's 0.45; Pred->GT 317 -> 303 cm^2, GT->Pred 349 -> 367; a share of 1% gave 0.22 m,
   4% 0.18 m with GT->Pred 391. README.)
@@ -101,6 +106,17 @@ def _open_ends(check: Check | None, axis: int) -> tuple[bool, bool]:
     """Whether the low and the high end of `axis` are open: the check's known extent's, both
     without a check (nothing is known)."""
     return (True, True) if check is None else check.open_ends(axis)
+
+
+def _trimmed_ends(check: Check | None) -> tuple[bool, bool]:
+    """Whether PF-Net's tails past the low and the high end along x are trimmed
+    (`within_length_tails`): at an end the check leaves open or holds at a bumper (both
+    without a check)."""
+    if check is None:
+        return True, True
+    open_lo, open_hi = check.open_ends(0)
+    bumper_lo, bumper_hi = check.bumper_ends(0)
+    return open_lo or bumper_lo, open_hi or bumper_hi
 
 
 def _whole(lo: np.ndarray, hi: np.ndarray) -> bool:
@@ -164,16 +180,16 @@ def within_length_tails(
     predicted: np.ndarray, partial: np.ndarray, check: Check | None = None, share: float = LENGTH_TAIL
 ) -> np.ndarray:
     """(m,) bool: which of PF-Net's points (m, 3) reach no farther past the partial's (n, 3)
-    extent along x, at each end the check's known extent leaves open (both without a check),
-    than all but `share` of them do (ties kept); the points within the partial's extent are
-    all kept. For a whole car's partial, not a piece of one (`fuse`)."""
+    extent along x, at each end the check's known extent leaves open or holds at a bumper
+    (both without a check), than all but `share` of them do (ties kept); the points within
+    the partial's extent are all kept. For a whole car's partial, not a piece of one (`fuse`)."""
     keep = np.ones(len(predicted), dtype=bool)
     drop = int(share * len(predicted))
     if drop == 0:
         return keep
     last = len(predicted) - 1 - drop
-    for sign, open_end in zip((-1.0, 1.0), _open_ends(check, 0), strict=True):
-        if not open_end:  # the known extent holds this end already, PF-Net's strays and all
+    for sign, trimmed in zip((-1.0, 1.0), _trimmed_ends(check), strict=True):
+        if not trimmed:  # the known extent holds this end already, PF-Net's strays and all
             continue
         out = sign * predicted[:, 0]  # how far out along x at this end
         limit = max(float((sign * partial[:, 0]).max()), float(np.partition(out, last)[last]))

@@ -96,6 +96,7 @@ def test_a_side_seen_whole_bounds_the_length_unless_something_stands_in_front():
     clear = ScanContext.of(sensor=SENSOR, ground=0.0, scan=ground)
     lo, hi = known_extent(partial, clear)
     assert lo[0] == pytest.approx(partial[:, 0].min()) and hi[0] == pytest.approx(partial[:, 0].max())
+    assert checker(partial, clear).bumper_ends(0) == (False, False)  # seen past, not a bumper's margin
     assert np.isinf(hi[1])  # the far side is not seen (the near one bounds only itself)
     assert lo[1] <= partial[:, 1].min()
     # the roof is seen from above, but at 2 degrees: all of it only as far as MAX_HIDDEN_END
@@ -134,11 +135,15 @@ def test_an_end_reached_at_bumper_height_bounds_the_car_behind_an_occluder():
     # an occluder before the middle of the side: the seen side no longer bounds the length
     middle = ((-0.4, 0.4), (0.0, 1.4))
     seen, scan = _scanned_behind_wall(rng, partial, ground, *middle)
-    lo, hi = known_extent(seen, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))
+    context = ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan)
+    lo, hi = known_extent(seen, context)
     # both ends reach down to the bumpers (the side from 0.3 m up) with nothing but the car
     # in front of the space past them: bounded BUMPER_MARGIN out
     assert lo[0] == pytest.approx(seen[:, 0].min() - BUMPER_MARGIN)
     assert hi[0] == pytest.approx(seen[:, 0].max() + BUMPER_MARGIN)
+    check = checker(seen, context)
+    np.testing.assert_array_equal(np.stack([check.lo, check.hi]), np.stack([lo, hi]))
+    assert check.bumper_ends(0) == (True, True)
     # an end seen only above the bumpers (a hood or a trunk may reach further below) stays open
     high_front = seen[(seen[:, 0] < 1.8) | (seen[:, 2] > 1.0)]
     assert np.isinf(known_extent(high_front, ScanContext.of(sensor=SENSOR, ground=0.0, scan=scan))[1][0])

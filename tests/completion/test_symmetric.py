@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 
-from completion.consistency import FREE_MARGIN, ScanContext, checker
+from completion.consistency import BUMPER_MARGIN, FREE_MARGIN, ScanContext, checker
 from completion.nearest import NearestTree
 from completion.symmetric import (
     LENGTH_TAIL,
@@ -136,6 +136,16 @@ def test_an_end_the_scan_bounds_and_a_piece_of_a_car_keep_their_tails():
     # the known extent holds the rear at -2.5: nothing more of it is trimmed there
     assert within_length_tails(guess, partial, bounded).all()
     assert not within_length_tails(guess, partial).all()
+    # unless a bumper rule holds it (a margin for a hidden nose): trimmed as an open end is
+    at_bumper = np.zeros((2, 3), dtype=bool)
+    at_bumper[0, 0] = True
+    bumper = dataclasses.replace(
+        bounded, lo=np.array([-2.2 - BUMPER_MARGIN, -np.inf, -np.inf]), at_bumper=at_bumper
+    )
+    np.testing.assert_array_equal(
+        within_length_tails(guess, partial, bumper), within_length_tails(guess, partial)
+    )
+    assert (~within_length_tails(guess, partial, bumper)).sum() == int(LENGTH_TAIL * 500)
     # a piece (the front 1.2 m): PF-Net's far rear is its only guess of the length
     piece = partial[partial[:, 0] > 1.0]
     fused = fuse(piece, guess)
