@@ -50,6 +50,10 @@ TEST_SEED = 10_000  # training data uses small seeds; these vehicles are new
 SAMPLER_TOLERANCE = 0.03  # Cell-IFPS within 3% of exact IFPS
 LATENCY_RATIO = 30.0
 LATENCY_MS = 20.0
+# m: an extent (length or width) whose raw footprint error is at most this is one the partial
+# spans, and there the completed footprint may be at most SPANNED_WORSE worse (issue 10)
+SPANNED = 0.10
+SPANNED_WORSE = 0.05
 
 
 @dataclass(frozen=True)
@@ -121,11 +125,26 @@ class RealRow:
     scores: dict[str, dict[str, float]]  # method -> Score field -> mean
     raw: dict[str, float]  # the raw partial's footprint errors
     meshes: str = "real"  # "real", or "procedural": the control group (real_cars.procedural_mesh_ids)
+    spanned: int = 0  # extents of the views that the partial spans (`spanned_extents`)
+    spanned_worse: int = 0  # of those, the ones the default completion makes worse
 
 
 def _mean(values: Sequence[float]) -> float:
     finite = [v for v in values if not math.isnan(v)]
     return float(np.mean(finite)) if finite else math.nan
+
+
+def spanned_extents(raw: dict[str, float], completed: dict[str, float]) -> tuple[int, int]:
+    """Of one view's length and width: how many the raw partial spans (its footprint error
+    within SPANNED, metres) and how many of those the completed cloud's footprint gets more
+    than SPANNED_WORSE worse. raw, completed: footprint errors by name ("length_error",
+    "width_error"), metres."""
+    spanned = worse = 0
+    for extent in ("length_error", "width_error"):
+        if raw[extent] <= SPANNED:
+            spanned += 1
+            worse += completed[extent] > raw[extent] + SPANNED_WORSE
+    return spanned, worse
 
 
 def real_car_rows(
@@ -182,9 +201,18 @@ def _view_rows(
         # a view with nothing of its exterior hidden has no exterior errors (NaN): left out
         mean = {m: {k: _mean([s[m][k] for s, _ in items]) for k in items[0][0][m]} for m in REAL_ROWS}
         raw = {k: float(np.mean([r[k] for _, r in items])) for k in items[0][1]}
+        spans = [spanned_extents(r, s["symmetric"]) for s, r in items]
         rows.append(
             RealRow(
-                view, density, f"{OCCLUSION_BINS[b]}-{OCCLUSION_BINS[b + 1]}", len(items), mean, raw, meshes
+                view,
+                density,
+                f"{OCCLUSION_BINS[b]}-{OCCLUSION_BINS[b + 1]}",
+                len(items),
+                mean,
+                raw,
+                meshes,
+                sum(n for n, _ in spans),
+                sum(w for _, w in spans),
             )
         )
     return rows
@@ -204,7 +232,8 @@ def real_totals(rows: Sequence[RealRow]) -> dict[tuple[str, int], RealRow]:
             for m in REAL_ROWS
         }
         raw = {k: sum(r.raw[k] * r.count for r in part) / n for k in part[0].raw}
-        out[key] = RealRow(key[0], key[1], "all", n, scores, raw, part[0].meshes)
+        spanned, worse = sum(r.spanned for r in part), sum(r.spanned_worse for r in part)
+        out[key] = RealRow(key[0], key[1], "all", n, scores, raw, part[0].meshes, spanned, worse)
     return out
 
 
@@ -326,16 +355,15 @@ def real_checks(rows: Sequence[RealRow]) -> list[tuple[str, bool]]:
                 s["outside"] <= 0.05,
             )
         )
-        worse = max(s["length_error"] - r.raw["length_error"], s["width_error"] - r.raw["width_error"])
-        if view == "self-occluded":
-            out.append(
-                (
-                    f"{view} {density}: footprint at most 5 cm worse than the partial's "
-                    f"({100 * worse:+.1f} cm)",
-                    worse <= 0.05,
-                )
+        out.append(
+            (
+                f"{view} {density}: footprint never more than {100 * SPANNED_WORSE:.0f} cm worse than the "
+                f"partial's where it spans the car ({r.spanned_worse} of the {r.spanned} lengths and widths "
+                f"it spans within {100 * SPANNED:.0f} cm are)",
+                r.spanned_worse == 0,
             )
-        else:
+        )
+        if view != "self-occluded":
             ratio = max(
                 s["length_error"] / max(r.raw["length_error"], 1e-9),
                 s["width_error"] / max(r.raw["width_error"], 1e-9),
