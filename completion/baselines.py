@@ -22,6 +22,10 @@ WIDTHS = (1.4, 2.6)  # m: the widths a car's mirror plane may imply
 COARSE_STRIDE = 4
 BOUND_FACTOR = 3.0  # mirror_plane's searches stop at this times the best plane's score so far
 MIRROR_SLACK = 0.05  # m a mirror image may reach past the y extent the scan shows (noise, side mirrors)
+# fitted_box: headings whose rectangle has more than this times the smallest rectangle's area
+# are not tried (the closeness alone chose one 26 degrees off on a completed wagon seen from
+# behind, its footprint 1.57 m too wide)
+FIT_AREA_SLACK = 1.2
 
 
 def _at_most(points: np.ndarray, count: int) -> np.ndarray:
@@ -151,8 +155,9 @@ def fitted_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     """The oriented box of the points: the ground-footprint rectangle by L-shape fitting with
     the closeness criterion (Zhang et al., 2017: a LiDAR sees one or two sides of a car, so
     the best heading puts the most points close to a rectangle edge; a minimum-area rectangle
-    would tilt to fit the hull of an L), tried every degree, refined to 0.05 degree
-    by the smallest rectangle near the best, and the points' height range.
+    would tilt to fit the hull of an L), tried every degree among those whose rectangle is
+    within FIT_AREA_SLACK of the smallest one's area, refined to 0.05 degree by the smallest
+    rectangle near the best, and the points' height range.
     Returns (centre (2,) xy, axes (2, 2) whose rows are the unit length and width directions,
     size (2,) length and width, z_lo, z_hi), in the points' frame and units."""
     xy = points[:: max(1, len(points) // 1024), :2]
@@ -176,9 +181,13 @@ def fitted_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
         return np.ptp(along, axis=0) * np.ptp(across, axis=0)
 
     coarse = np.radians(np.arange(0.0, 90.0, 1.0))
+    # many points near the edges of a rectangle far larger than the cloud's smallest is a
+    # scatter that happens to line up, not a car's sides
+    areas = area(coarse)
+    score = np.where(areas <= FIT_AREA_SLACK * areas.min(), closeness(coarse), -np.inf)
     # near the right heading the closeness is flat to within its floor, but the rectangle's
     # area is smallest exactly there: refine on the area
-    near = coarse[int(np.argmax(closeness(coarse)))] + np.radians(np.arange(-1.0, 1.0, 0.05))
+    near = coarse[int(np.argmax(score))] + np.radians(np.arange(-1.0, 1.0, 0.05))
     angle = float(near[int(np.argmin(area(near)))])
     direction = np.array([np.cos(angle), np.sin(angle)])
     axes = np.array([direction, [-direction[1], direction[0]]])
