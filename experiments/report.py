@@ -118,7 +118,10 @@ def speedups(frame):
 
 
 def clearance_table(frame, by: str = "density"):
-    """Mean absolute footprint and clearance errors (m) and the false-safe rate per method."""
+    """Per method and density (or occlusion bin): the footprint's mean absolute length and
+    width errors and their means signed (the bias: negative when the fitted footprint comes out
+    smaller than the car, the direction a planner pays for in paths wrongly called clear), the
+    clearance errors (m) and the false-safe rate."""
     import pandas as pd
 
     data = frame.copy()
@@ -134,6 +137,8 @@ def clearance_table(frame, by: str = "density"):
                 "targets": len(g),
                 "length err m": g["length_error"].abs().mean(),
                 "width err m": g["width_error"].abs().mean(),
+                "length bias m": g["length_error"].mean(),
+                "width bias m": g["width_error"].mean(),
                 "keep-lane clearance err m": g["keep_lane_error"].abs().mean(),
                 "pass clearance err m": g["pass_error"].mean(),
                 "false-safe rate": g["false_safe"].mean(),
@@ -276,7 +281,9 @@ def build_report(run: str | Path) -> Path:
         "",
         "Footprints are boxes fitted to each completed cloud (partial + prediction) from its points "
         "alone; passing paths 0.1 to 0.6 m inside and outside the true side, both sides. The "
-        "false-safe rate is the share of truly colliding paths that the cloud calls clear.",
+        "errors are mean absolute ones, the biases the same errors signed (negative: the footprint "
+        "comes out smaller than the car). The false-safe rate is the share of truly colliding "
+        "paths that the cloud calls clear.",
         "",
         markdown_table(clear),
         "",
