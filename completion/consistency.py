@@ -195,6 +195,19 @@ class Rays:
         )
         return found.all(axis=1) & beyond.all(axis=1)
 
+    def seen_at(self, points: np.ndarray) -> np.ndarray:
+        """(m,) bool: every one of the NEIGHBOUR_RAYS rays nearest a point's direction (all
+        within MAX_ANGLE) is one of the vehicle's own hits, within FREE_MARGIN of the point's
+        range: the point lies on surface the scan saw, not on any it hides."""
+        m, k = len(points), min(NEIGHBOUR_RAYS, self.tree.n)
+        if m == 0:
+            return np.zeros(0, dtype=bool)
+        _, ranges, nearest, found = self._nearest(points, k)
+        at = np.zeros((m, k), dtype=bool)
+        gap = np.abs(self.ranges[nearest[found]] - np.broadcast_to(ranges[:, None], (m, k))[found])
+        at[found] = (nearest[found] < self.own) & (gap <= FREE_MARGIN)
+        return found.all(axis=1) & at.all(axis=1)
+
     def surrounding_range(self, points: np.ndarray) -> np.ndarray:
         """(m,) the range at which the rays around each point's direction hit, the training
         loss's rule: the smallest over the nearest ray on each side of the point (above, below,
@@ -263,6 +276,13 @@ class Check:
         keep &= ~self.rays.seen_through(prediction)
         keep &= ((prediction >= self.lo) & (prediction <= self.hi)).all(axis=1)
         return keep
+
+    def seen(self, points: np.ndarray) -> np.ndarray:
+        """(m,) bool: which points (m, 3) lie on surface the scan saw (Rays.seen_at); none
+        without the sensor."""
+        if self.rays is None:
+            return np.zeros(len(points), dtype=bool)
+        return self.rays.seen_at(points)
 
     def open_ends(self, axis: int) -> tuple[bool, bool]:
         """Whether the known extent leaves the low and the high end of `axis` open."""

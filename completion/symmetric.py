@@ -16,7 +16,11 @@ the whole hidden region, blurred. The fusion keeps the best of each:
 - the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
   denser mirror image only costs time, as `count` points come out; on the real-car views
   all 10048 points against 2512 change the errors by at most 3%) not already covered by the
-  partial stand for the hidden side they land on, and PF-Net's points farther than `radius`
+  partial, nor, with a scan context, on surface the scan saw (`Check.seen`: a face
+  symmetric about its own middle, a front or rear seen head-on, mirrors onto itself, and
+  between a sparse sensor's rings those points are not covered by the partial; dropping them
+  lowered `occbench regress`'s Pred->GT by 8-16% and `occbench run`'s by 31-37% at 2048 and
+  4048 points, README), stand for the hidden side they land on, and PF-Net's points farther than `radius`
   from them and from the partial fill what the mirror cannot reach (the hidden ends of the
   car, or both sides when only a front or back was seen), except those more than
   WIDTH_MARGIN beyond the width the partial and its mirror image span: that width is the
@@ -240,7 +244,17 @@ def fuse(
     if mirror is None:
         mirror = _mirror(partial, predicted, check)
     partial_tree = mirror.partial_tree
-    mirrored = mirror.image if check is None else mirror.image[check(mirror.image)]
+    mirrored = mirror.image
+    if check is not None:
+        # neither what the scan saw (a face symmetric about its own middle, a front or rear
+        # seen head-on, mirrors onto itself, and between a sparse sensor's rings those points
+        # are not covered by the partial), unless it saw all of it (a car hidden but for such
+        # a face: without the image, PF-Net's guess alone gave random traffic's most hidden
+        # cars wider footprints, README), nor what it contradicts
+        seen = check.seen(mirrored)
+        if not seen.all():
+            mirrored = mirrored[~seen]
+        mirrored = mirrored[check(mirrored)]
     if len(mirrored) and len(predicted):
         gap = radius * float(np.linalg.norm(hi - lo))
         unmirrored = farther_than(predicted, mirrored, gap)

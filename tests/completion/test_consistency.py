@@ -87,6 +87,25 @@ def test_points_in_front_of_the_seen_side_and_below_the_ground_contradict_it():
     assert lifted[:, 2].min() == 0.0  # within the tolerance: put onto the ground
 
 
+def test_points_on_the_seen_side_are_seen_those_behind_or_in_front_of_it_are_not():
+    rng = np.random.default_rng(10)
+    # an occluder's returns, 4 m in front of the car, and the car's side less what it hides
+    wall = _wall(rng, (-1.0, 1.0), (0.3, 1.2))
+    partial = _side(rng)
+    partial = partial[~_behind(partial, (-1.0, 1.0), (0.3, 1.2))]
+    check = checker(partial, ScanContext.of(sensor=SENSOR, ground=0.0, scan=wall))
+    on_side = np.column_stack([rng.uniform(-2.0, 2.0, 400), np.full(400, -0.9), rng.uniform(0.4, 1.4, 400)])
+    on_side = on_side[~_behind(on_side, (-1.2, 1.2), (0.2, 1.3))]  # clear of the wall's shadow
+    assert check.seen(on_side + np.array([0.0, 0.1, 0.0])).all()  # within FREE_MARGIN of the hits
+    assert not check.seen(on_side + np.array([0.0, 1.8, 0.0])).any()  # the far side, hidden behind it
+    assert not check.seen(on_side - (0.0, 1.0, 0.0)).any()  # in front of it, seen through
+    # where the nearest rays are the occluder's, the car's surface there was not seen
+    on_wall = np.column_stack([rng.uniform(-0.5, 0.5, 50), np.full(50, -6.0), rng.uniform(0.5, 1.0, 50)])
+    assert not check.seen(on_wall).any()
+    blind = checker(partial, ScanContext.of(ground=0.0))  # without the sensor: nothing is seen
+    assert not blind.seen(on_side).any()
+
+
 def test_a_side_seen_whole_bounds_the_length_unless_something_stands_in_front():
     rng = np.random.default_rng(1)
     partial, ground = _side(rng), _ground_behind(rng)

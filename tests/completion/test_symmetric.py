@@ -192,3 +192,37 @@ def test_a_lone_side_whose_far_side_the_scan_leaves_open_is_completed_a_car_wide
     # without the scan nothing says which side is the far one: the narrow image stays
     blind = np.concatenate([side, fuse(side, guess)])[:, 1]
     assert blind.max() - blind.min() < 1.6
+
+
+def test_a_front_seen_whole_does_not_mirror_onto_itself_where_the_scan_saw_it():
+    rng = np.random.default_rng(8)
+    # a sparse sensor's four rings across a car's front (x = 2.2) and the front half of its
+    # right side (y = -0.9), 12.8 m ahead and 3.1 m to the right, at random places along
+    # each ring
+    heights = (0.5, 0.8, 1.1, 1.4)
+    front = [np.column_stack([np.full(14, 2.2), rng.uniform(-0.9, 0.9, 14), np.full(14, z)]) for z in heights]
+    side = [np.column_stack([rng.uniform(0.2, 2.2, 30), np.full(30, -0.9), np.full(30, z)]) for z in heights]
+    partial = np.concatenate(front + side)
+    sensor = np.array([15.0, -4.0, 1.0])
+    # PF-Net's guess of the rest: the other side and the rear of a 4.4 m car
+    n = 512
+    rest = np.concatenate(
+        [
+            np.column_stack(
+                [rng.uniform(-2.2, 2.0, n // 2), np.full(n // 2, 0.9), rng.uniform(0.3, 1.5, n // 2)]
+            ),
+            np.column_stack(
+                [np.full(n // 2, -2.2), rng.uniform(-0.9, 0.9, n // 2), rng.uniform(0.3, 1.5, n // 2)]
+            ),
+        ]
+    )
+    # the front away from its corners, where the side's rays lie near too
+    on_front = lambda cloud: int(((np.abs(cloud[:, 0] - 2.2) < 1e-9) & (np.abs(cloud[:, 1]) < 0.8)).sum())  # noqa: E731
+    on_far_side = lambda cloud: int(((cloud[:, 0] > 0.2) & (np.abs(cloud[:, 1] - 0.9) < 0.05)).sum())  # noqa: E731
+    blind = fuse(partial, rest)
+    told = fuse(partial, rest, ScanContext.of(sensor=sensor, ground=0.0))
+    # told nothing, the front's mirror image lands between its rings' points and is kept;
+    # told the sensor, those points lie where the scan saw the front and none is kept
+    assert on_front(blind) > 5 and on_front(told) == 0
+    # while the side's mirror image, on the far side the scan did not see, stays
+    assert on_far_side(told) > 50
