@@ -20,11 +20,11 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   symmetric about its own middle, a front or rear seen head-on, mirrors onto itself, and
   between a sparse sensor's rings those points are not covered by the partial; dropping them
   lowered `occbench regress`'s Pred->GT by 8-16% and `occbench run`'s by 31-37% at 2048 and
-  4048 points, README), stand for the hidden side they land on, and PF-Net's points farther than `radius`
-  from them and from the partial fill what the mirror cannot reach (the hidden ends of the
-  car, or both sides when only a front or back was seen), except those more than
-  WIDTH_MARGIN beyond the width the partial and its mirror image span: that width is the
-  car's (with `radius` there, about 10 cm, the completed footprint of `occbench run`'s lightly
+  4048 points, README), stand for the hidden side they land on, and PF-Net's points
+  farther than `radius` from them and from the partial fill what the mirror cannot reach
+  (the hidden ends of the car, or both sides when only a front or back was seen), except
+  those more than WIDTH_MARGIN beyond the width the partial and its mirror image span: that
+  width is the car's (with `radius` there, about 10 cm, the completed footprint of `occbench run`'s lightly
   occluded cars was 5.5 cm too wide against 3.1 cm now, the real cars' about the same or
   narrower). On a side the scan leaves open (its known extent, completion.consistency; both
   sides without a scan context) they are held no nearer than a car OPEN_SIDE_WIDTH wide
