@@ -182,31 +182,31 @@ class Rays:
         )
         return found.all(axis=1) & ~other_nearer.any(axis=1)
 
-    def seen_through(self, points: np.ndarray) -> np.ndarray:
-        """(m,) bool, the filter's rule: every one of the NEIGHBOUR_RAYS rays nearest a point's
-        direction (all within MAX_ANGLE) went on past it by more than FREE_MARGIN."""
+    def _all_nearest(self, points: np.ndarray, holds) -> np.ndarray:
+        """(m,) bool: every one of the NEIGHBOUR_RAYS rays nearest a point's direction lies
+        within MAX_ANGLE and `holds`: holds(rays (f,) indices, ranges (f,) of their points)
+        -> (f,) bool."""
         m, k = len(points), min(NEIGHBOUR_RAYS, self.tree.n)
         if m == 0:
             return np.zeros(0, dtype=bool)
         _, ranges, nearest, found = self._nearest(points, k)
-        beyond = np.zeros((m, k), dtype=bool)
-        beyond[found] = (
-            self.ranges[nearest[found]] > np.broadcast_to(ranges[:, None], (m, k))[found] + FREE_MARGIN
-        )
-        return found.all(axis=1) & beyond.all(axis=1)
+        held = np.zeros((m, k), dtype=bool)
+        held[found] = holds(nearest[found], np.broadcast_to(ranges[:, None], (m, k))[found])
+        return found.all(axis=1) & held.all(axis=1)
+
+    def seen_through(self, points: np.ndarray) -> np.ndarray:
+        """(m,) bool, the filter's rule: every one of the NEIGHBOUR_RAYS rays nearest a point's
+        direction (all within MAX_ANGLE) went on past it by more than FREE_MARGIN."""
+        return self._all_nearest(points, lambda rays, ranges: self.ranges[rays] > ranges + FREE_MARGIN)
 
     def seen_at(self, points: np.ndarray) -> np.ndarray:
         """(m,) bool: every one of the NEIGHBOUR_RAYS rays nearest a point's direction (all
         within MAX_ANGLE) is one of the vehicle's own hits, within FREE_MARGIN of the point's
         range: the point lies on surface the scan saw, not on any it hides."""
-        m, k = len(points), min(NEIGHBOUR_RAYS, self.tree.n)
-        if m == 0:
-            return np.zeros(0, dtype=bool)
-        _, ranges, nearest, found = self._nearest(points, k)
-        at = np.zeros((m, k), dtype=bool)
-        gap = np.abs(self.ranges[nearest[found]] - np.broadcast_to(ranges[:, None], (m, k))[found])
-        at[found] = (nearest[found] < self.own) & (gap <= FREE_MARGIN)
-        return found.all(axis=1) & at.all(axis=1)
+        return self._all_nearest(
+            points,
+            lambda rays, ranges: (rays < self.own) & (np.abs(self.ranges[rays] - ranges) <= FREE_MARGIN),
+        )
 
     def surrounding_range(self, points: np.ndarray) -> np.ndarray:
         """(m,) the range at which the rays around each point's direction hit, the training
