@@ -14,30 +14,32 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   from the seen side, not the narrow end of WIDTHS (random traffic's false-safe share 3.7%
   -> 1.1%, README);
 - the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
-  denser mirror image only costs time, as `count` points come out; on the real-car views
-  all 10048 points against 2512 change the errors by at most 3%) not already covered by the
-  partial, nor, with a scan context, on surface the scan saw (`Check.seen`: a face
-  symmetric about its own middle, a front or rear seen head-on, mirrors onto itself, and
-  between a sparse sensor's rings those points are not covered by the partial; dropping them
-  lowered `occbench regress`'s Pred->GT by 8-16% and `occbench run`'s by 31-37% at 2048 and
-  4048 points, README), stand for the hidden side they land on, and PF-Net's points
-  farther than `radius` from them and from the partial fill what the mirror cannot reach
-  (the hidden ends of the car, or both sides when only a front or back was seen), except
-  those more than WIDTH_MARGIN beyond the width the partial and its mirror image span: that
-  width is the car's (with `radius` there, about 10 cm, the completed footprint of `occbench run`'s lightly
-  occluded cars was 5.5 cm too wide against 3.1 cm now, the real cars' about the same or
-  narrower). On a side the scan leaves open (its known extent, completion.consistency; both
-  sides without a scan context) they are held no nearer than a car OPEN_SIDE_WIDTH wide
-  measured from the other side: there the plane is the overlap score's guess, which for a
-  lone side or a cut-off face seen from afar sits at the narrow end of WIDTHS, and a
-  footprint too narrow says a colliding path is clear (random traffic's false-safe share
-  5.4% -> 3.7%, README). Not for a piece of a car (a partial under PIECE_EXTENT in both horizontal
-  directions, as behind an occluder): its mirror image, wherever the plane goes, spans too
-  little to bound the width, and PF-Net's is the better guess (on 48 real-car views hidden
-  88-95%, the 8 pieces' completed width error 0.45 -> 0.40 m; in `occbench run`'s most
-  occluded bin 0.26 -> 0.07 m, its false-safe rate 6.7% -> 0; README). (PF-Net's points next to the
-  seen surface mostly blur it, so dropping them lowers Pred->GT more than it raises
-  GT->Pred: on the real-car views 267 -> 246 cm^2 against 427 -> 461.);
+  denser mirror image only costs time, as `count` points come out; on the real-car views all
+  10048 points against 2512 change the errors by at most 3%) not already covered by the
+  partial, nor, with a scan context, on surface the scan saw (`Check.seen`: a face symmetric
+  about its own middle, a front or rear seen head-on, mirrors onto itself, and between a
+  sparse sensor's rings those points are not covered by the partial; dropping them lowered
+  `occbench regress`'s Pred->GT by 8-16% and `occbench run`'s by 31-37% at 2048 and 4048
+  points, README; unless the scan saw all of them: a car hidden but for such a face got
+  wider footprints from PF-Net's guess alone), stand for the hidden side they land on, and
+  PF-Net's points farther than `radius` from them and from the partial fill what the mirror
+  cannot reach (the hidden ends of the car, or both sides when only a front or back was
+  seen), except those more than WIDTH_MARGIN beyond the width the partial and its mirror
+  image span: that width is the car's (with `radius` there, about 10 cm, the completed
+  footprint of `occbench run`'s lightly occluded cars was 5.5 cm too wide against 3.1 cm
+  now, the real cars' about the same or narrower). On a side the scan leaves open (its known
+  extent, completion.consistency; both sides without a scan context) they are held no nearer
+  than a car OPEN_SIDE_WIDTH wide measured from the other side: there the plane is the
+  overlap score's guess, which for a lone side or a cut-off face seen from afar sits at the
+  narrow end of WIDTHS, and a footprint too narrow says a colliding path is clear (random
+  traffic's false-safe share 5.4% -> 3.7%, README). Not for a piece of a car (a partial
+  under PIECE_EXTENT in both horizontal directions, as behind an occluder): its mirror
+  image, wherever the plane goes, spans too little to bound the width, and PF-Net's is the
+  better guess (on 48 real-car views hidden 88-95%, the 8 pieces' completed width error 0.45
+  -> 0.40 m; in `occbench run`'s most occluded bin 0.26 -> 0.07 m, its false-safe rate 6.7%
+  -> 0; README). (PF-Net's points next to the seen surface mostly blur it, so dropping them
+  lowers Pred->GT more than it raises GT->Pred: on the real-car views 267 -> 246 cm^2
+  against 427 -> 461.);
 - with a scan context (completion.consistency), points of either that contradict it are left
   out first (PF-Net's before the plane is chosen); when the scan contradicts every one, the
   prediction is returned as it came;
@@ -246,11 +248,8 @@ def fuse(
     partial_tree = mirror.partial_tree
     mirrored = mirror.image
     if check is not None:
-        # neither what the scan saw (a face symmetric about its own middle, a front or rear
-        # seen head-on, mirrors onto itself, and between a sparse sensor's rings those points
-        # are not covered by the partial), unless it saw all of it (a car hidden but for such
-        # a face: without the image, PF-Net's guess alone gave random traffic's most hidden
-        # cars wider footprints, README), nor what it contradicts
+        # less what the scan saw, unless it saw all of it (module docstring), then less what
+        # it contradicts
         seen = check.seen(mirrored)
         if not seen.all():
             mirrored = mirrored[~seen]
