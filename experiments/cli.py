@@ -731,6 +731,13 @@ def _regress(args: argparse.Namespace) -> int:
     from experiments import regression
     from storage.atomic import check_writable
 
+    if args.write_baseline and args.baseline is None:
+        # the default is the copy installed with the package: a record written there is lost on
+        # the next install and never reaches the repository
+        return _error(
+            "--write-baseline needs --baseline FILE (the repository's is "
+            "experiments/baselines/regress_default.json; the default points into the installed package)"
+        )
     try:
         if args.write_baseline:
             check_writable(args.baseline, "the baseline")  # before minutes of measuring
@@ -739,7 +746,7 @@ def _regress(args: argparse.Namespace) -> int:
             path = regression.write_baseline(args.baseline, config, bins, args.weights or DEFAULT_WEIGHTS)
             print(f"wrote {path}")
             return 0
-        passed, table = regression.regress(args.baseline, args.weights)
+        passed, table = regression.regress(args.baseline or regression.DEFAULT_BASELINE, args.weights)
     except ValueError as error:
         return _error(error)
     print(table)
@@ -748,14 +755,17 @@ def _regress(args: argparse.Namespace) -> int:
 
 
 def _register_regress(commands) -> None:
-    from experiments.regression import DEFAULT_BASELINE
-
     regress = commands.add_parser(
         "regress",
         help="compare PF-Net's and the default completion's errors and footprints per occlusion bin "
         "with a committed baseline; fail if worse",
     )
-    regress.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE, help="the baseline JSON")
+    regress.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="the baseline JSON (default: the one shipped with the package; --write-baseline needs it)",
+    )
     regress.add_argument("--weights", type=Path, default=None, help="weights to check (default: shipped)")
     regress.add_argument("--write-baseline", action="store_true", help="record the current figures instead")
     regress.set_defaults(handler=_regress)

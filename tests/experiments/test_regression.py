@@ -125,3 +125,15 @@ def test_a_baseline_that_cannot_be_written_is_named_before_measuring(tmp_path, c
     assert err.count("\n") == 1 and f"cannot write the baseline to {blocker / 'base.json'}: " in err
     assert main(["regress", "--write-baseline", "--baseline", str(tmp_path)]) == 2
     assert "it is a folder" in capsys.readouterr().err
+
+
+def test_writing_a_baseline_needs_its_path(capsys, monkeypatch):
+    from experiments import regression
+
+    def measured(*_):
+        raise AssertionError("the gate measured with nowhere to write its baseline")
+
+    monkeypatch.setattr(regression, "measure", measured)
+    assert main(["regress", "--write-baseline"]) == 2
+    err = capsys.readouterr().err
+    assert "--write-baseline needs --baseline FILE" in err and "Traceback" not in err
