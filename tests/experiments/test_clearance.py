@@ -8,16 +8,6 @@ import pytest
 from experiments.clearance import PASS_GAPS, check, clearance, footprint, true_footprint
 
 
-def box_surface(length, width, height, yaw=0.0, x=0.0, y=0.0, n=4000, seed=0):
-    rng = np.random.default_rng(seed)
-    p = rng.uniform((-length / 2, -width / 2, 0), (length / 2, width / 2, height), (n, 3))
-    axis = rng.integers(0, 2, n)  # push every point onto a side wall
-    p[axis == 0, 0] = np.sign(p[axis == 0, 0]) * length / 2
-    p[axis == 1, 1] = np.sign(p[axis == 1, 1]) * width / 2
-    c, s = math.cos(yaw), math.sin(yaw)
-    return p @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) + (x, y, 0)
-
-
 def test_clearance_of_a_band_beside_a_box():
     fp = true_footprint(0.0, 0.0, 0.0, 4.0, 2.0)
     origin = np.zeros(2)
@@ -29,14 +19,14 @@ def test_clearance_of_a_band_beside_a_box():
     assert clearance(turned, origin, 0.0, 3.0, 1.8) == pytest.approx(0.1)
 
 
-def test_footprints_from_points_recover_the_box():
+def test_footprints_from_points_recover_the_box(box_surface):
     points = box_surface(4.6, 1.9, 1.5, yaw=0.4, x=10.0, y=-3.0)
     fp = footprint(points)
     assert (fp.length, fp.width) == pytest.approx((4.6, 1.9), abs=0.02)
     np.testing.assert_allclose(fp.centre, (10.0, -3.0), atol=0.02)
 
 
-def test_the_truth_is_never_false_safe_and_a_half_seen_car_is():
+def test_the_truth_is_never_false_safe_and_a_half_seen_car_is(box_surface):
     truth = true_footprint(0.0, 0.0, 0.0, 4.6, 1.9)
     whole = box_surface(4.6, 1.9, 1.5)
     r = check(whole, truth, 0.0, 3.5, 1.8)

@@ -8,10 +8,9 @@ import pytest
 
 from experiments.clearance import check, true_footprint
 from experiments.report import clearance_table
-from tests.experiments.test_clearance import box_surface
 
 
-def _rows() -> pd.DataFrame:
+def _rows(box_surface) -> pd.DataFrame:
     """Two targets at one density: a method that sees each car whole, one that sees it 0.4 m
     short and 0.3 m narrow, and one that sees it 0.2 m long."""
     truth = true_footprint(0.0, 0.0, 0.0, 4.6, 1.9)
@@ -29,8 +28,8 @@ def _rows() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_the_biases_keep_the_sign_the_errors_drop():
-    frame = _rows()
+def test_the_biases_keep_the_sign_the_errors_drop(box_surface):
+    frame = _rows(box_surface)
     table = clearance_table(frame).set_index("method")
     assert table.loc["small", "length bias m"] == pytest.approx(-0.4, abs=0.02)
     assert table.loc["small", "length err m"] == pytest.approx(0.4, abs=0.02)
@@ -45,8 +44,8 @@ def test_the_biases_keep_the_sign_the_errors_drop():
     assert (table["targets"] == 2).all()
 
 
-def test_the_biases_by_occlusion_bin():
-    frame = _rows()
+def test_the_biases_by_occlusion_bin(box_surface):
+    frame = _rows(box_surface)
     frame.loc[(frame["target"] == "b") & (frame["method"] == "small"), "length_error"] = 0.6
     table = clearance_table(frame, by="occlusion")
     small = table[table["method"] == "small"].set_index("occlusion bin")
