@@ -68,6 +68,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from completion.baselines import farther_than, mirror_plane, new_points
 from completion.consistency import Check, ScanContext, checker, on_ground
@@ -84,6 +85,15 @@ WIDTH_MARGIN = 0.03  # m: PF-Net's points kept past the width the partial and it
 OPEN_SIDE_WIDTH = 1.8
 LONE_SIDE = 1.0  # m across y: a whole car's partial narrower says nothing of the width (a lone side)
 LENGTH_TAIL = 0.02  # share of PF-Net's points, at each end along x, whose reach past the partial is blur
+# The plane refined against the partial alone (`refined_plane`) where this share of its mirror
+# image lies within OVERLAP_NEAR of it; searched REFINE_SPAN either side, coarse then fine
+OVERLAP_SHARE = 0.25
+OVERLAP_NEAR = 0.05  # m
+REFINE_SPAN = 0.1  # m
+REFINE_STEPS = (0.02, 0.005)  # m
+REFINED = 1024  # at most about this many of the partial's points are mirrored to score a plane
+NORMAL_NEIGHBOURS = 12  # points of that subset whose spread gives each one's surface normal
+SIDE_FACING = 0.7  # |normal y| of a point on a side (within 45 degrees of facing across)
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,7 +173,48 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
         reach=_reach(partial, check),
     )
     tree = NearestTree(partial)
+    plane = refined_plane(partial, plane, tree)
     return Mirror(plane, mirror_image(partial, plane, tree), check, tree)
+
+
+def refined_plane(partial: np.ndarray, plane: float, tree: NearestTree | None = None) -> float:
+    """The symmetry plane y = plane (m) moved, within REFINE_SPAN, to where the mirror image of
+    the partial's (n, 3) sides best overlaps the partial, if at least OVERLAP_SHARE of that
+    image lies within OVERLAP_NEAR of it at the best plane; else unchanged. Sides: the points whose surface
+    faces across the car (|normal y| >= SIDE_FACING; normals by PCA of NORMAL_NEIGHBOURS
+    points): a roof, a hood or a face seen head-on slid along y still lies on itself, so they
+    would pull the plane to the middle of whatever the partial shows, while a side's image
+    meets the other side only at the car's middle. A partial that shows both sides places its
+    middle more exactly than PF-Net's blurred prediction does, against which the plane is
+    chosen (completion.baselines.mirror_plane's reference), and a plane off by d puts the image
+    of the seen side 2d past the far one (README). The score of a plane: the mean squared
+    distance of the sides' image to the partial, each capped at twice OVERLAP_NEAR. `tree`, the
+    partial's NearestTree where the caller has it."""
+    sample = partial[:: max(1, len(partial) // REFINED)]
+    if len(sample) <= NORMAL_NEIGHBOURS:
+        return plane
+    _, near = cKDTree(sample).query(sample, k=NORMAL_NEIGHBOURS)
+    around = sample[near] - sample[near].mean(axis=1, keepdims=True)
+    # the normal: the direction of least spread (eigh sorts the eigenvalues ascending)
+    normals = np.linalg.eigh(np.einsum("nki,nkj->nij", around, around))[1][:, :, 0]
+    sides = sample[np.abs(normals[:, 1]) >= SIDE_FACING]
+    if len(sides) < NORMAL_NEIGHBOURS:
+        return plane
+    tree = NearestTree(partial) if tree is None else tree
+    bound = 2 * OVERLAP_NEAR  # a side's image farther from the partial than this counts as this
+
+    def distances(c: float) -> np.ndarray:
+        return np.minimum(tree.distances(sides * (1, -1, 1) + (0, 2 * c, 0), bound), bound)
+
+    def score(c: float) -> float:
+        return float(np.mean(distances(c) ** 2))
+
+    best, span = plane, REFINE_SPAN
+    for step in REFINE_STEPS:
+        offsets = np.arange(-span, span + step / 2, step)
+        best = float(min(best + offsets, key=score))
+        span = step
+    return best if (distances(best) <= OVERLAP_NEAR).mean() >= OVERLAP_SHARE else plane
 
 
 def mirror_of(partial: np.ndarray, predicted: np.ndarray, context: ScanContext | None = None) -> Mirror:

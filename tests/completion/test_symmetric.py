@@ -3,6 +3,8 @@
 import dataclasses
 
 import numpy as np
+import pytest
+import trimesh
 
 from completion.consistency import BUMPER_MARGIN, FREE_MARGIN, ScanContext, checker
 from completion.nearest import NearestTree
@@ -13,8 +15,10 @@ from completion.symmetric import (
     beyond_mirror,
     fuse,
     mirror_image,
+    refined_plane,
     within_length_tails,
 )
+from scene.vehicles import resolve_mesh
 
 
 def _car_half(rng, n=2000, width=1.8):
@@ -226,3 +230,28 @@ def test_a_front_seen_whole_does_not_mirror_onto_itself_where_the_scan_saw_it():
     assert on_front(blind) > 5 and on_front(told) == 0
     # while the side's mirror image, on the far side the scan did not see, stays
     assert on_far_side(told) > 50
+
+
+@pytest.fixture(scope="module")
+def sumo_car() -> np.ndarray:
+    """(20000, 3) samples of the surface of sumo-data's passenger car, its frame (metres),
+    symmetric about y = 0."""
+    mesh = resolve_mesh("builtin:car-normal")
+    points, _ = trimesh.sample.sample_surface(trimesh.Trimesh(mesh.vertices, mesh.faces), 20000, seed=0)
+    assert abs(points[:, 1].min() + points[:, 1].max()) < 0.01
+    return points
+
+
+@pytest.mark.parametrize("off", [0.04, -0.04, 0.08])
+def test_a_partial_that_shows_both_sides_refines_the_plane_to_its_middle(sumo_car, off):
+    rear = sumo_car[sumo_car[:, 0] < -0.5]  # both sides of the rear half, as seen from behind and above
+    assert abs(refined_plane(rear, off)) <= 0.005
+
+
+@pytest.mark.parametrize("off", [0.04, -0.04, 0.08, 0.0])
+def test_a_partial_with_one_side_keeps_the_plane_it_was_given(sumo_car, off):
+    # the left side, the roof and the hood up to 0.4 m right of the middle: slid along y, the
+    # roof and the hood still lie on themselves, and would pull the plane to the partial's own
+    # middle (0.3 m left); the side's image meets nothing of the partial
+    partial = sumo_car[sumo_car[:, 1] > -0.4]
+    assert refined_plane(partial, off) == off
