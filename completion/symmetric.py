@@ -12,7 +12,8 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   seen part onto itself) whose far side the scan leaves open (of two open sides, the one
   away from the sensor), among the planes whose image reaches a car OPEN_SIDE_WIDTH wide
   from the seen side, not the narrow end of WIDTHS (random traffic's false-safe share 3.7%
-  -> 1.1%, README);
+  -> 1.1%, README); then, where the partial shows both sides, moved to where the image of
+  its sides meets the partial (`refined_plane`);
 - the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
   denser mirror image only costs time, as `count` points come out; on the real-car views all
   10048 points against 2512 change the errors by at most 3%) not already covered by the
