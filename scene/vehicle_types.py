@@ -32,8 +32,15 @@ BODY_TYPES: dict[str, BodyType] = {
         BodyType("van", (4.8, 5.6), (1.90, 2.05), (1.90, 2.30)),
         BodyType("pickup", (5.0, 5.9), (1.85, 2.05), (1.75, 1.95)),
         BodyType("minibus", (4.9, 6.0), (1.90, 2.05), (1.95, 2.45)),
+        # city cars and kei cars: Smart fortwo 2.70 m, Toyota Aygo 3.47, Fiat 500 3.57, VW up!
+        # 3.60, Suzuki Alto 3.40 x 1.48, Honda N-Box 1.79 high
+        BodyType("city", (2.6, 3.7), (1.48, 1.72), (1.45, 1.80)),
     )
 }
+
+# Each type's random stream: the alphabetical order the first eight had before the city cars
+# came, then the city cars, so that every vehicle of those eight keeps its dimensions and shape
+STREAMS = ("coupe", "hatchback", "minibus", "pickup", "sedan", "suv", "van", "wagon", "city")
 
 
 @dataclass(frozen=True)
@@ -54,6 +61,6 @@ def vehicle_dims(body: str, seed: int) -> VehicleDims:
     if body not in BODY_TYPES:
         raise ValueError(f"unknown body type {body!r}; choose from {sorted(BODY_TYPES)}")
     t = BODY_TYPES[body]
-    rng = np.random.default_rng([seed, sorted(BODY_TYPES).index(body)])
+    rng = np.random.default_rng([seed, STREAMS.index(body)])
     length, width, height = (float(rng.uniform(*r)) for r in (t.length, t.width, t.height))
     return VehicleDims(body, int(seed), round(length, 3), round(width, 3), round(height, 3))

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scene.vehicle_types import BODY_TYPES, vehicle_dims
+from scene.vehicle_types import BODY_TYPES, STREAMS, vehicle_dims
 from scene.vehicles.loading import VehicleMesh
 
 
@@ -72,6 +72,20 @@ PROFILES: dict[str, Profile] = {
         (0.13, 0.16),
         (0.70, 0.80),
         (0.30, 0.50),
+    ),
+    # short hood, upright windshield base and an almost vertical hatch; the wheels at the corners
+    "city": Profile(
+        (0.14, 0.20),
+        (0.55, 0.63),
+        (0.14, 0.19),
+        (0.32, 0.42),
+        (0.03, 0.07),
+        (0.55, 0.66),
+        (0.62, 0.70),
+        (0.26, 0.30),
+        (0.12, 0.15),
+        (0.72, 0.82),
+        (0.25, 0.45),
     ),
     "wagon": Profile(
         (0.22, 0.27),
@@ -170,7 +184,7 @@ def side_profile(body: str, seed: int) -> tuple[np.ndarray, float, float, float,
     (body, seed)."""
     dims = vehicle_dims(body, seed)
     p = PROFILES[body]
-    rng = np.random.default_rng([seed, 7919, sorted(PROFILES).index(body)])
+    rng = np.random.default_rng([seed, 7919, STREAMS.index(body)])
     L, H = dims.length, dims.height
     hood, hood_h = _draw(rng, p.hood) * L, _draw(rng, p.hood_height) * H
     shield, roof = _draw(rng, p.windshield) * L, _draw(rng, p.roof) * L
@@ -246,7 +260,7 @@ def procedural_vehicle(body: str, seed: int) -> VehicleMesh:
     dims = vehicle_dims(body, seed)
     profile, wheelbase, radius, clearance, belt = side_profile(body, seed)
     p = PROFILES[body]
-    rng = np.random.default_rng([seed, 104729, sorted(PROFILES).index(body)])
+    rng = np.random.default_rng([seed, 104729, STREAMS.index(body)])
     L, W, H = dims.length, dims.width, dims.height
     roof_width = _draw(rng, p.roof_width)
     corner = _draw(rng, p.corner)

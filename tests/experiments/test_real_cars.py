@@ -122,7 +122,7 @@ def test_the_control_group_is_cars_of_every_procedural_body_type():
     assert {i.split(":")[1] for i in ids} == set(BODY_TYPES)
     assert ids[:1] == [f"procedural:{sorted(BODY_TYPES)[0]}:{real_cars.PROCEDURAL_SEED}"]
     mesh = resolve_mesh(ids[0])
-    assert 3.0 < mesh.dims[0] < 6.5 and len(mesh.vertices) > 100
+    assert 2.5 < mesh.dims[0] < 6.5 and len(mesh.vertices) > 100  # the first body: a city car
     assert real_cars.procedural_mesh_ids(0) == []
     with pytest.raises(ValueError, match="per_body"):
         real_cars.procedural_mesh_ids(-1)
