@@ -181,11 +181,11 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
 def refined_plane(partial: np.ndarray, plane: float, tree: NearestTree | None = None) -> float:
     """The symmetry plane y = plane (m) moved, within REFINE_SPAN, to where the mirror image of
     the partial's (n, 3) sides best overlaps the partial, if at least OVERLAP_SHARE of that
-    image lies within OVERLAP_NEAR of it at the best plane; else unchanged. Sides: the points whose surface
-    faces across the car (|normal y| >= SIDE_FACING; normals by PCA of NORMAL_NEIGHBOURS
-    points): a roof, a hood or a face seen head-on slid along y still lies on itself, so they
-    would pull the plane to the middle of whatever the partial shows, while a side's image
-    meets the other side only at the car's middle. A partial that shows both sides places its
+    image lies within OVERLAP_NEAR of it at the best plane; else unchanged. Sides: the points
+    whose surface faces across the car (|normal y| >= SIDE_FACING; normals by PCA of
+    NORMAL_NEIGHBOURS points): a roof, a hood or a face seen head-on slid along y still lies
+    on itself, so they would pull the plane to the middle of whatever the partial shows, while
+    a side's image meets the other side only at the car's middle. A partial that shows both sides places its
     middle more exactly than PF-Net's blurred prediction does, against which the plane is
     chosen (completion.baselines.mirror_plane's reference), and a plane off by d puts the image
     of the seen side 2d past the far one (README). The score of a plane: the mean squared
