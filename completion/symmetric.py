@@ -185,12 +185,12 @@ def refined_plane(partial: np.ndarray, plane: float, tree: NearestTree | None = 
     whose surface faces across the car (|normal y| >= SIDE_FACING; normals by PCA of
     NORMAL_NEIGHBOURS points): a roof, a hood or a face seen head-on slid along y still lies
     on itself, so they would pull the plane to the middle of whatever the partial shows, while
-    a side's image meets the other side only at the car's middle. A partial that shows both sides places its
-    middle more exactly than PF-Net's blurred prediction does, against which the plane is
-    chosen (completion.baselines.mirror_plane's reference), and a plane off by d puts the image
-    of the seen side 2d past the far one (README). The score of a plane: the mean squared
-    distance of the sides' image to the partial, each capped at twice OVERLAP_NEAR. `tree`, the
-    partial's NearestTree where the caller has it."""
+    a side's image meets the other side only at the car's middle. A partial that shows both
+    sides places its middle more exactly than PF-Net's blurred prediction does, against which
+    the plane is chosen (completion.baselines.mirror_plane's reference), and a plane off by d
+    puts the image of the seen side 2d past the far one (README). The score of a plane: the
+    mean squared distance of the sides' image to the partial, each capped at twice
+    OVERLAP_NEAR. `tree`, the partial's NearestTree where the caller has it."""
     sample = partial[:: max(1, len(partial) // REFINED)]
     if len(sample) <= NORMAL_NEIGHBOURS:
         return plane
