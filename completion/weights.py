@@ -179,3 +179,29 @@ def load_checkpoint(
         return json.loads(metadata["training"])
     except (KeyError, ValueError) as error:
         raise ValueError(f"{path}: the checkpoint's optimizer state is unreadable ({error})") from None
+
+
+def blend_weights(first: Path, second: Path, share: float, out: Path) -> Path:
+    """Writes to `out` the generator whose every float tensor is (1 - share) * first's + share *
+    second's (a "model soup"; integer tensors, BatchNorm's batch counts, are second's). Meant for
+    a fine-tune and the weights it started from: a blend of the two can keep most of what the
+    fine-tune gained and less of what it lost. Both must have the same config and sampler;
+    ValueError naming what differs, and `out` is left as it was."""
+    if not 0.0 <= share <= 1.0:
+        raise ValueError(f"blend share must lie in [0, 1], got {share}")
+    a, b = load_weights(first), load_weights(second)
+    if a[0].config != b[0].config:
+        raise ValueError(f"{first} and {second} have different configs ({a[0].config} vs {b[0].config})")
+    if a[1] != b[1]:
+        raise ValueError(f"{first} was trained with sampler {a[1]}, {second} with {b[1]}")
+    own, other = a[0].state_dict(), b[0].state_dict()
+    blended = {
+        key: torch.lerp(own[key].double(), value.double(), share).to(value.dtype)
+        if value.is_floating_point()
+        else value
+        for key, value in other.items()
+    }
+    generator = Generator(b[0].config)
+    generator.load_state_dict(blended)
+    training = {"blend": {"share": share, "first": str(first), "second": str(second)}, **b[2]}
+    return save_weights(out, generator, b[1], training)

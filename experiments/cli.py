@@ -617,6 +617,31 @@ def _complete(args: argparse.Namespace) -> int:
     return 0
 
 
+def _blend(args: argparse.Namespace) -> int:
+    from completion.weights import blend_weights
+
+    if not args.out.parent.is_dir():
+        return _error(f"cannot write {args.out}: its folder does not exist")
+    try:
+        blend_weights(args.first, args.second, args.share, args.out)
+    except ValueError as error:
+        return _error(error)
+    print(f"wrote {args.out}: {1 - args.share:g} x {args.first} + {args.share:g} x {args.second}")
+    return 0
+
+
+def _register_blend(commands) -> None:
+    blend = commands.add_parser(
+        "blend",
+        help="average two weights files of one config (a fine-tune and its start, say) into a third",
+    )
+    blend.add_argument("first", type=Path, help="weights file (its share: 1 - --share)")
+    blend.add_argument("second", type=Path, help="weights file of the same config and sampler")
+    blend.add_argument("--share", type=float, required=True, help="the second file's share, 0 to 1")
+    blend.add_argument("--out", type=Path, required=True, help="the weights file to write (.safetensors)")
+    blend.set_defaults(handler=_blend)
+
+
 def _register_complete(commands) -> None:
     from completion.inputs import SAMPLERS
     from completion.methods import DEFAULT_METHOD, METHODS
@@ -906,6 +931,7 @@ def build_parser() -> argparse.ArgumentParser:
     _register_scan(commands)
     _register_dataset(commands)
     _register_train(commands)
+    _register_blend(commands)
     _register_complete(commands)
     _register_run(commands)
     _register_sweep(commands)

@@ -346,3 +346,35 @@ def test_the_box_and_extent_losses_train_and_runs_from_before_them_still_resume(
     assert not TrainConfig(
         data=tiny_data, out=tmp_path / "plain.safetensors", **TINY, **{weight: 1.0}
     ).same_run(before)
+
+
+def test_a_blend_lies_between_its_two_weights_and_refuses_mismatched_ones(tmp_path):
+    from completion.weights import blend_weights
+
+    torch.manual_seed(2)
+    one, two = Generator(PFNetConfig(width=0.0625)).eval(), Generator(PFNetConfig(width=0.0625)).eval()
+    a = save_weights(tmp_path / "a.safetensors", one, "cell_ifps", {"note": "start"})
+    b = save_weights(tmp_path / "b.safetensors", two, "cell_ifps", {"note": "tuned"})
+    blended, _, training = load_weights(blend_weights(a, b, 0.7, tmp_path / "ab.safetensors"))
+    key = next(n for n, p in one.named_parameters() if p.dim() > 1)
+    expected = 0.3 * one.state_dict()[key] + 0.7 * two.state_dict()[key]
+    torch.testing.assert_close(blended.state_dict()[key], expected, rtol=0, atol=1e-6)
+    assert training["note"] == "tuned" and training["blend"]["share"] == 0.7
+    x = tuple(torch.randn(1, s, 3) for s in one.config.scales)
+    with torch.no_grad():  # share 0 is the first file's model itself
+        edge, _, _ = load_weights(blend_weights(a, b, 0.0, tmp_path / "edge.safetensors"))
+        torch.testing.assert_close(edge(x), one(x), rtol=0, atol=1e-6)
+
+    wide = save_weights(tmp_path / "wide.safetensors", Generator(PFNetConfig(width=0.125)), "cell_ifps", {})
+    other = save_weights(tmp_path / "ifps.safetensors", two, "ifps", {})
+    out = tmp_path / "kept.safetensors"
+    out.write_bytes(b"already here")
+    for second, share, message in (
+        (wide, 0.5, "different configs"),
+        (other, 0.5, "trained with sampler cell_ifps, .* with ifps"),
+        (b, 1.5, r"share must lie in \[0, 1\], got 1.5"),
+        (tmp_path / "nope.safetensors", 0.5, "nope.safetensors: no such weights file"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            blend_weights(a, second, share, out)
+    assert out.read_bytes() == b"already here"

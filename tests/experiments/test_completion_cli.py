@@ -117,3 +117,33 @@ def test_a_yaw_that_is_not_a_number_is_named(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert "--yaw must be a finite angle" in err and "points" not in err
+
+
+def test_blend_command_writes_weights_that_complete_and_names_bad_input(tmp_path, capsys):
+    from completion import complete
+    from completion.api import DEFAULT_WEIGHTS
+
+    out = tmp_path / "same.safetensors"
+    assert (
+        main(["blend", str(DEFAULT_WEIGHTS), str(DEFAULT_WEIGHTS), "--share", "0.4", "--out", str(out)]) == 0
+    )
+    assert f"wrote {out}: 0.6 x" in capsys.readouterr().out
+    partial = held_out("held-out", 2048, 1)[0]["partial"]
+    # a blend of a file with itself is that file's model
+    np.testing.assert_allclose(complete(partial, weights=out).missing, complete(partial).missing, atol=1e-5)
+    assert (
+        main(
+            [
+                "blend",
+                str(DEFAULT_WEIGHTS),
+                str(tmp_path / "nope.safetensors"),
+                "--share",
+                "0.4",
+                "--out",
+                str(tmp_path / "x.safetensors"),
+            ]
+        )
+        == 2
+    )
+    assert "nope.safetensors: no such weights file" in capsys.readouterr().err
+    assert not (tmp_path / "x.safetensors").exists()
