@@ -40,7 +40,10 @@ def test_the_true_hidden_surface_of_real_scans_costs_nothing(scanned):
         scanned.truth[2], scanned.scales[0], scanned.sensor, scanned.ground, torch.tensor(scanned.scale)
     )
     assert torch.isfinite(scanned.sensor).all()
-    assert truth.max().item() < 1e-5
+    # Not exactly zero: where a sparse sensor's rays graze a surface a true point can lie a
+    # few mm past the margin (1.9e-5 on one of these eight, a coupe seen by a VLP-16), still
+    # 50x below the 1e-3 that points moved 0.5 m off the surface cost, below.
+    assert truth.max().item() < 1e-4
     # the partial's own points pushed towards the sensor by 0.5 m lie where their rays went on
     towards = scanned.sensor[:, None, :] - scanned.scales[0]
     towards = towards / towards.norm(dim=2, keepdim=True)

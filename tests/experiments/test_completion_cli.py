@@ -41,8 +41,13 @@ def test_complete_holds_the_prediction_to_the_sensor_and_ground_given_in_the_fil
     assert main(["complete", str(tmp_path / "car.npy"), "--out", str(tmp_path / "blind.npy")]) == 0
     blind = np.load(tmp_path / "blind.npy")[2048:] - shift
     assert held[:, 2].min() >= 0.0  # nothing below the ground
-    outside = lambda p: (np.maximum(v.lo - p, p - v.hi).max(axis=1) > 0.1).mean()  # noqa: E731
-    assert outside(held) <= outside(blind)
+    # the sensor and ground were carried into the car's frame: the same prediction as the API's
+    # told them there, and not the one told nothing
+    from completion import complete
+
+    expected = complete(v.partial, sensor=v.sensor, ground=0.0).missing
+    np.testing.assert_allclose(held, expected, atol=1e-3)
+    assert np.abs(blind - expected).max() > 0.01
     capsys.readouterr()
     assert main([*args[:-2], "--sensor", "0", "nan", "1", "--out", str(tmp_path / "bad.npy")]) == 2
     assert "sensor must be a finite (3,) position" in capsys.readouterr().err

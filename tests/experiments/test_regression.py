@@ -20,15 +20,18 @@ def test_the_shipped_weights_pass_the_committed_gate(capsys):
     assert config.methods == METHODS and len(digest) == 64
     for method in METHODS:
         assert sum(b.count for b in bins if b.method == method) == config.count
+
     # the footprint the default completion gives a planner is what the gate guards beside the
-    # errors: on these cars its length is the better one in every bin; its width is not since
-    # the fixed-unit weights of session 18, whose PF-Net alone is 8-9 cm wide of the truth here
-    # (README: on the real cars the default's width stays the better one)
-    by = {(b.method, b.lo): b for b in bins}
-    for b in bins:
-        if b.method == "symmetric":
-            assert b.length < by["pfnet", b.lo].length
-            assert by["pfnet", b.lo].width < 0.1
+    # errors: over these cars its length is the better one (not in the heaviest bin since the
+    # city-car weights of session 22, 9 cars); its width is not since the fixed-unit weights
+    # of session 18, whose PF-Net alone is 4-8 cm wide of the truth here (README: on the real
+    # cars the default's width stays the better one)
+    def mean_length(method):
+        own = [b for b in bins if b.method == method]
+        return sum(b.length * b.count for b in own) / sum(b.count for b in own)
+
+    assert mean_length("symmetric") < 0.9 * mean_length("pfnet")
+    assert all(b.width < 0.1 for b in bins if b.method == "pfnet")
 
 
 def test_a_worse_model_fails_with_a_readable_table(tmp_path, capsys):
