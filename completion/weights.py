@@ -203,5 +203,7 @@ def blend_weights(first: Path, second: Path, share: float, out: Path) -> Path:
     }
     generator = Generator(b[0].config)
     generator.load_state_dict(blended)
-    training = {"blend": {"share": share, "first": str(first), "second": str(second)}, **b[2]}
+    # the second's summary, with this blend's record over any blend it came from itself (whose
+    # record stays in that file)
+    training = {**b[2], "blend": {"share": share, "first": str(first), "second": str(second)}}
     return save_weights(out, generator, b[1], training)

@@ -360,6 +360,10 @@ def test_a_blend_lies_between_its_two_weights_and_refuses_mismatched_ones(tmp_pa
     expected = 0.3 * one.state_dict()[key] + 0.7 * two.state_dict()[key]
     torch.testing.assert_close(blended.state_dict()[key], expected, rtol=0, atol=1e-6)
     assert training["note"] == "tuned" and training["blend"]["share"] == 0.7
+    _, _, again = load_weights(
+        blend_weights(a, tmp_path / "ab.safetensors", 0.2, tmp_path / "aab.safetensors")
+    )
+    assert again["blend"]["share"] == 0.2 and again["blend"]["second"].endswith("ab.safetensors")
     x = tuple(torch.randn(1, s, 3) for s in one.config.scales)
     with torch.no_grad():  # share 0 is the first file's model itself
         edge, _, _ = load_weights(blend_weights(a, b, 0.0, tmp_path / "edge.safetensors"))
