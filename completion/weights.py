@@ -189,21 +189,24 @@ def blend_weights(first: Path, second: Path, share: float, out: Path) -> Path:
     ValueError naming what differs, and `out` is left as it was."""
     if not 0.0 <= share <= 1.0:
         raise ValueError(f"blend share must lie in [0, 1], got {share}")
-    a, b = load_weights(first), load_weights(second)
-    if a[0].config != b[0].config:
-        raise ValueError(f"{first} and {second} have different configs ({a[0].config} vs {b[0].config})")
-    if a[1] != b[1]:
-        raise ValueError(f"{first} was trained with sampler {a[1]}, {second} with {b[1]}")
-    own, other = a[0].state_dict(), b[0].state_dict()
-    blended = {
-        key: torch.lerp(own[key].double(), value.double(), share).to(value.dtype)
-        if value.is_floating_point()
-        else value
-        for key, value in other.items()
-    }
-    generator = Generator(b[0].config)
-    generator.load_state_dict(blended)
+    start, start_sampler, _ = load_weights(first)
+    generator, sampler, training = load_weights(second)
+    if start.config != generator.config:
+        raise ValueError(
+            f"{first} and {second} have different configs ({start.config} vs {generator.config})"
+        )
+    if start_sampler != sampler:
+        raise ValueError(f"{first} was trained with sampler {start_sampler}, {second} with {sampler}")
+    own = start.state_dict()
+    generator.load_state_dict(
+        {
+            key: torch.lerp(own[key].double(), value.double(), share).to(value.dtype)
+            if value.is_floating_point()
+            else value
+            for key, value in generator.state_dict().items()
+        }
+    )
     # the second's summary, with this blend's record over any blend it came from itself (whose
     # record stays in that file)
-    training = {**b[2], "blend": {"share": share, "first": str(first), "second": str(second)}}
-    return save_weights(out, generator, b[1], training)
+    training = {**training, "blend": {"share": share, "first": str(first), "second": str(second)}}
+    return save_weights(out, generator, sampler, training)
