@@ -275,14 +275,22 @@ def make_dataset(
     todo = [s for s in range(config.shards) if s not in done]
     made = 0
     jobs = [(shard, (config, out, shard)) for shard in todo]
+    results = completed(_make_shard, jobs, workers=workers, executor=executor, address=address)
     try:
-        for shard, count in completed(_make_shard, jobs, workers=workers, executor=executor, address=address):
+        for shard, count in results:
             made += count
             done.add(shard)
             _write_manifest(out, config, sorted(done))
             if progress:
                 progress(count)
     except BaseException:
+        results.close()  # the workers are stopped: none writes after the scan below
+        # A shard a worker finished as the interruption came is whole (written to a temporary
+        # file, then renamed) but missing from the manifest: it is kept, not left a stray.
+        finished = {s for s in todo if shard_path(out, s).exists()}
+        if finished - done:
+            done |= finished
+            _write_manifest(out, config, sorted(done))
         if fresh and not done:  # nothing to resume: leave no folder that would refuse the fixed rerun
             shutil.rmtree(out, ignore_errors=True)
         raise
