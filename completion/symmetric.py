@@ -59,6 +59,10 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   without a scan context: the completed footprint's length error 0.48 -> 0.18 m, the raw
   partial's 0.45; Pred->GT 317 -> 303 cm^2, GT->Pred 349 -> 367; a share of 1% gave 0.22 m,
   4% 0.18 m with GT->Pred 391. README.)
+- for a whole car seen from below its top, with a scan context, the hidden roof between the
+  seen top edge and its mirror image is capped flat where neither reaches (`roof_cap`),
+  less what the scan contradicts: PF-Net spreads too few points there (on the real-car
+  views GT->Pred 3-8% lower and Pred->GT 2-5% lower in every group, README);
 - exactly `count` points come out, by farthest point sampling of the fused set (so each
   region is covered by area), repeated in turn if fewer are left.
 Frames: everything in the partial's frame, metres, vehicle axes (x forward, y left, z up).
@@ -95,6 +99,12 @@ REFINE_STEPS = (0.02, 0.005)  # m
 REFINED = 1024  # at most about this many of the partial's points are mirrored to score a plane
 NORMAL_NEIGHBOURS = 12  # points of that subset whose spread gives each one's surface normal
 SIDE_FACING = 0.7  # |normal y| of a point on a side (within 45 degrees of facing across)
+ROOF_SLICE = 0.1  # m along x: the roof is capped slice by slice
+ROOF_STEP = 0.15  # m between the cap's points across y (and ROOF_SLICE / 2 along x)
+ROOF_BAND = 0.1  # m below a slice's top: the points of the top edge, whose y-span the cap fills;
+# and how near the partial's top a slice's top must lie to be roof (not a hood, a pickup's bed
+# or a top cut off by an occluder)
+ROOF_UNSEEN = 0.05  # m below the partial's top a sensor must stand for the roof to be unseen
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,6 +236,47 @@ def mirror_of(partial: np.ndarray, predicted: np.ndarray, context: ScanContext |
     return _mirror(partial, predicted[check(predicted)] if check is not None else predicted, check)
 
 
+def roof_cap(partial: np.ndarray, mirrored: np.ndarray, check: Check | None) -> np.ndarray:
+    """Points (k, 3) on the roof of a car seen from below its top (the sensor more than
+    ROOF_UNSEEN under the partial's top: the roof itself is hidden), where neither the
+    partial (n, 3) nor its mirror image (m, 3) reach: in each ROOF_SLICE of the partial's
+    length whose seen top lies within ROOF_BAND of the partial's top, a flat grid at that
+    top across the y-span of the points within ROOF_BAND of it (the seen top edge and its
+    image). PF-Net puts few points there (on the real-car views, 10% of its points against
+    18% of the hidden exterior), and it is the largest part of GT->Pred outside the body
+    (README). None without a sensor, for a piece of a car, or a car seen from above; none in
+    a slice the partial does not reach. Where the sensor's field of view ends below the roof
+    (an HDL-64 reaches 2 degrees up: a van 3 m away is seen to 1.93 of its 2.14 m), the seen
+    top is that cut and the cap lies below the roof (README)."""
+    none = np.zeros((0, 3))
+    if check is None or check.context.sensor is None:
+        return none
+    lo, hi = bounds(partial)
+    if not _whole(lo, hi) or check.context.sensor[2] > hi[2] - ROOF_UNSEEN:
+        return none
+    pool = np.concatenate([partial, mirrored])
+    slices = np.floor((pool[:, 0] - lo[0]) / ROOF_SLICE).astype(int)
+    seen_slices = slices[: len(partial)]
+    cap = []
+    for s in np.unique(seen_slices):
+        mine = seen_slices == s
+        top = partial[mine, 2].max()  # the seen top edge: the mirror image adds none
+        if top < hi[2] - ROOF_BAND:
+            continue
+        here = pool[slices == s]
+        edge = here[here[:, 2] > top - ROOF_BAND, 1]
+        ys = np.arange(edge.min() + ROOF_STEP, edge.max() - ROOF_STEP / 2, ROOF_STEP)
+        xs = lo[0] + ROOF_SLICE * (s + np.array([0.25, 0.75]))
+        cap.append(np.stack(np.broadcast_arrays(xs[:, None], ys[None, :], top), axis=-1).reshape(-1, 3))
+    if not cap:
+        return none
+    cap = np.concatenate(cap)
+    # A regular grid ties in the farthest point sampling, and rounding breaks the ties: the
+    # same car in another frame would keep other points. A fixed jitter breaks them for good.
+    cap[:, :2] += np.random.default_rng(0).uniform(-ROOF_STEP / 10, ROOF_STEP / 10, (len(cap), 2))
+    return cap
+
+
 def beyond_mirror(points: np.ndarray, mirrored: np.ndarray, partial: np.ndarray) -> np.ndarray:
     """(k,) bool: which points (k, 3) lie farther from every mirrored point (m, 3) than the
     fusion's radius (RADIUS of the partial's (n, 3) diagonal): the part of the hidden surface
@@ -316,6 +367,11 @@ def fuse(
             keep &= (predicted[:, 1] >= held_lo) & (predicted[:, 1] <= held_hi)
         predicted = predicted[keep]
     fused = np.concatenate([mirrored, predicted])
+    cap = roof_cap(partial, mirrored, check)
+    if len(cap) and len(fused):  # where nothing else reaches, and the scan does not contradict it
+        gap = radius * float(np.linalg.norm(hi - lo))
+        cap = cap[farther_than(cap, partial_tree, gap) & farther_than(cap, fused, gap)]
+        fused = np.concatenate([fused, cap[check(cap)]])
     if len(fused) == 0:  # the scan contradicts every candidate: nothing better is known
         fused = original
     fused = on_ground(fused, context)

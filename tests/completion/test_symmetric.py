@@ -11,11 +11,13 @@ from completion.nearest import NearestTree
 from completion.symmetric import (
     LENGTH_TAIL,
     OPEN_SIDE_WIDTH,
+    ROOF_STEP,
     Mirror,
     beyond_mirror,
     fuse,
     mirror_image,
     refined_plane,
+    roof_cap,
     within_length_tails,
 )
 from scene.vehicles import resolve_mesh
@@ -255,3 +257,65 @@ def test_a_partial_with_one_side_keeps_the_plane_it_was_given(sumo_car, off):
     # middle (0.3 m left); the side's image meets nothing of the partial
     partial = sumo_car[sumo_car[:, 1] > -0.4]
     assert refined_plane(partial, off) == off
+
+
+def _van_side(rng, n=4000, length=5.0, half_width=0.95, height=1.9):
+    """The near side (y = -half_width) of a box van up to its roof's edge, seen from beside it
+    below the roof."""
+    side = np.column_stack(
+        [rng.uniform(-length / 2, length / 2, n), np.full(n, -half_width), rng.uniform(0.3, height, n)]
+    )
+    along = np.linspace(-length / 2, length / 2, 200)
+    edge = np.column_stack([along, np.full(200, -half_width), np.full(200, height)])
+    return np.concatenate([side, edge])
+
+
+def test_a_roof_seen_from_below_is_capped_between_its_edges():
+    rng = np.random.default_rng(7)
+    partial = _van_side(rng)
+    mirrored = partial * (1, -1, 1)
+    below = checker(partial, ScanContext.of(sensor=np.array([0.0, -10.0, 1.2]), ground=0.0))
+    cap = roof_cap(partial, mirrored, below)
+    # a grid at the top edge's height (each slice's own), across the van between its two
+    # sides, along its length
+    assert len(cap) > 200
+    np.testing.assert_allclose(cap[:, 2], 1.9)
+    jitter = ROOF_STEP / 10  # what breaks the grid's ties in the farthest point sampling
+    assert -0.95 + ROOF_STEP - jitter <= cap[:, 1].min() and cap[:, 1].max() <= 0.95 - ROOF_STEP / 2 + jitter
+    assert cap[:, 0].min() < -2.3 and cap[:, 0].max() > 2.3 and abs(cap[:, 1].mean()) < 0.1
+    # a sensor above the roof sees it; no sensor, or a piece of a car, says nothing of it
+    above = checker(partial, ScanContext.of(sensor=np.array([0.0, -10.0, 2.5]), ground=0.0))
+    assert len(roof_cap(partial, mirrored, above)) == 0
+    assert len(roof_cap(partial, mirrored, None)) == 0
+    piece = partial[np.abs(partial[:, 0]) < 0.8]
+    assert len(roof_cap(piece, piece * (1, -1, 1), below)) == 0
+
+
+def test_the_fusion_covers_a_hidden_roof_that_neither_the_mirror_nor_pfnet_reaches():
+    rng = np.random.default_rng(8)
+    partial = _van_side(rng)
+    # PF-Net's guess: the far side and the ends, nothing on the roof
+    predicted = np.concatenate(
+        [
+            np.column_stack([rng.uniform(-2.5, 2.5, 400), np.full(400, 0.95), rng.uniform(0.3, 1.9, 400)]),
+            np.column_stack([np.full(112, 2.5), rng.uniform(-0.95, 0.95, 112), rng.uniform(0.3, 1.9, 112)]),
+        ]
+    )
+
+    def on_roof(sensor_z):
+        fused = fuse(partial, predicted, ScanContext.of(sensor=np.array([0.0, -10.0, sensor_z]), ground=0.0))
+        assert fused.shape == (512, 3)
+        return ((fused[:, 2] > 1.85) & (np.abs(fused[:, 1]) < 0.6)).sum()
+
+    assert on_roof(1.2) > 30 and on_roof(2.5) == 0
+
+
+def test_only_slices_as_high_as_the_partial_are_roof():
+    # a pickup's near side: the cab up to 1.9 m, the bed's wall up to 1.0 m behind it
+    rng = np.random.default_rng(9)
+    side = _van_side(rng)
+    partial = side[(side[:, 0] >= 0) | (side[:, 2] <= 1.0)]
+    below = checker(partial, ScanContext.of(sensor=np.array([0.0, -10.0, 1.2]), ground=0.0))
+    cap = roof_cap(partial, partial * (1, -1, 1), below)
+    # (the slice across the cab's rear edge holds some of the cab)
+    assert len(cap) > 100 and cap[:, 0].min() >= -0.1 and (cap[:, 2] > 1.85).all()
