@@ -59,7 +59,7 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   without a scan context: the completed footprint's length error 0.48 -> 0.18 m, the raw
   partial's 0.45; Pred->GT 317 -> 303 cm^2, GT->Pred 349 -> 367; a share of 1% gave 0.22 m,
   4% 0.18 m with GT->Pred 391. README.)
-- for a whole car seen from below its top, with a scan context, the hidden roof between the
+- for a whole car seen from below its top, with the sensor's position, the hidden roof between the
   seen top edge and its mirror image is capped flat where neither reaches (`roof_cap`),
   less what the scan contradicts: PF-Net spreads too few points there (on the real-car
   views GT->Pred 3-8% lower and Pred->GT 2-5% lower in every group, README);
@@ -242,8 +242,8 @@ def roof_cap(partial: np.ndarray, mirrored: np.ndarray, check: Check | None) -> 
     partial (n, 3) nor its mirror image (m, 3) reach: in each ROOF_SLICE of the partial's
     length whose seen top lies within ROOF_BAND of the partial's top, a flat grid at that
     top across the y-span of the points within ROOF_BAND of it (the seen top edge and its
-    image). PF-Net puts few points there (on the real-car views, 10% of its points against
-    18% of the hidden exterior), and it is the largest part of GT->Pred outside the body
+    image). The fusion without it kept few points there (on the real-car views 10% of them,
+    against 18% of the hidden exterior), and it is the largest part of GT->Pred outside the body
     (README). None without a sensor, for a piece of a car, or a car seen from above; none in
     a slice the partial does not reach. Where the sensor's field of view ends below the roof
     (an HDL-64 reaches 2 degrees up: a van 3 m away is seen to 1.93 of its 2.14 m), the seen
@@ -357,8 +357,8 @@ def fuse(
         if not seen.all():
             mirrored = mirrored[~seen]
         mirrored = mirrored[check(mirrored)]
+    gap = radius * float(np.linalg.norm(hi - lo))
     if len(mirrored) and len(predicted):
-        gap = radius * float(np.linalg.norm(hi - lo))
         unmirrored = farther_than(predicted, mirrored, gap)
         unseen = farther_than(predicted, partial_tree, gap)
         keep = unmirrored & unseen
@@ -369,7 +369,6 @@ def fuse(
     fused = np.concatenate([mirrored, predicted])
     cap = roof_cap(partial, mirrored, check)
     if len(cap) and len(fused):  # where nothing else reaches, and the scan does not contradict it
-        gap = radius * float(np.linalg.norm(hi - lo))
         cap = cap[farther_than(cap, partial_tree, gap) & farther_than(cap, fused, gap)]
         fused = np.concatenate([fused, cap[check(cap)]])
     if len(fused) == 0:  # the scan contradicts every candidate: nothing better is known
