@@ -255,19 +255,21 @@ def roof_cap(partial: np.ndarray, mirrored: np.ndarray, check: Check | None) -> 
     if not _whole(lo, hi) or check.context.sensor[2] > hi[2] - ROOF_UNSEEN:
         return none
     pool = np.concatenate([partial, mirrored])
+    # the image is the partial's reflection across y: its x, like the partial's, is >= lo[0]
     slices = np.floor((pool[:, 0] - lo[0]) / ROOF_SLICE).astype(int)
-    seen_slices = slices[: len(partial)]
+    # per slice, in one pass each: the seen top edge (the mirror image adds none), then the
+    # y-span of the points within ROOF_BAND of it
+    top = np.full(slices.max() + 1, -np.inf)
+    np.maximum.at(top, slices[: len(partial)], partial[:, 2])
+    edge = pool[:, 2] > top[slices] - ROOF_BAND
+    y_lo, y_hi = np.full(len(top), np.inf), np.full(len(top), -np.inf)
+    np.minimum.at(y_lo, slices[edge], pool[edge, 1])
+    np.maximum.at(y_hi, slices[edge], pool[edge, 1])
     cap = []
-    for s in np.unique(seen_slices):
-        mine = seen_slices == s
-        top = partial[mine, 2].max()  # the seen top edge: the mirror image adds none
-        if top < hi[2] - ROOF_BAND:
-            continue
-        here = pool[slices == s]
-        edge = here[here[:, 2] > top - ROOF_BAND, 1]
-        ys = np.arange(edge.min() + ROOF_STEP, edge.max() - ROOF_STEP / 2, ROOF_STEP)
+    for s in np.flatnonzero(top >= hi[2] - ROOF_BAND):
+        ys = np.arange(y_lo[s] + ROOF_STEP, y_hi[s] - ROOF_STEP / 2, ROOF_STEP)
         xs = lo[0] + ROOF_SLICE * (s + np.array([0.25, 0.75]))
-        cap.append(np.stack(np.broadcast_arrays(xs[:, None], ys[None, :], top), axis=-1).reshape(-1, 3))
+        cap.append(np.stack(np.broadcast_arrays(xs[:, None], ys[None, :], top[s]), axis=-1).reshape(-1, 3))
     if not cap:
         return none
     cap = np.concatenate(cap)
