@@ -7,6 +7,8 @@ points (exact IFPS of a larger set).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from completion.inputs import diagonal
@@ -22,6 +24,11 @@ WIDTHS = (1.4, 2.6)  # m: the widths a car's mirror plane may imply
 COARSE_STRIDE = 4
 BOUND_FACTOR = 3.0  # mirror_plane's searches stop at this times the best plane's score so far
 MIRROR_SLACK = 0.05  # m a mirror image may reach past the y extent the scan shows (noise, side mirrors)
+# mirror_plane rules out the planes whose image the scan contradicts in a share this much
+# above the least contradicted plane's (README: on the real and procedural views the true
+# plane's image is contradicted in at most 4% of its points in nine views of ten, the worst
+# planes' in 14-77%)
+CONTRADICTED_SLACK = 0.1
 # fitted_box: headings whose rectangle has more than this times the smallest rectangle's area
 # are not tried (the closeness alone chose one 26 degrees off on a completed wagon seen from
 # behind, its footprint 1.57 m too wide)
@@ -59,6 +66,7 @@ def mirror_plane(
     reference: np.ndarray | None = None,
     within: tuple[float, float] | None = None,
     reach: float | None = None,
+    contradicted: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> float:
     """y of the longitudinal symmetry plane (y = c), estimated from the points: the c whose
     mirror image best overlaps the cloud (trimmed mean distance of the mirrored points to
@@ -72,7 +80,11 @@ def mirror_plane(
     within WIDTHS can keep it inside; then the widths alone decide). With `reach` (a y
     below or above the points), only planes whose image reaches at least that far: for a
     caller that knows the car extends at least so far (ignored where no plane within the
-    other bounds can)."""
+    other bounds can). With `contradicted` ((k, 3) points -> (k,) bool: those a scan shows
+    cannot be surface, completion.consistency), only planes whose image it contradicts in a
+    share at most CONTRADICTED_SLACK above the least contradicted plane's: an image where
+    the scan saw through is no car's, though its overlap with a blurred reference (PF-Net's
+    guess beside the partial) may be the best."""
     y_lo, y_hi = float(points[:, 1].min()), float(points[:, 1].max())
     half_lo, half_hi = WIDTHS[0] / 2, WIDTHS[1] / 2
     # the width c implies is 2 * max(y_hi - c, c - y_lo)
@@ -118,10 +130,42 @@ def mirror_plane(
     # makes the bound of the other searches tight from the start
     middle = (np.min(tree.data[:, 1]) + np.max(tree.data[:, 1])) / 2
     coarse_score(float(coarse[np.argmin(np.abs(coarse - middle))]))
-    best = float(min(coarse, key=coarse_score))
+    best = best_plane(coarse, coarse_score, subset[::COARSE_STRIDE], contradicted)
     step = (hi - lo) / 24
     # the fine grid kept inside the bounds: past them lie planes they rule out
     return float(min(np.linspace(max(lo, best - step), min(hi, best + step), 11), key=fine_score))
+
+
+def best_plane(
+    planes: np.ndarray,
+    score: Callable[[float], float],
+    points: np.ndarray,
+    contradicted: Callable[[np.ndarray], np.ndarray] | None,
+) -> float:
+    """The plane y = c of `planes` (p,) with the lowest score, among those whose mirror image of
+    the points (k, 3) `contradicted` rejects in a share at most CONTRADICTED_SLACK above the
+    least contradicted plane's (all of them without `contradicted`). The shares of the others
+    are found only where the best plane's own exceeds the slack: below it, that plane is one
+    of them whatever the least share is."""
+    best = float(min(planes, key=score))
+    if (
+        contradicted is None
+        or _contradicted_shares(points, np.array([best]), contradicted)[0] <= CONTRADICTED_SLACK
+    ):
+        return best
+    shares = _contradicted_shares(points, planes, contradicted)
+    return float(min(planes[shares <= shares.min() + CONTRADICTED_SLACK], key=score))
+
+
+def _contradicted_shares(
+    points: np.ndarray, planes: np.ndarray, contradicted: Callable[[np.ndarray], np.ndarray]
+) -> np.ndarray:
+    """(p,): the share of the mirror image of the points (k, 3) about each plane y = c of
+    `planes` (p,) that `contradicted` rejects."""
+    offsets = np.zeros((len(planes), 1, 3))
+    offsets[:, 0, 1] = 2 * planes
+    images = points[None] * (1, -1, 1) + offsets
+    return contradicted(images.reshape(-1, 3)).reshape(len(planes), len(points)).mean(axis=1)
 
 
 def _trimmed_distance(tree: NearestTree, points: np.ndarray, keep: int, best: float) -> float:

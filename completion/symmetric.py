@@ -6,7 +6,10 @@ the whole hidden region, blurred. The fusion keeps the best of each:
 - the plane is the one whose mirror image best overlaps the partial together with PF-Net's
   prediction (completion.baselines.mirror_plane): the prediction tells the car's width
   where a lone side seen flat cannot; with a scan context, among the planes whose image stays
-  inside the y extent the scan shows (an image past a side the scan bounds is no car's);
+  inside the y extent the scan shows (an image past a side the scan bounds is no car's) and
+  whose image the scan does not contradict much more than another plane's (behind
+  occluders, where the scan bounds neither side, planes 28 and 68 cm off put their image
+  where the scan saw through; README);
   for a whole car's partial under LONE_SIDE across (a side seen alone, or a front cut off by
   an occluder: a face is symmetric about its own middle, and the best overlap then folds the
   seen part onto itself) whose far side the scan leaves open (of two open sides, the one
@@ -70,12 +73,13 @@ Frames: everything in the partial's frame, metres, vehicle axes (x forward, y le
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from completion.baselines import farther_than, mirror_plane, new_points
+from completion.baselines import best_plane, farther_than, mirror_plane, new_points
 from completion.consistency import Check, ScanContext, checker, on_ground
 from completion.inputs import bounds, diagonal
 from completion.nearest import NearestTree
@@ -99,6 +103,9 @@ REFINE_STEPS = (0.02, 0.005)  # m
 REFINED = 1024  # at most about this many of the partial's points are mirrored to score a plane
 NORMAL_NEIGHBOURS = 12  # points of that subset whose spread gives each one's surface normal
 SIDE_FACING = 0.7  # |normal y| of a point on a side (within 45 degrees of facing across)
+# at most about this many of that subset's points are mirrored to tell how much of a plane's
+# image the scan contradicts (as many as completion.baselines.mirror_plane's coarse grid takes)
+CONTRADICTED_SAMPLE = 128
 ROOF_SLICE = 0.1  # m along x: the roof is capped slice by slice
 ROOF_STEP = 0.15  # m between the cap's points across y (and ROOF_SLICE / 2 along x)
 ROOF_BAND = 0.1  # m below a slice's top: the points of the top edge, whose y-span the cap fills;
@@ -177,18 +184,25 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
     """The Mirror whose plane best overlaps the partial with `predicted` (points the scan
     does not contradict), its image held inside the y extent the scan shows."""
     within = None if check is None else (float(check.lo[1]), float(check.hi[1]))
+    contradicted = None if check is None else lambda points: ~check(points)
     plane = mirror_plane(
         partial,
         reference=np.concatenate([partial, predicted]),
         within=within,
         reach=_reach(partial, check),
+        contradicted=contradicted,
     )
     tree = NearestTree(partial)
-    plane = refined_plane(partial, plane, tree)
+    plane = refined_plane(partial, plane, tree, contradicted)
     return Mirror(plane, mirror_image(partial, plane, tree), check, tree)
 
 
-def refined_plane(partial: np.ndarray, plane: float, tree: NearestTree | None = None) -> float:
+def refined_plane(
+    partial: np.ndarray,
+    plane: float,
+    tree: NearestTree | None = None,
+    contradicted: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> float:
     """The symmetry plane y = plane (m) moved, within REFINE_SPAN, to where the mirror image of
     the partial's (n, 3) sides best overlaps the partial, if at least OVERLAP_SHARE of that
     image lies within OVERLAP_NEAR of it at the best plane; else unchanged. Sides: the points
@@ -200,7 +214,9 @@ def refined_plane(partial: np.ndarray, plane: float, tree: NearestTree | None = 
     the plane is chosen (completion.baselines.mirror_plane's reference), and a plane off by d
     puts the image of the seen side 2d past the far one (README). The score of a plane: the
     mean squared distance of the sides' image to the partial, each capped at twice
-    OVERLAP_NEAR. `tree`, the partial's NearestTree where the caller has it."""
+    OVERLAP_NEAR. `tree`, the partial's NearestTree where the caller has it; `contradicted`,
+    as completion.baselines.mirror_plane's: no plane whose image the scan contradicts
+    much more than another's."""
     sample = partial[:: max(1, len(partial) // REFINED)]
     if len(sample) <= NORMAL_NEIGHBOURS:
         return plane
@@ -222,8 +238,8 @@ def refined_plane(partial: np.ndarray, plane: float, tree: NearestTree | None = 
 
     best, span = plane, REFINE_SPAN
     for step in REFINE_STEPS:
-        offsets = np.arange(-span, span + step / 2, step)
-        best = float(min(best + offsets, key=score))
+        planes = best + np.arange(-span, span + step / 2, step)
+        best = best_plane(planes, score, sample[:: max(1, len(sample) // CONTRADICTED_SAMPLE)], contradicted)
         span = step
     return best if (distances(best) <= OVERLAP_NEAR).mean() >= OVERLAP_SHARE else plane
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import completion
-from completion import Completer, complete
+from completion import Completer, baselines, complete
 from completion.baselines import MIRROR_SLACK, WIDTHS, fitted_box, mirror, mirror_plane
 from experiments.completion_benchmark import held_out_samples as held_out
 from experiments.metrics import errors
@@ -189,6 +189,26 @@ def test_the_mirror_plane_keeps_its_image_inside_the_extent_the_scan_shows():
     # an extent no plane within WIDTHS can keep the image inside (here one the partial itself
     # does not fit): the widths alone decide
     assert mirror_plane(partial, within=(-np.inf, -0.5)) == free
+
+
+def test_the_mirror_plane_avoids_planes_whose_image_the_scan_contradicts(monkeypatch):
+    rng = np.random.default_rng(7)
+    # the partial of the test above, its free plane's image past the seen side
+    side = np.column_stack([rng.uniform(-2.2, 2.2, 600), np.full(600, 0.96), rng.uniform(0.3, 1.3, 600)])
+    front = np.column_stack([np.full(300, 2.2), rng.uniform(-0.25, 0.96, 300), rng.uniform(0.3, 1.3, 300)])
+    partial = np.concatenate([side, front])
+    free = mirror_plane(partial)
+    # a scan that saw through everything past the side (the space towards the sensor); with
+    # no slack, only the planes whose image it contradicts least are left
+    seen_through = lambda points: points[:, 1] > 0.96 + 0.01  # noqa: E731
+    assert seen_through(partial * (1, -1, 1) + (0, 2 * free, 0)).mean() > 0
+    monkeypatch.setattr(baselines, "CONTRADICTED_SLACK", 0.0)
+    held = mirror_plane(partial, contradicted=seen_through)
+    assert not seen_through(partial * (1, -1, 1) + (0, 2 * held, 0)).any()
+    assert 2 * max(0.96 - held, held + 0.25) >= WIDTHS[0] - 1e-9  # still a car's width
+    # a scan that contradicts nothing, or every plane alike, leaves the plane as it was
+    assert mirror_plane(partial, contradicted=lambda points: np.zeros(len(points), dtype=bool)) == free
+    assert mirror_plane(partial, contradicted=lambda points: np.ones(len(points), dtype=bool)) == free
 
 
 def test_the_mirror_plane_reaches_as_far_as_the_caller_knows_the_car_extends():

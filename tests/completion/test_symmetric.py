@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from completion import baselines
 from completion.consistency import BUMPER_MARGIN, FREE_MARGIN, ScanContext, checker
 from completion.nearest import NearestTree
 from completion.symmetric import (
@@ -257,6 +258,19 @@ def test_a_partial_with_one_side_keeps_the_plane_it_was_given(sumo_car, off):
     # middle (0.3 m left); the side's image meets nothing of the partial
     partial = sumo_car[sumo_car[:, 1] > -0.4]
     assert refined_plane(partial, off) == off
+
+
+def test_the_plane_is_not_refined_to_where_the_scan_contradicts_its_image(sumo_car, monkeypatch):
+    rear = sumo_car[sumo_car[:, 0] < -0.5]  # refined to its middle from 8 cm right, unless...
+    assert abs(refined_plane(rear, -0.08, contradicted=lambda p: np.zeros(len(p), dtype=bool))) <= 0.005
+    # ...the scan saw through the 10 cm inside the left side: the plane through the middle
+    # puts the right side's image there, one 5 cm right or more nothing; with no slack, only
+    # the least contradicted planes are left
+    inside_left = lambda p: p[:, 1] > rear[:, 1].max() - 0.1  # noqa: E731
+    monkeypatch.setattr(baselines, "CONTRADICTED_SLACK", 0.0)
+    held = refined_plane(rear, -0.08, contradicted=inside_left)
+    assert -0.08 <= held <= -0.05 + 1e-9
+    assert not inside_left(rear * (1, -1, 1) + (0, 2 * held, 0)).any()
 
 
 def _van_side(rng, n=4000, length=5.0, half_width=0.95, height=1.9):
