@@ -8,7 +8,7 @@ for "symmetric", the fusion with the mirror image too).
 
 Methods: "symmetric" (the default: PF-Net fused with the partial's mirror image,
 completion.symmetric), "pfnet" (the paper's PF-Net alone) and the baselines. What the caller
-knows of the scan (`sensor`, `ground`, `scan`: completion.consistency, same frame) is
+knows of the scan (`sensor`, `ground`, `scan`, `top_elevation`: completion.consistency, same frame) is
 optional; with it, no predicted point lies in space the scan saw through or below the ground.
 """
 
@@ -126,13 +126,15 @@ class Completer:
         sensor=None,
         ground: float | None = None,
         scan=None,
+        top_elevation: float | None = None,
     ) -> CompletionResult:
         """The completion of one cloud (module docstring); `sampler` overrides the one the
         weights were trained with; `seed` draws the largest scale's subset; `symmetric`
-        fuses the prediction with the mirror image; sensor (3,), ground (z) and scan (m, 3)
-        are what the caller knows of the scan, in the points' frame."""
+        fuses the prediction with the mirror image; sensor (3,), ground (z), scan (m, 3) and
+        top_elevation (the sensor's highest beam, radians) are what the caller knows of the
+        scan, in the points' frame (completion.consistency.ScanContext)."""
         sampler = check_sampler(sampler or self.sampler)
-        context = ScanContext.of(sensor, ground, scan)
+        context = ScanContext.of(sensor, ground, scan, top_elevation)
         (cloud,), (missing,), t_sample, t_generate = self._complete_all(
             [points], sampler, seed, symmetric, [context], lambda _: ""
         )
@@ -156,7 +158,7 @@ class Completer:
     ) -> list[CompletionResult]:
         """complete() of every cloud (each its own n), with one forward pass for all of them
         (per stage); each result carries the batch's times divided evenly. contexts: one dict
-        of complete()'s sensor/ground/scan per cloud, or None."""
+        of complete()'s sensor/ground/scan/top_elevation per cloud, or None."""
         sampler = check_sampler(sampler or self.sampler)
         if contexts is not None and len(contexts) != len(clouds):
             raise ValueError(f"contexts has {len(contexts)} entries for {len(clouds)} clouds")
@@ -272,18 +274,26 @@ def complete(
     sensor=None,
     ground: float | None = None,
     scan=None,
+    top_elevation: float | None = None,
 ) -> CompletionResult:
     """Completes one partial cloud with the symmetry-aware PF-Net (the default), PF-Net alone
     (the shipped weights, or `weights`) or a baseline ("none", "mirror", "box"); sensor (3,),
-    ground (z) and scan (m, 3): what is known of the scan (module docstring), same frame.
+    ground (z), scan (m, 3) and top_elevation (radians): what is known of the scan (module
+    docstring, completion.consistency.ScanContext), same frame.
     `sampler` defaults to the one the weights were trained with, as in Completer.complete."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
     if method in ("symmetric", "pfnet"):
         return _completer(None if weights is None else str(weights)).complete(
-            points, sampler=sampler, symmetric=method == "symmetric", sensor=sensor, ground=ground, scan=scan
+            points,
+            sampler=sampler,
+            symmetric=method == "symmetric",
+            sensor=sensor,
+            ground=ground,
+            scan=scan,
+            top_elevation=top_elevation,
         )
-    context = ScanContext.of(sensor, ground, scan)
+    context = ScanContext.of(sensor, ground, scan, top_elevation)
     start = time.perf_counter()
     cloud = check_cloud(points)
     missing = enforce(baselines.BASELINES[method](cloud), cloud, context)

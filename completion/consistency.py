@@ -91,18 +91,22 @@ class ScanContext:
 
     sensor: (3,) the sensor's position, or None; ground: the ground's height (z), or None;
     scan: (m, 3) other returns of the same scan near the vehicle (the ground around it,
-    occluders), or None; they are only used with the sensor.
+    occluders), or None; they are only used with the sensor; top_elevation: the elevation of
+    the sensor's highest beam above the horizontal (radians; an HDL-64's is 2 degrees), or
+    None: above it the scan shows nothing, so a car's top seen there may be that cut, not its
+    roof (it needs the sensor).
     """
 
     sensor: np.ndarray | None = None
     ground: float | None = None
     scan: np.ndarray | None = None
+    top_elevation: float | None = None
 
     @classmethod
-    def of(cls, sensor=None, ground=None, scan=None) -> ScanContext | None:
+    def of(cls, sensor=None, ground=None, scan=None, top_elevation=None) -> ScanContext | None:
         """A validated context, or None when nothing is known. ValueError names a wrong
         shape or a non-finite value."""
-        if sensor is None and ground is None and scan is None:
+        if sensor is None and ground is None and scan is None and top_elevation is None:
             return None
         if sensor is not None:
             sensor = np.asarray(sensor, dtype=np.float64)
@@ -123,7 +127,20 @@ class ScanContext:
                 raise ValueError("scan has NaN or infinite coordinates")
             if sensor is None:
                 raise ValueError("scan returns need the sensor's position (sensor=...)")
-        return cls(sensor, ground, scan)
+        if top_elevation is not None:
+            try:
+                top_elevation = float(top_elevation)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"top_elevation must be an angle in radians, got {top_elevation!r}"
+                ) from None
+            if not abs(top_elevation) < np.pi / 2:  # also NaN
+                raise ValueError(
+                    f"top_elevation must be a finite angle within (-pi/2, pi/2) rad, got {top_elevation}"
+                )
+            if sensor is None:
+                raise ValueError("top_elevation needs the sensor's position (sensor=...)")
+        return cls(sensor, ground, scan, top_elevation)
 
 
 def _rays(points: np.ndarray, sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

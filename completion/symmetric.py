@@ -112,6 +112,12 @@ ROOF_BAND = 0.1  # m below a slice's top: the points of the top edge, whose y-sp
 # and how near the partial's top a slice's top must lie to be roof (not a hood, a pickup's bed
 # or a top cut off by an occluder)
 ROOF_UNSEEN = 0.05  # m below the partial's top a sensor must stand for the roof to be unseen
+# rad (0.6 degree): a slice seen this near the sensor's highest beam may be cut there, its top
+# the field of view's, not the roof. The study's window scans (lidar.targets) step their rows
+# finer than the rings and end up to half a degree under the highest beam (`occbench run`'s
+# slow van: 0.09-0.50 degree by density); a real sensor's top ring lies on it, and this
+# takes in the ring below too on an HDL-64 or an OS1-128 (0.43, 0.35 degree apart)
+FOV_EDGE = 0.0105
 
 
 @dataclass(frozen=True, eq=False)
@@ -261,9 +267,10 @@ def roof_cap(partial: np.ndarray, mirrored: np.ndarray, check: Check | None) -> 
     image). The fusion without it kept few points there (on the real-car views 10% of them,
     against 18% of the hidden exterior), and it is the largest part of GT->Pred outside the body
     (README). None without a sensor, for a piece of a car, or a car seen from above; none in
-    a slice the partial does not reach. Where the sensor's field of view ends below the roof
-    (an HDL-64 reaches 2 degrees up: a van 3 m away is seen to 1.93 of its 2.14 m), the seen
-    top is that cut and the cap lies below the roof (README)."""
+    a slice the partial does not reach, nor, where the check's context gives the sensor's
+    top_elevation, in one the partial reaches within FOV_EDGE of it: there the field of view
+    may end below the roof (an HDL-64 reaches 2 degrees up: a van 3.3 m away is seen to 1.93 of
+    its 2.14 m), and a cap at that cut lay 0.2-0.3 m under the roof (README)."""
     none = np.zeros((0, 3))
     if check is None or check.context.sensor is None:
         return none
@@ -277,6 +284,12 @@ def roof_cap(partial: np.ndarray, mirrored: np.ndarray, check: Check | None) -> 
     # y-span of the points within ROOF_BAND of it
     top = np.full(slices.max() + 1, -np.inf)
     np.maximum.at(top, slices[: len(partial)], partial[:, 2])
+    if check.context.top_elevation is not None:
+        offset = partial - check.context.sensor
+        elevation = np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1]))
+        highest = np.full(len(top), -np.inf)
+        np.maximum.at(highest, slices[: len(partial)], elevation)
+        top[highest >= check.context.top_elevation - FOV_EDGE] = -np.inf  # cut by the field of view
     edge = pool[:, 2] > top[slices] - ROOF_BAND
     y_lo, y_hi = np.full(len(top), np.inf), np.full(len(top), -np.inf)
     np.minimum.at(y_lo, slices[edge], pool[edge, 1])

@@ -588,6 +588,10 @@ def _complete(args: argparse.Namespace) -> int:
         return _error(f"cannot write {args.out}: its folder does not exist")
     if not np.isfinite(args.yaw):
         return _error(f"--yaw must be a finite angle in radians, got {args.yaw}")
+    if args.top_elevation is not None and not abs(args.top_elevation) < 90:
+        return _error(
+            f"--top-elevation must be an angle between -90 and 90 degrees, got {args.top_elevation}"
+        )
     try:
         points = read_cloud(args.input)
         turn = yaw_matrix(args.yaw)  # vehicle axes -> the file's
@@ -602,6 +606,7 @@ def _complete(args: argparse.Namespace) -> int:
             weights=args.weights,
             sensor=sensor,
             ground=args.ground,
+            top_elevation=None if args.top_elevation is None else np.radians(args.top_elevation),
         )
         completed = np.concatenate([points, result.missing @ turn.T])
         write_cloud(args.out, completed)
@@ -669,6 +674,14 @@ def _register_complete(commands) -> None:
     )
     complete.add_argument(
         "--ground", type=float, default=None, help="the ground's height in the file's frame, metres"
+    )
+    complete.add_argument(
+        "--top-elevation",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="the sensor's highest beam above the horizontal, degrees (KITTI's HDL-64E: 2; needs "
+        "the sensor): a car's top seen there may be the field of view's cut, not its roof",
     )
     complete.add_argument(
         "--sampler", choices=SAMPLERS, default=None, help="default: the one the weights were trained with"

@@ -104,7 +104,7 @@ def predict(
 ) -> np.ndarray:
     """One method's predicted missing region (p, 3) of a partial (n, 3), its frame: "pfnet/S"
     is PF-Net alone with sampler S; "symmetric" the default completion, told `context` (the
-    keyword arguments sensor, ground, scan) when one is given, with `sampler` (default: the
+    keyword arguments sensor, ground, scan, top_elevation) when one is given, with `sampler` (default: the
     weights'); "symmetric-blind" the same told nothing; any other a baseline's."""
     if method.startswith("pfnet/"):
         return completer.complete(partial, sampler=method.split("/")[1]).missing
@@ -175,7 +175,12 @@ def _view_rows(
             for density in densities:
                 for i in range(per_mesh):
                     v = real_cars.make_view(mesh_id, view, density, i)
-                    context = {"sensor": v.sensor, "ground": 0.0, "scan": v.context}
+                    context = {
+                        "sensor": v.sensor,
+                        "ground": 0.0,
+                        "scan": v.context,
+                        "top_elevation": v.top_elevation,
+                    }
                     scores = {
                         m: asdict(real_cars.score(predict(completer, m, v.partial, context), v))
                         for m in REAL_METHODS

@@ -75,7 +75,8 @@ class View:
     """One scan of a real mesh. Clouds in its vehicle frame (metres): partial (n, 3), complete
     (m, 3) surface samples with visible (m,) and, cast when first asked for, exterior (m,)
     (`seen_from_outside`); sensor (3,); context (c, 3) other returns; lo, hi (3,) corners of
-    the true box; caster, the ray caster that made it."""
+    the true box; caster, the ray caster that made it; top_elevation, the sensor's highest
+    beam (radians)."""
 
     mesh_id: str
     view: str
@@ -89,6 +90,7 @@ class View:
     lo: np.ndarray
     hi: np.ndarray
     caster: str
+    top_elevation: float | None = None
 
     @functools.cached_property
     def exterior(self) -> np.ndarray:
@@ -237,6 +239,7 @@ def make_view(
             lo,
             hi,
             caster,
+            t.top_elevation,
         )
     raise RuntimeError(f"{mesh_id}: no {view} view of {density} points in {tries} draws")
 

@@ -64,6 +64,7 @@ def measure(config: RegressConfig, weights: str | Path | None = None) -> list[Bi
     from experiments.clearance import footprint
     from experiments.completion_benchmark import held_out_samples, predict
     from experiments.metrics import errors
+    from lidar.sensors import sensor
 
     completer = Completer.from_pretrained(weights)
     samples = held_out_samples("held-out", config.density, config.count)
@@ -75,7 +76,11 @@ def measure(config: RegressConfig, weights: str | Path | None = None) -> list[Bi
             # the samples' vehicles stand on the ground at z = 0 of their frame; PF-Net alone
             # is told nothing
             name = f"pfnet/{config.sampler}" if method == "pfnet" else method
-            context = {"sensor": s["sensor_position"], "ground": 0.0}
+            context = {
+                "sensor": s["sensor_position"],
+                "ground": 0.0,
+                "top_elevation": max(sensor(str(s["sensor"])).elevations),
+            }
             missing = predict(completer, name, s["partial"], context, sampler=config.sampler)
             e = errors(missing, s["complete"][~s["visible"]], s["complete"])
             fp = footprint(np.concatenate([s["partial"], missing]))

@@ -149,6 +149,7 @@ def _completion(completer: Completer, method: str, clouds):
             sensor=clouds.sensor,
             ground=0.0,
             scan=clouds.context,
+            top_elevation=clouds.top_elevation,
         )
     return complete(clouds.partial, method=method)
 

@@ -3,8 +3,9 @@
 Keys: "scan/points_world", "scan/points_sensor" (r, 3), "scan/label" (r,) str, "scan/ring",
 "scan/range" (r,), "scan/origin" (3,); "targets" (t,) str; and for each target id T:
 "T/partial" (n, 3), "T/complete" (m, 3), "T/visible" (m,) bool, "T/missing" (k, 3),
-"T/occlusion" () float, "T/sensor" (3,) and "T/context" (c, 3) (lidar.targets: the sensor's
-position and the other returns around the target); "skipped" (s,) str and "skipped_reason"
+"T/occlusion" () float, "T/sensor" (3,), "T/top_elevation" () float and "T/context" (c, 3)
+(lidar.targets: the sensor's position, its highest beam in radians and the other returns
+around the target); "skipped" (s,) str and "skipped_reason"
 (s,) str: the cars that could not be scanned and why. Clouds are in each target's vehicle
 frame, metres. Everything loads with numpy.load(path, allow_pickle=False).
 """
@@ -44,6 +45,7 @@ def _target_arrays(vid: str, t) -> dict[str, np.ndarray]:
         f"{vid}/missing": t.missing,
         f"{vid}/occlusion": np.float64(t.occlusion),
         f"{vid}/sensor": t.sensor,
+        f"{vid}/top_elevation": np.float64(t.top_elevation),
         f"{vid}/context": t.context,
     }
 

@@ -54,7 +54,8 @@ class TargetClouds:
     """One target's clouds, vehicle frame. partial (n, 3); complete (m, 3); visible (m,) bool;
     missing = complete[~visible]; occlusion in [0, 1]; window_rays: rays cast for the partial;
     sensor (3,) the sensor's position; context (c, 3) the other returns around the target
-    (module docstring)."""
+    (module docstring); top_elevation: the sensor's highest beam above the horizontal
+    (radians), above which it shows nothing."""
 
     actor_id: str
     partial: np.ndarray
@@ -64,6 +65,7 @@ class TargetClouds:
     window_rays: int
     sensor: np.ndarray
     context: np.ndarray
+    top_elevation: float
 
     @property
     def missing(self) -> np.ndarray:
@@ -106,7 +108,15 @@ def target_clouds(
     context = actor.to_vehicle(context_returns(world, origin, actor, sensor, target_bodies))
     sensor_position = actor.to_vehicle(origin[None])[0]
     return TargetClouds(
-        actor_id, partial, samples, visible, occlusion, len(directions), sensor_position, context
+        actor_id,
+        partial,
+        samples,
+        visible,
+        occlusion,
+        len(directions),
+        sensor_position,
+        context,
+        max(sensor.elevations),
     )
 
 

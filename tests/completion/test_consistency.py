@@ -71,6 +71,16 @@ def test_the_context_is_validated_with_the_value_in_the_message():
         ScanContext.of(sensor=SENSOR, scan=np.full((4, 3), np.nan))
     with pytest.raises(ValueError, match="need the sensor"):
         ScanContext.of(scan=np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="top_elevation must be an angle in radians, got 'up'"):
+        ScanContext.of(sensor=SENSOR, top_elevation="up")
+    for bad in (np.nan, 2.0, -np.inf):
+        with pytest.raises(ValueError, match="top_elevation must be a finite angle"):
+            ScanContext.of(sensor=SENSOR, top_elevation=bad)
+    with pytest.raises(ValueError, match="top_elevation needs the sensor"):
+        ScanContext.of(top_elevation=0.03)
+    assert ScanContext.of(sensor=SENSOR, top_elevation=np.radians(2.0)).top_elevation == pytest.approx(
+        0.0349, abs=1e-4
+    )
 
 
 def test_points_in_front_of_the_seen_side_and_below_the_ground_contradict_it():

@@ -305,6 +305,30 @@ def test_a_roof_seen_from_below_is_capped_between_its_edges():
     assert len(roof_cap(piece, piece * (1, -1, 1), below)) == 0
 
 
+def test_no_cap_where_the_field_of_view_ends_below_the_roof():
+    # a van 2.2 m tall 10 m beside a sensor 1.2 m up whose highest beam passes 1.9-1.93 m up
+    # along its side: the scan shows it up to that cut, not its roof
+    rng = np.random.default_rng(10)
+    sensor = np.array([0.0, -10.0, 1.2])
+    side = _van_side(rng, height=2.2)
+    offset = side - sensor
+    elevation = np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1]))
+    top = float(np.arctan2(0.7, 9.05))
+    partial = side[elevation <= top]
+    mirrored = partial * (1, -1, 1)
+
+    def cap(top_elevation):
+        context = ScanContext.of(sensor=sensor, ground=0.0, top_elevation=top_elevation)
+        return roof_cap(partial, mirrored, checker(partial, context))
+
+    # told nothing of the field of view, the cut looks like a roof's edge: capped 0.3 m low
+    assert len(cap(None)) > 200 and cap(None)[:, 2].max() < 1.95
+    # told the highest beam, no slice the partial reaches at it is capped
+    assert len(cap(top)) == 0
+    # a beam well above the partial's top leaves the cap as it was
+    np.testing.assert_array_equal(cap(top + np.radians(5.0)), cap(None))
+
+
 def test_the_fusion_covers_a_hidden_roof_that_neither_the_mirror_nor_pfnet_reaches():
     rng = np.random.default_rng(8)
     partial = _van_side(rng)

@@ -54,6 +54,27 @@ def test_complete_holds_the_prediction_to_the_sensor_and_ground_given_in_the_fil
     assert not (tmp_path / "bad.npy").exists()
 
 
+def test_complete_takes_the_sensors_highest_beam_in_degrees(tmp_path, capsys):
+    from completion import complete
+    from experiments.real_cars import make_view
+
+    v = make_view("builtin:car-minibus", "self-occluded", 2048, 0, caster="pybullet")  # its roof hidden
+    np.save(tmp_path / "car.npy", v.partial)
+    args = ["complete", str(tmp_path / "car.npy"), "--sensor", *(str(x) for x in v.sensor)]
+    # a beam just above the partial's highest point: its top may be the field of view's cut
+    offset = v.partial - v.sensor
+    top = float(np.degrees(np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1])).max())) + 0.1
+    assert main([*args, "--top-elevation", str(top), "--out", str(tmp_path / "cut.npy")]) == 0
+    told = complete(v.partial, sensor=v.sensor, top_elevation=np.radians(top)).missing
+    np.testing.assert_allclose(np.load(tmp_path / "cut.npy")[2048:], told, atol=1e-3)
+    # not the roof cap's prediction, told nothing of the field of view
+    assert np.abs(told - complete(v.partial, sensor=v.sensor).missing).max() > 0.1
+    capsys.readouterr()
+    assert main([*args, "--top-elevation", "95", "--out", str(tmp_path / "bad.npy")]) == 2
+    assert "--top-elevation must be an angle between -90 and 90 degrees, got 95" in capsys.readouterr().err
+    assert not (tmp_path / "bad.npy").exists()
+
+
 def test_complete_errors_leave_no_output(tmp_path, capsys):
     (tmp_path / "empty.pcd").write_bytes(b"")
     assert main(["complete", str(tmp_path / "empty.pcd"), "--out", str(tmp_path / "out.npy")]) == 2

@@ -42,6 +42,7 @@ def test_scan_writes_plain_arrays(scene_file, tmp_path, capsys):
         assert data[f"{vid}/complete"].shape == (16384, 3)
         assert len(data[f"{vid}/missing"]) == (~data[f"{vid}/visible"]).sum()
         assert 0 < float(data[f"{vid}/occlusion"]) < 1
+        assert float(data[f"{vid}/top_elevation"]) == pytest.approx(np.radians(15.0))  # the VLP-16's
     assert data["scan/points_world"].shape == (16 * 1800, 3) and "ground" in set(data["scan/label"])
     assert "car_ahead" in capsys.readouterr().out
 

@@ -43,6 +43,10 @@ def test_exact_density_of_genuine_hits_on_the_target(density):
 
     _, nearest = cKDTree(t.complete).query(t.partial)
     assert t.visible[nearest].mean() > 0.95
+    # no point above the sensor's highest beam, which the clouds carry for the completion
+    assert t.top_elevation == pytest.approx(np.radians(2.0))
+    offset = t.partial - t.sensor
+    assert (np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1])) <= t.top_elevation + 1e-3).all()
 
 
 def test_ground_truth_splits_into_visible_and_missing():
