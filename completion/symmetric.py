@@ -112,12 +112,11 @@ ROOF_BAND = 0.1  # m below a slice's top: the points of the top edge, whose y-sp
 # and how near the partial's top a slice's top must lie to be roof (not a hood, a pickup's bed
 # or a top cut off by an occluder)
 ROOF_UNSEEN = 0.05  # m below the partial's top a sensor must stand for the roof to be unseen
-# rad (0.6 degree): a slice seen this near the sensor's highest beam may be cut there, its top
-# the field of view's, not the roof. The study's window scans (lidar.targets) step their rows
-# finer than the rings and end up to half a degree under the highest beam (`occbench run`'s
-# slow van: 0.09-0.50 degree by density); a real sensor's top ring lies on it, and this
-# takes in the ring below too on an HDL-64 or an OS1-128 (0.43, 0.35 degree apart)
-FOV_EDGE = 0.0105
+# rad (0.1 degree): a slice the partial reaches this near the sensor's highest beam is cut
+# there, its top the field of view's, not the roof (the beam hit the car: a roof's edge below
+# it has the beam pass over). A real sensor's top ring lies on its stated elevation within a
+# calibration's error; the study's window scans put their top row on it (lidar.targets)
+FOV_EDGE = 0.00175
 
 
 @dataclass(frozen=True, eq=False)

@@ -166,12 +166,14 @@ def window_scan(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A ray grid over the actor's angular window, refined until at least `density` rays hit
     it: (directions (r, 3) unit, world frame; fraction (r,) of sensor.max_range to the first
-    hit; on_target (r,) bool). Unscannable when the window is outside the vertical field of
+    hit; on_target (r,) bool); none above the sensor's highest beam, which is the top row
+    where the window reaches it. Unscannable when the window is outside the vertical field of
     view or even MAX_WINDOW_RAYS rays hit it fewer than `density` times."""
     az_lo, az_hi, el_lo, el_hi = angular_window(origin, actor, sensor)
     if el_hi <= el_lo:
         raise Unscannable(f"target {actor.id!r} lies outside the sensor's vertical field of view")
-    ring_gap = (max(sensor.elevations) - min(sensor.elevations)) / max(1, len(sensor.elevations) - 1)
+    top = max(sensor.elevations)
+    ring_gap = (top - min(sensor.elevations)) / max(1, len(sensor.elevations) - 1)
     aspect = max(1.0, ring_gap / sensor.azimuth_step)  # rings this many times farther apart than columns
     rays = max(4 * density, 4096)
     while True:
@@ -179,6 +181,11 @@ def window_scan(
         step_az = math.sqrt(area / (rays * aspect))
         az = np.arange(az_lo, az_hi, step_az)
         el = np.arange(el_lo, el_hi, step_az * aspect)
+        if el_hi > top:
+            # where the field of view cuts the window, its top row is the highest beam, as a
+            # real sensor's top ring is, and no ray goes above it: a tall car close by is seen
+            # up to that cut (completion.symmetric.roof_cap tells it from a roof's edge by it)
+            el = np.arange(top, el_lo, -step_az * aspect)[::-1]
         a, e = (g.ravel() for g in np.meshgrid(az, el))
         directions = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=1)
         body, fraction = world.cast(

@@ -314,7 +314,10 @@ def test_no_cap_where_the_field_of_view_ends_below_the_roof():
     offset = side - sensor
     elevation = np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1]))
     top = float(np.arctan2(0.7, 9.05))
-    partial = side[elevation <= top]
+    # the highest beam's ring along the side, and what the rings below it hit
+    along = np.linspace(-2.5, 2.5, 200)
+    ring = np.column_stack([along, np.full(200, -0.95), 1.2 + np.hypot(along, 9.05) * np.tan(top)])
+    partial = np.concatenate([side[elevation < top], ring])
     mirrored = partial * (1, -1, 1)
 
     def cap(top_elevation):

@@ -49,6 +49,19 @@ def test_exact_density_of_genuine_hits_on_the_target(density):
     assert (np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1])) <= t.top_elevation + 1e-3).all()
 
 
+def test_a_car_taller_than_the_field_of_view_is_seen_up_to_the_highest_beam():
+    # a van 4.5 m to the side, above the HDL-64's highest beam (2 degrees up, 1.73 m high):
+    # the top row of the window scan lies on that beam, as a real sensor's top ring does
+    van = car("target", 1.0, 4.5, body="van", seed=2)
+    with World() as world:
+        t = target_clouds(world, Frame(0.0, EGO, (van,)), CLEAN, "target", 2048, seed=1)
+    offset = t.partial - t.sensor
+    elevation = np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1]))
+    assert t.partial[:, 2].max() < van.height - 0.1  # the roof unseen
+    assert elevation.max() == pytest.approx(t.top_elevation, abs=1e-6)
+    assert (np.abs(elevation - t.top_elevation) < 1e-6).sum() > 20  # the ring along the side
+
+
 def test_ground_truth_splits_into_visible_and_missing():
     target = car("target", 10.0, 0.0, seed=6)
     with World() as world:
