@@ -180,12 +180,13 @@ def window_scan(
         area = (az_hi - az_lo) * (el_hi - el_lo)
         step_az = math.sqrt(area / (rays * aspect))
         az = np.arange(az_lo, az_hi, step_az)
-        el = np.arange(el_lo, el_hi, step_az * aspect)
         if el_hi > top:
             # where the field of view cuts the window, its top row is the highest beam, as a
             # real sensor's top ring is, and no ray goes above it: a tall car close by is seen
             # up to that cut (completion.symmetric.roof_cap tells it from a roof's edge by it)
             el = np.arange(top, el_lo, -step_az * aspect)[::-1]
+        else:
+            el = np.arange(el_lo, el_hi, step_az * aspect)
         a, e = (g.ravel() for g in np.meshgrid(az, el))
         directions = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=1)
         body, fraction = world.cast(
