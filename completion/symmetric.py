@@ -10,6 +10,9 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   whose image the scan does not contradict much more than another plane's (behind
   occluders, where the scan bounds neither side, planes 28 and 68 cm off put their image
   where the scan saw through; README);
+  where the sensor sees an end face whole (a front or a rear, `face_plane`), the middle of
+  its y extent instead, a face being symmetric about the car's plane (behind occluders
+  the overlap put a plane 15 cm off on a rear seen straight on, README);
   for a whole car's partial under LONE_SIDE across (a side seen alone, or a front cut off by
   an occluder: a face is symmetric about its own middle, and the best overlap then folds the
   seen part onto itself) whose far side the scan leaves open (of two open sides, the one
@@ -80,7 +83,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from completion.baselines import best_plane, farther_than, mirror_plane, new_points
-from completion.consistency import Check, ScanContext, checker, on_ground
+from completion.consistency import END_SHARE, END_SLOPE, Check, ScanContext, checker, on_ground
 from completion.inputs import bounds, diagonal
 from completion.nearest import NearestTree
 from completion.sampling import ifps
@@ -106,6 +109,16 @@ SIDE_FACING = 0.7  # |normal y| of a point on a side (within 45 degrees of facin
 # at most about this many of that subset's points are mirrored to tell how much of a plane's
 # image the scan contradicts (as many as completion.baselines.mirror_plane's coarse grid takes)
 CONTRADICTED_SAMPLE = 128
+# An end face seen whole (`face_plane`): the partial's points within FACE_DEPTH of its end
+# along x (the face and its rounded corners), at least LONE_SIDE across and FACE_HEIGHT up;
+# each corner, its points within CORNER of the face's extreme across y, CORNER_HEIGHT up; no
+# other return nearer than the space CORNER_PROBES past each corner (an occluder that cut the
+# face short would stand there)
+FACE_DEPTH = 0.3  # m
+FACE_HEIGHT = 0.3  # m (a scan ring across a hood is no face)
+CORNER = 0.1  # m
+CORNER_HEIGHT = 0.2  # m
+CORNER_PROBES = (0.15, 0.3, 0.5)  # m across y
 ROOF_SLICE = 0.1  # m along x: the roof is capped slice by slice
 ROOF_STEP = 0.15  # m between the cap's points across y (and ROOF_SLICE / 2 along x)
 ROOF_BAND = 0.1  # m below a slice's top: the points of the top edge, whose y-span the cap fills;
@@ -190,16 +203,57 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
     does not contradict), its image held inside the y extent the scan shows."""
     within = None if check is None else (float(check.lo[1]), float(check.hi[1]))
     contradicted = None if check is None else lambda points: ~check(points)
-    plane = mirror_plane(
-        partial,
-        reference=np.concatenate([partial, predicted]),
-        within=within,
-        reach=_reach(partial, check),
-        contradicted=contradicted,
-    )
+    plane = face_plane(partial, check)
+    if plane is None:
+        plane = mirror_plane(
+            partial,
+            reference=np.concatenate([partial, predicted]),
+            within=within,
+            reach=_reach(partial, check),
+            contradicted=contradicted,
+        )
     tree = NearestTree(partial)
     plane = refined_plane(partial, plane, tree, contradicted)
     return Mirror(plane, mirror_image(partial, plane, tree), check, tree)
+
+
+def face_plane(partial: np.ndarray, check: Check | None) -> float | None:
+    """The y (m) of the middle of an end face of the partial (n, 3) that the sensor sees whole,
+    or None. A car's front and rear are symmetric about its plane, so the middle of what a
+    face spans across is the plane, to within the range noise, where PF-Net's blurred guess
+    leaves the overlap score nothing to go on. Seen whole: the sensor stands beyond that end
+    within atan(END_SLOPE) of straight on (the car then hides nothing of the face, and the
+    far corner's silhouette is its extreme across), the face and each of its corners span the
+    heights above (a scan ring across a hood spans none, nor a face cut off at one corner by
+    an occluder's edge), and the scan shows no other return in front of the space past either
+    corner (an occluder that cut the face short stands there). Needs the check's rays (a
+    sensor); None without."""
+    if check is None or check.rays is None:
+        return None
+    sensor = check.context.sensor
+    lo, hi = bounds(partial)
+    for sign, end in ((-1.0, lo[0]), (1.0, hi[0])):
+        out = sign * (sensor[0] - end)  # m the sensor stands beyond this end
+        if out <= 0:
+            continue
+        face = partial[sign * (partial[:, 0] - end) >= -FACE_DEPTH]
+        left, right = float(face[:, 1].min()), float(face[:, 1].max())
+        middle = (left + right) / 2
+        if right - left < LONE_SIDE or np.ptp(face[:, 2]) < FACE_HEIGHT:
+            continue
+        if abs(sensor[1] - middle) > END_SLOPE * out:
+            continue
+        corners = [face[face[:, 1] <= left + CORNER], face[face[:, 1] >= right - CORNER]]
+        if any(np.ptp(c[:, 2]) < CORNER_HEIGHT for c in corners):
+            continue
+        for corner, side in zip(corners, (-1.0, 1.0), strict=True):
+            shifts = np.outer(CORNER_PROBES, (0.0, side, 0.0))  # out across y, past the corner
+            past = (corner[None] + shifts[:, None]).reshape(-1, 3)
+            if check.rays.clear_of_others(past).mean() < END_SHARE:
+                break
+        else:
+            return middle
+    return None
 
 
 def refined_plane(

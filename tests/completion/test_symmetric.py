@@ -15,8 +15,10 @@ from completion.symmetric import (
     ROOF_STEP,
     Mirror,
     beyond_mirror,
+    face_plane,
     fuse,
     mirror_image,
+    mirror_of,
     refined_plane,
     roof_cap,
     within_length_tails,
@@ -360,3 +362,68 @@ def test_only_slices_as_high_as_the_partial_are_roof():
     cap = roof_cap(partial, partial * (1, -1, 1), below)
     # (the slice across the cab's rear edge holds some of the cab)
     assert len(cap) > 100 and cap[:, 0].min() >= -0.1 and (cap[:, 2] > 1.85).all()
+
+
+def test_a_rear_seen_whole_puts_the_plane_at_its_middle():
+    from completion import Completer
+    from experiments.real_cars import make_view
+
+    # sumo-data's passenger car (symmetric about y = 0) behind other cars, its rear seen
+    # straight on from 16.5 m, 2.2 m off its middle
+    v = make_view("builtin:car-normal", "occluded", 10048, 1, caster="pybullet")
+    context = ScanContext.of(sensor=v.sensor, ground=0.0, scan=v.context)
+    assert abs(face_plane(v.partial, checker(v.partial, context))) < 0.01
+    # against PF-Net's blurred guess of the rest, the overlap alone put the plane 15 cm off
+    guess = Completer.from_pretrained().complete(v.partial).missing
+    assert abs(mirror_of(v.partial, guess, context).plane) < 0.01
+
+
+def _rear_scene(rng, sensor, wall=None):
+    """A 4.4 x 1.8 x 1.5 m box car's rear face (x = -2.2) as a sensor behind it sees it, and
+    the scan's other returns: the ground around it that neither the car nor the wall hides,
+    and the wall's own. wall: (x, y_lo, y_hi) of an occluder 2 m tall between them, or None."""
+
+    def hidden_by_wall(points):
+        if wall is None:
+            return np.zeros(len(points), dtype=bool)
+        t = (wall[0] - sensor[0]) / (points[:, 0] - sensor[0])
+        at = sensor + t[:, None] * (points - sensor)
+        return (t > 0) & (t < 1) & (at[:, 1] >= wall[1]) & (at[:, 1] <= wall[2]) & (at[:, 2] <= 2.0)
+
+    face = np.column_stack([np.full(1500, -2.2), rng.uniform(-0.9, 0.9, 1500), rng.uniform(0.3, 1.5, 1500)])
+    ground = np.column_stack([rng.uniform(-14.0, 8.0, 6000), rng.uniform(-5.0, 5.0, 6000), np.zeros(6000)])
+    # beyond the rear, the car hides the ground inside the lines from the sensor past its corners
+    past = ground[:, 0] > -2.2
+    spread = 0.9 * (ground[:, 0] - sensor[0]) / (-2.2 - sensor[0])
+    ground = ground[~past | (np.abs(ground[:, 1] - sensor[1] * (1 - spread / 0.9)) > spread)]
+    scan = ground[~hidden_by_wall(ground)]
+    if wall is not None:
+        wall_returns = np.column_stack(
+            [np.full(800, wall[0]), rng.uniform(wall[1], wall[2], 800), rng.uniform(0.0, 2.0, 800)]
+        )
+        scan = np.concatenate([scan, wall_returns])
+    return face[~hidden_by_wall(face)], scan
+
+
+def test_a_face_cut_short_by_an_occluder_or_seen_askew_gives_no_plane():
+    rng = np.random.default_rng(3)
+    behind = np.array([-15.0, 0.3, 1.8])
+    face, scan = _rear_scene(rng, behind)
+    assert abs(face_plane(face, checker(face, ScanContext.of(sensor=behind, ground=0.0, scan=scan)))) < 0.02
+    # a car 7 m ahead of the sensor hides the face's left 0.5 m: what is left of it spans
+    # -0.9 to 0.4, and the wall's returns stand in front of the space past its left edge
+    cut, scan = _rear_scene(rng, behind, wall=(-8.0, 0.35, 2.0))
+    assert 0.3 < cut[:, 1].max() < 0.5
+    assert face_plane(cut, checker(cut, ScanContext.of(sensor=behind, ground=0.0, scan=scan))) is None
+    # (had the scan seen the ground past that edge instead, the cut face's middle would pass
+    # for the plane)
+    _, open_ground = _rear_scene(rng, behind)
+    assert face_plane(cut, checker(cut, ScanContext.of(sensor=behind, ground=0.0, scan=open_ground))) < -0.2
+    # seen 40 degrees off straight on, the far corner's silhouette is no extreme of the face
+    askew = np.array([-12.0, -8.0, 1.8])
+    face, scan = _rear_scene(rng, askew)
+    assert face_plane(face, checker(face, ScanContext.of(sensor=askew, ground=0.0, scan=scan))) is None
+    # one scan ring across a hood (no height) is no face; without a sensor nothing is known
+    ring = np.column_stack([np.full(200, -2.2), rng.uniform(-0.9, 0.9, 200), np.full(200, 1.0)])
+    assert face_plane(ring, checker(ring, ScanContext.of(sensor=behind, ground=0.0, scan=scan))) is None
+    assert face_plane(face, None) is None
