@@ -39,6 +39,12 @@ def _at_most(points: np.ndarray, count: int) -> np.ndarray:
     return points[ifps(points, count)] if len(points) > count else points
 
 
+def reflected(points: np.ndarray, plane: float) -> np.ndarray:
+    """The points (m, 3) reflected through the plane y = plane (m): the car's other side, by
+    its left-right symmetry. Same frame and units."""
+    return points * (1, -1, 1) + (0, 2 * plane, 0)
+
+
 def farther_than(points: np.ndarray, reference: np.ndarray | NearestTree, gap: float) -> np.ndarray:
     """(m,) bool: whether each of points (m, 3) lies farther than gap from every point of
     reference (r, 3), or of a NearestTree's points when a caller tests against one set more
@@ -116,7 +122,7 @@ def mirror_plane(
             if y_hi - half_lo < c < y_lo + half_lo:  # implies a car narrower than WIDTHS
                 return np.inf
             scores[c] = _trimmed_distance(
-                tree, sample * (1, -1, 1) + (0, 2 * c, 0), keep, min(scores.values(), default=np.inf)
+                tree, reflected(sample, c), keep, min(scores.values(), default=np.inf)
             )
             return scores[c]
 
@@ -162,10 +168,8 @@ def _contradicted_shares(
 ) -> np.ndarray:
     """(p,): the share of the mirror image of the points (k, 3) about each plane y = c of
     `planes` (p,) that `contradicted` rejects."""
-    offsets = np.zeros((len(planes), 1, 3))
-    offsets[:, 0, 1] = 2 * planes
-    images = points[None] * (1, -1, 1) + offsets
-    return contradicted(images.reshape(-1, 3)).reshape(len(planes), len(points)).mean(axis=1)
+    images = np.concatenate([reflected(points, c) for c in planes])
+    return contradicted(images).reshape(len(planes), len(points)).mean(axis=1)
 
 
 def _trimmed_distance(tree: NearestTree, points: np.ndarray, keep: int, best: float) -> float:
@@ -192,7 +196,7 @@ def mirror(points: np.ndarray, count: int = COUNT) -> np.ndarray:
     """The partial reflected through its estimated symmetry plane (mirror_plane), the parts it
     already covers left out."""
     c = mirror_plane(points)
-    return _at_most(new_points(points * (1, -1, 1) + (0, 2 * c, 0), points), count)
+    return _at_most(new_points(reflected(points, c), points), count)
 
 
 def fitted_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:

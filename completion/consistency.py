@@ -177,6 +177,11 @@ class Rays:
         hits = partial if context.scan is None else np.concatenate([partial, context.scan])
         return cls.of(hits, context.sensor, own=len(partial))
 
+    def own_elevations(self) -> np.ndarray:
+        """(own,) the elevation (rad) of each of the vehicle's own hits above the sensor's
+        horizontal plane, in the hits' order."""
+        return np.arcsin(np.clip(self.directions[: self.own, 2], -1.0, 1.0))
+
     def _nearest(self, points: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
         """The points' directions (m, 3) and ranges (m,) from the sensor, and their k nearest
         rays (m, k): indices, and whether each lies within MAX_ANGLE."""

@@ -82,7 +82,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from completion.baselines import best_plane, farther_than, mirror_plane, new_points
+from completion.baselines import best_plane, farther_than, mirror_plane, new_points, reflected
 from completion.consistency import END_SHARE, END_SLOPE, Check, ScanContext, checker, on_ground
 from completion.inputs import bounds, diagonal
 from completion.nearest import NearestTree
@@ -151,7 +151,7 @@ def mirror_image(partial: np.ndarray, plane: float, tree: NearestTree | None = N
     about MIRRORED of its points): what a model with PFNetConfig.mirror_input sees after the
     partial. Same frame and units as the partial; `tree`, the partial's where the caller has it."""
     seen = partial[:: max(1, len(partial) // MIRRORED)]
-    return new_points(seen * (1, -1, 1) + (0, 2 * plane, 0), partial, tree)
+    return new_points(reflected(seen, plane), partial, tree)
 
 
 def _open_ends(check: Check | None, axis: int) -> tuple[bool, bool]:
@@ -290,7 +290,7 @@ def refined_plane(
     bound = 2 * OVERLAP_NEAR  # a side's image farther from the partial than this counts as this
 
     def distances(c: float) -> np.ndarray:
-        return np.minimum(tree.distances(sides * (1, -1, 1) + (0, 2 * c, 0), bound), bound)
+        return np.minimum(tree.distances(reflected(sides, c), bound), bound)
 
     def score(c: float) -> float:
         return float(np.mean(distances(c) ** 2))
@@ -338,8 +338,7 @@ def roof_cap(partial: np.ndarray, mirrored: np.ndarray, check: Check | None) -> 
     top = np.full(slices.max() + 1, -np.inf)
     np.maximum.at(top, slices[: len(partial)], partial[:, 2])
     if check.context.top_elevation is not None:
-        offset = partial - check.context.sensor
-        elevation = np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1]))
+        elevation = check.rays.own_elevations()  # the check's rays are the partial's, first
         highest = np.full(len(top), -np.inf)
         np.maximum.at(highest, slices[: len(partial)], elevation)
         top[highest >= check.context.top_elevation - FOV_EDGE] = -np.inf  # cut by the field of view
