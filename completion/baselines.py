@@ -73,6 +73,7 @@ def mirror_plane(
     within: tuple[float, float] | None = None,
     reach: float | None = None,
     contradicted: Callable[[np.ndarray], np.ndarray] | None = None,
+    between: tuple[float, float] | None = None,
 ) -> float:
     """y of the longitudinal symmetry plane (y = c), estimated from the points: the c whose
     mirror image best overlaps the cloud (trimmed mean distance of the mirrored points to
@@ -90,7 +91,8 @@ def mirror_plane(
     cannot be surface, completion.consistency), only planes whose image it contradicts in a
     share at most CONTRADICTED_SLACK above the least contradicted plane's: an image where
     the scan saw through is no car's, though its overlap with a blurred reference (PF-Net's
-    guess beside the partial) may be the best."""
+    guess beside the partial) may be the best. With `between` (c_lo, c_hi; -inf / inf for
+    none), only planes inside it (ignored where no plane within the other bounds is)."""
     y_lo, y_hi = float(points[:, 1].min()), float(points[:, 1].max())
     half_lo, half_hi = WIDTHS[0] / 2, WIDTHS[1] / 2
     # the width c implies is 2 * max(y_hi - c, c - y_lo)
@@ -109,6 +111,8 @@ def mirror_plane(
             reach_lo, reach_hi = max(lo, (reach + y_lo) / 2), hi
         if reach_lo <= reach_hi:
             lo, hi = reach_lo, reach_hi
+    if between is not None and max(lo, between[0]) <= min(hi, between[1]):
+        lo, hi = max(lo, between[0]), min(hi, between[1])
     tree = NearestTree(points if reference is None else reference)
     subset = points[:: max(1, len(points) // 512)]
 

@@ -12,7 +12,10 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   where the scan saw through; README);
   where the sensor sees an end face whole (a front or a rear, `face_plane`), the middle of
   its y extent instead, a face being symmetric about the car's plane (behind occluders
-  the overlap put a plane 15 cm off on a rear seen straight on, README);
+  the overlap put a plane 15 cm off on a rear seen straight on, README); where it shows a
+  side facing the sensor, no further from it than halfway to the partial's far extreme, so
+  that the car holds what the scan saw (`_seen_side_planes`: a side seen flat with the roof
+  across folded onto itself about a plane 53-67 cm off, README);
   for a whole car's partial under LONE_SIDE across (a side seen alone, or a front cut off by
   an occluder: a face is symmetric about its own middle, and the best overlap then folds the
   seen part onto itself) whose far side the scan leaves open (of two open sides, the one
@@ -106,6 +109,11 @@ REFINE_STEPS = (0.02, 0.005)  # m
 REFINED = 1024  # at most about this many of the partial's points are mirrored to score a plane
 NORMAL_NEIGHBOURS = 12  # points of that subset whose spread gives each one's surface normal
 SIDE_FACING = 0.7  # |normal y| of a point on a side (within 45 degrees of facing across)
+# A side facing the sensor (`_seen_side_planes`): at least SIDE_SHARE of that subset facing
+# across on the partial's half towards the sensor; the partial's far extreme across, its
+# FAR_QUANTILE quantile (a few strays aside)
+SIDE_SHARE = 0.2
+FAR_QUANTILE = 0.005
 # at most about this many of that subset's points are mirrored to tell how much of a plane's
 # image the scan contradicts (as many as completion.baselines.mirror_plane's coarse grid takes)
 CONTRADICTED_SAMPLE = 128
@@ -203,18 +211,63 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
     does not contradict), its image held inside the y extent the scan shows."""
     within = None if check is None else (float(check.lo[1]), float(check.hi[1]))
     contradicted = None if check is None else lambda points: ~check(points)
+    allowed = _seen_side_planes(partial, check)
     plane = face_plane(partial, check)
     if plane is None:
-        plane = mirror_plane(
-            partial,
-            reference=np.concatenate([partial, predicted]),
-            within=within,
-            reach=_reach(partial, check),
-            contradicted=contradicted,
-        )
+        bounds_of = dict(within=within, reach=_reach(partial, check), contradicted=contradicted)
+        reference = np.concatenate([partial, predicted])
+        plane = mirror_plane(partial, reference=reference, **bounds_of)
+        # searched again within them only where the plane breaks them: a narrower search grid
+        # moves the overlap's optimum by chance where they do not bind (a real car's plane 4
+        # -> 12 cm off, README)
+        if allowed is not None and not allowed[0] <= plane <= allowed[1]:
+            plane = mirror_plane(partial, reference=reference, between=allowed, **bounds_of)
     tree = NearestTree(partial)
     plane = refined_plane(partial, plane, tree, contradicted)
+    if allowed is not None:
+        plane = float(np.clip(plane, *allowed))
     return Mirror(plane, mirror_image(partial, plane, tree), check, tree)
+
+
+def _normals(sample: np.ndarray) -> np.ndarray:
+    """(k, 3) unit surface normals of the points of a subset (k, 3), k > NORMAL_NEIGHBOURS: the
+    direction of least spread of each one's NORMAL_NEIGHBOURS nearest (by PCA; either sign)."""
+    _, near = cKDTree(sample).query(sample, k=NORMAL_NEIGHBOURS)
+    around = sample[near] - sample[near].mean(axis=1, keepdims=True)
+    # eigh sorts the eigenvalues ascending
+    return np.linalg.eigh(np.einsum("nki,nkj->nij", around, around))[1][:, :, 0]
+
+
+def _seen_side_planes(partial: np.ndarray, check: Check | None) -> tuple[float, float] | None:
+    """The planes y = c (c_lo, c_hi) that keep all the partial (n, 3) shows inside the car, where
+    it shows a side facing the sensor (the sensor beyond its extent across, SIDE_SHARE of its
+    points facing across on its half towards the sensor); else None. Such a side is the car's
+    outermost there, so its mirror image, the far side, lies no nearer than the partial's far
+    extreme (FAR_QUANTILE): the plane lies at most halfway between the two. The overlap score
+    alone folds a side seen flat onto itself (its band of points, 10-20 cm deep with the body's
+    curve and the range noise, lies on itself about a plane inside it), which the width bound
+    does not rule out where the roof seen across the car keeps the implied width within
+    completion.baselines.WIDTHS: a procedural city car seen 26 m beside it, its plane 58 cm off
+    and its footprint 1.1 m too wide (README). For a whole car's partial at least LONE_SIDE
+    across; None without a sensor."""
+    if check is None or check.context.sensor is None:
+        return None
+    lo, hi = bounds(partial)
+    if hi[1] - lo[1] < LONE_SIDE or not _whole(lo, hi):
+        return None
+    sensor_y = check.context.sensor[1]
+    if lo[1] <= sensor_y <= hi[1]:
+        return None
+    sample = partial[:: max(1, len(partial) // REFINED)]
+    if len(sample) <= NORMAL_NEIGHBOURS:
+        return None
+    towards = sample[:, 1] > (lo[1] + hi[1]) / 2 if sensor_y > hi[1] else sample[:, 1] < (lo[1] + hi[1]) / 2
+    side = towards & (np.abs(_normals(sample)[:, 1]) >= SIDE_FACING)
+    if side.mean() < SIDE_SHARE:
+        return None
+    if sensor_y > hi[1]:
+        return -np.inf, (float(np.quantile(partial[:, 1], FAR_QUANTILE)) + float(sample[side, 1].max())) / 2
+    return (float(np.quantile(partial[:, 1], 1 - FAR_QUANTILE)) + float(sample[side, 1].min())) / 2, np.inf
 
 
 def face_plane(partial: np.ndarray, check: Check | None) -> float | None:
@@ -279,11 +332,7 @@ def refined_plane(
     sample = partial[:: max(1, len(partial) // REFINED)]
     if len(sample) <= NORMAL_NEIGHBOURS:
         return plane
-    _, near = cKDTree(sample).query(sample, k=NORMAL_NEIGHBOURS)
-    around = sample[near] - sample[near].mean(axis=1, keepdims=True)
-    # the normal: the direction of least spread (eigh sorts the eigenvalues ascending)
-    normals = np.linalg.eigh(np.einsum("nki,nkj->nij", around, around))[1][:, :, 0]
-    sides = sample[np.abs(normals[:, 1]) >= SIDE_FACING]
+    sides = sample[np.abs(_normals(sample)[:, 1]) >= SIDE_FACING]
     if len(sides) < NORMAL_NEIGHBOURS:
         return plane
     tree = NearestTree(partial) if tree is None else tree

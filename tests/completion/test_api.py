@@ -211,6 +211,20 @@ def test_the_mirror_plane_avoids_planes_whose_image_the_scan_contradicts(monkeyp
     assert mirror_plane(partial, contradicted=lambda points: np.ones(len(points), dtype=bool)) == free
 
 
+def test_the_mirror_plane_stays_between_the_planes_the_caller_allows():
+    rng = np.random.default_rng(7)
+    # the partial of the tests above, its free plane 1.4 m-car-wide from the seen side
+    side = np.column_stack([rng.uniform(-2.2, 2.2, 600), np.full(600, 0.96), rng.uniform(0.3, 1.3, 600)])
+    front = np.column_stack([np.full(300, 2.2), rng.uniform(-0.25, 0.96, 300), rng.uniform(0.3, 1.3, 300)])
+    partial = np.concatenate([side, front])
+    free = mirror_plane(partial)
+    held = mirror_plane(partial, between=(-np.inf, free - 0.1))
+    assert held <= free - 0.1 + 1e-9
+    assert 2 * max(0.96 - held, held + 0.25) <= WIDTHS[1] + 1e-9  # still a car's width
+    # planes no car within WIDTHS allows (a car 4 m wide): the widths alone decide
+    assert mirror_plane(partial, between=(-np.inf, -2.0)) == free
+
+
 def test_the_mirror_plane_reaches_as_far_as_the_caller_knows_the_car_extends():
     rng = np.random.default_rng(8)
     # a lone left side (y = 0.9) seen edge-on: symmetric about itself, so the overlap is

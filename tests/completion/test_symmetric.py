@@ -427,3 +427,20 @@ def test_a_face_cut_short_by_an_occluder_or_seen_askew_gives_no_plane():
     ring = np.column_stack([np.full(200, -2.2), rng.uniform(-0.9, 0.9, 200), np.full(200, 1.0)])
     assert face_plane(ring, checker(ring, ScanContext.of(sensor=behind, ground=0.0, scan=scan))) is None
     assert face_plane(face, None) is None
+
+
+def test_a_side_seen_flat_with_the_roof_across_is_not_folded_onto_itself():
+    from completion import Completer
+    from experiments.real_cars import make_view
+
+    # a held-out procedural city car behind other cars, seen from 26 m beside it: its near
+    # side (y = 0.77) and the roof across to y = -0.72. The overlap alone folded the side's
+    # band of points onto itself about a plane 67 cm off, whose image left the roof outside
+    # the car; the side seen facing the sensor holds the plane to where the car holds the roof
+    v = make_view("procedural:city:7000000", "occluded", 10048, 1, caster="pybullet")
+    context = ScanContext.of(sensor=v.sensor, ground=0.0, scan=v.context)
+    guess = Completer.from_pretrained().complete(v.partial).missing
+    plane = mirror_of(v.partial, guess, context).plane
+    assert abs(plane) < 0.05  # the car is symmetric about y = 0
+    far = np.quantile(v.partial[:, 1], 0.005)
+    assert 2 * plane - v.partial[:, 1].max() <= far  # the side's image reaches past the roof
