@@ -174,13 +174,17 @@ def test_complete_and_the_completer_take_the_weights_own_sampler_by_default(scan
     assert complete(partial, method="pfnet", weights=path, sampler="cell_ifps").sampler == "cell_ifps"
 
 
-def test_the_mirror_plane_keeps_its_image_inside_the_extent_the_scan_shows():
-    rng = np.random.default_rng(7)
-    # the left side (y = 0.96) and 1.2 m of the front of a car whose far side is hidden: its
-    # own mirror image overlaps it best about a plane 1.4 m-car-wide, that image past the side
+def _side_and_front(rng) -> np.ndarray:
+    """The left side (y = 0.96) and 1.2 m of the front of a car whose far side is hidden: its
+    own mirror image overlaps it best about a plane 1.4 m-car-wide, that image past the side."""
     side = np.column_stack([rng.uniform(-2.2, 2.2, 600), np.full(600, 0.96), rng.uniform(0.3, 1.3, 600)])
     front = np.column_stack([np.full(300, 2.2), rng.uniform(-0.25, 0.96, 300), rng.uniform(0.3, 1.3, 300)])
-    partial = np.concatenate([side, front])
+    return np.concatenate([side, front])
+
+
+def test_the_mirror_plane_keeps_its_image_inside_the_extent_the_scan_shows():
+    rng = np.random.default_rng(7)
+    partial = _side_and_front(rng)
     free = mirror_plane(partial)
     assert 2 * free - partial[:, 1].min() > 0.96 + MIRROR_SLACK  # past the seen side
     held = mirror_plane(partial, within=(-np.inf, 0.96))
@@ -193,10 +197,7 @@ def test_the_mirror_plane_keeps_its_image_inside_the_extent_the_scan_shows():
 
 def test_the_mirror_plane_avoids_planes_whose_image_the_scan_contradicts(monkeypatch):
     rng = np.random.default_rng(7)
-    # the partial of the test above, its free plane's image past the seen side
-    side = np.column_stack([rng.uniform(-2.2, 2.2, 600), np.full(600, 0.96), rng.uniform(0.3, 1.3, 600)])
-    front = np.column_stack([np.full(300, 2.2), rng.uniform(-0.25, 0.96, 300), rng.uniform(0.3, 1.3, 300)])
-    partial = np.concatenate([side, front])
+    partial = _side_and_front(rng)  # its free plane's image past the seen side
     free = mirror_plane(partial)
     # a scan that saw through everything past the side (the space towards the sensor); with
     # no slack, only the planes whose image it contradicts least are left
@@ -213,10 +214,7 @@ def test_the_mirror_plane_avoids_planes_whose_image_the_scan_contradicts(monkeyp
 
 def test_the_mirror_plane_stays_between_the_planes_the_caller_allows():
     rng = np.random.default_rng(7)
-    # the partial of the tests above, its free plane 1.4 m-car-wide from the seen side
-    side = np.column_stack([rng.uniform(-2.2, 2.2, 600), np.full(600, 0.96), rng.uniform(0.3, 1.3, 600)])
-    front = np.column_stack([np.full(300, 2.2), rng.uniform(-0.25, 0.96, 300), rng.uniform(0.3, 1.3, 300)])
-    partial = np.concatenate([side, front])
+    partial = _side_and_front(rng)  # its free plane 1.4 m-car-wide from the seen side
     free = mirror_plane(partial)
     held = mirror_plane(partial, between=(-np.inf, free - 0.1))
     assert held <= free - 0.1 + 1e-9
