@@ -218,8 +218,8 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
         reference = np.concatenate([partial, predicted])
         plane = mirror_plane(partial, reference=reference, **bounds_of)
         # searched again within them only where the plane breaks them: a narrower search grid
-        # moves the overlap's optimum by chance where they do not bind (a real car's plane 4
-        # -> 12 cm off, README)
+        # moves the overlap's optimum by chance where they do not bind (one real car's plane
+        # to more than 20 cm off, README)
         if allowed is not None and not allowed[0] <= plane <= allowed[1]:
             plane = mirror_plane(partial, reference=reference, between=allowed, **bounds_of)
     tree = NearestTree(partial)
@@ -247,7 +247,7 @@ def _seen_side_planes(partial: np.ndarray, check: Check | None) -> tuple[float, 
     alone folds a side seen flat onto itself (its band of points, 10-20 cm deep with the body's
     curve and the range noise, lies on itself about a plane inside it), which the width bound
     does not rule out where the roof seen across the car keeps the implied width within
-    completion.baselines.WIDTHS: a procedural city car seen 26 m beside it, its plane 58 cm off
+    completion.baselines.WIDTHS: a procedural city car seen 26 m beside it, its plane 67 cm off
     and its footprint 1.1 m too wide (README). For a whole car's partial at least LONE_SIDE
     across; None without a sensor."""
     if check is None or check.context.sensor is None:
