@@ -211,7 +211,8 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
     does not contradict), its image held inside the y extent the scan shows."""
     within = None if check is None else (float(check.lo[1]), float(check.hi[1]))
     contradicted = None if check is None else lambda points: ~check(points)
-    allowed = _seen_side_planes(partial, check)
+    subset = _subset_sides(partial)
+    allowed = _seen_side_planes(partial, check, subset)
     plane = face_plane(partial, check)
     if plane is None:
         bounds_of = dict(within=within, reach=_reach(partial, check), contradicted=contradicted)
@@ -223,7 +224,7 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
         if allowed is not None and not allowed[0] <= plane <= allowed[1]:
             plane = mirror_plane(partial, reference=reference, between=allowed, **bounds_of)
     tree = NearestTree(partial)
-    plane = refined_plane(partial, plane, tree, contradicted)
+    plane = refined_plane(partial, plane, tree, contradicted, subset)
     if allowed is not None:
         plane = float(np.clip(plane, *allowed))
     return Mirror(plane, mirror_image(partial, plane, tree), check, tree)
@@ -238,7 +239,19 @@ def _normals(sample: np.ndarray) -> np.ndarray:
     return np.linalg.eigh(np.einsum("nki,nkj->nij", around, around))[1][:, :, 0]
 
 
-def _seen_side_planes(partial: np.ndarray, check: Check | None) -> tuple[float, float] | None:
+def _subset_sides(partial: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The subset (k, 3) of the partial (n, 3) that the plane's refinement and the side test
+    read (at most about REFINED points), and which of its points face across (k,) bool
+    (|normal y| >= SIDE_FACING); None when it has too few points for normals."""
+    sample = partial[:: max(1, len(partial) // REFINED)]
+    if len(sample) <= NORMAL_NEIGHBOURS:
+        return None
+    return sample, np.abs(_normals(sample)[:, 1]) >= SIDE_FACING
+
+
+def _seen_side_planes(
+    partial: np.ndarray, check: Check | None, subset: tuple[np.ndarray, np.ndarray] | None
+) -> tuple[float, float] | None:
     """The planes y = c (c_lo, c_hi) that keep all the partial (n, 3) shows inside the car, where
     it shows a side facing the sensor (the sensor beyond its extent across, SIDE_SHARE of its
     points facing across on its half towards the sensor); else None. Such a side is the car's
@@ -249,20 +262,18 @@ def _seen_side_planes(partial: np.ndarray, check: Check | None) -> tuple[float, 
     does not rule out where the roof seen across the car keeps the implied width within
     completion.baselines.WIDTHS: a procedural city car seen 26 m beside it, its plane 67 cm off
     and its footprint 1.1 m too wide (README). For a whole car's partial at least LONE_SIDE
-    across; None without a sensor."""
+    across; None without a sensor. subset: the partial's `_subset_sides`."""
     if check is None or check.context.sensor is None:
         return None
     lo, hi = bounds(partial)
     if hi[1] - lo[1] < LONE_SIDE or not _whole(lo, hi):
         return None
     sensor_y = check.context.sensor[1]
-    if lo[1] <= sensor_y <= hi[1]:
+    if lo[1] <= sensor_y <= hi[1] or subset is None:
         return None
-    sample = partial[:: max(1, len(partial) // REFINED)]
-    if len(sample) <= NORMAL_NEIGHBOURS:
-        return None
+    sample, across = subset
     towards = sample[:, 1] > (lo[1] + hi[1]) / 2 if sensor_y > hi[1] else sample[:, 1] < (lo[1] + hi[1]) / 2
-    side = towards & (np.abs(_normals(sample)[:, 1]) >= SIDE_FACING)
+    side = towards & across
     if side.mean() < SIDE_SHARE:
         return None
     if sensor_y > hi[1]:
@@ -314,6 +325,7 @@ def refined_plane(
     plane: float,
     tree: NearestTree | None = None,
     contradicted: Callable[[np.ndarray], np.ndarray] | None = None,
+    subset: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> float:
     """The symmetry plane y = plane (m) moved, within REFINE_SPAN, to where the mirror image of
     the partial's (n, 3) sides best overlaps the partial, if at least OVERLAP_SHARE of that
@@ -328,11 +340,12 @@ def refined_plane(
     mean squared distance of the sides' image to the partial, each capped at twice
     OVERLAP_NEAR. `tree`, the partial's NearestTree where the caller has it; `contradicted`,
     as completion.baselines.mirror_plane's: no plane whose image the scan contradicts
-    much more than another's."""
-    sample = partial[:: max(1, len(partial) // REFINED)]
-    if len(sample) <= NORMAL_NEIGHBOURS:
+    much more than another's; `subset`, the partial's `_subset_sides` where the caller has it."""
+    subset = _subset_sides(partial) if subset is None else subset
+    if subset is None:
         return plane
-    sides = sample[np.abs(_normals(sample)[:, 1]) >= SIDE_FACING]
+    sample, across = subset
+    sides = sample[across]
     if len(sides) < NORMAL_NEIGHBOURS:
         return plane
     tree = NearestTree(partial) if tree is None else tree
