@@ -110,10 +110,11 @@ REFINED = 1024  # at most about this many of the partial's points are mirrored t
 NORMAL_NEIGHBOURS = 12  # points of that subset whose spread gives each one's surface normal
 SIDE_FACING = 0.7  # |normal y| of a point on a side (within 45 degrees of facing across)
 # A side facing the sensor (`_seen_side_planes`): at least SIDE_SHARE of that subset facing
-# across on the partial's half towards the sensor; the partial's far extreme across, its
-# FAR_QUANTILE quantile (a few strays aside)
+# across on the partial's half towards the sensor; the partial's far extreme across, past its
+# FAR_STRAYS farthest points (a segmentation's strays there would hold the plane too near the
+# side: a wider car)
 SIDE_SHARE = 0.2
-FAR_QUANTILE = 0.005
+FAR_STRAYS = 9
 # at most about this many of that subset's points are mirrored to tell how much of a plane's
 # image the scan contradicts (as many as completion.baselines.mirror_plane's coarse grid takes)
 CONTRADICTED_SAMPLE = 128
@@ -256,7 +257,7 @@ def _seen_side_planes(
     it shows a side facing the sensor (the sensor beyond its extent across, SIDE_SHARE of its
     points facing across on its half towards the sensor); else None. Such a side is the car's
     outermost there, so its mirror image, the far side, lies no nearer than the partial's far
-    extreme (FAR_QUANTILE): the plane lies at most halfway between the two. The overlap score
+    extreme (FAR_STRAYS): the plane lies at most halfway between the two. The overlap score
     alone folds a side seen flat onto itself (its band of points, 10-20 cm deep with the body's
     curve and the range noise, lies on itself about a plane inside it), which the width bound
     does not rule out where the roof seen across the car keeps the implied width within
@@ -276,9 +277,12 @@ def _seen_side_planes(
     side = towards & across
     if side.mean() < SIDE_SHARE:
         return None
+    strays = min(FAR_STRAYS, len(partial) - 1)
     if sensor_y > hi[1]:
-        return -np.inf, (float(np.quantile(partial[:, 1], FAR_QUANTILE)) + float(sample[side, 1].max())) / 2
-    return (float(np.quantile(partial[:, 1], 1 - FAR_QUANTILE)) + float(sample[side, 1].min())) / 2, np.inf
+        far = float(np.partition(partial[:, 1], strays)[strays])
+        return -np.inf, (far + float(sample[side, 1].max())) / 2
+    far = float(np.partition(partial[:, 1], len(partial) - 1 - strays)[len(partial) - 1 - strays])
+    return (far + float(sample[side, 1].min())) / 2, np.inf
 
 
 def face_plane(partial: np.ndarray, check: Check | None) -> float | None:

@@ -10,6 +10,7 @@ from completion import baselines
 from completion.consistency import BUMPER_MARGIN, FREE_MARGIN, ScanContext, checker
 from completion.nearest import NearestTree
 from completion.symmetric import (
+    FAR_STRAYS,
     LENGTH_TAIL,
     OPEN_SIDE_WIDTH,
     ROOF_STEP,
@@ -442,5 +443,5 @@ def test_a_side_seen_flat_with_the_roof_across_is_not_folded_onto_itself():
     guess = Completer.from_pretrained().complete(v.partial).missing
     plane = mirror_of(v.partial, guess, context).plane
     assert abs(plane) < 0.05  # the car is symmetric about y = 0
-    far = np.quantile(v.partial[:, 1], 0.005)
+    far = np.sort(v.partial[:, 1])[FAR_STRAYS]
     assert 2 * plane - v.partial[:, 1].max() <= far  # the side's image reaches past the roof
