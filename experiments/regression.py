@@ -79,7 +79,7 @@ def measure(config: RegressConfig, weights: str | Path | None = None) -> list[Bi
             context = {
                 "sensor": s["sensor_position"],
                 "ground": 0.0,
-                "top_elevation": max(sensor(str(s["sensor"])).elevations),
+                "top_elevation": sensor(str(s["sensor"])).top_elevation,
             }
             missing = predict(completer, name, s["partial"], context, sampler=config.sampler)
             e = errors(missing, s["complete"][~s["visible"]], s["complete"])

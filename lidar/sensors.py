@@ -45,6 +45,12 @@ class SensorSpec:
             raise ValueError(f"sensor {self.name!r}: mount_height must be positive, got {self.mount_height}")
 
     @property
+    def top_elevation(self) -> float:
+        """The highest beam's elevation above the horizontal (radians): above it the sensor
+        shows nothing."""
+        return max(self.elevations)
+
+    @property
     def azimuth_step(self) -> float:
         return 2 * math.pi / self.columns
 

@@ -116,7 +116,7 @@ def target_clouds(
         len(directions),
         sensor_position,
         context,
-        max(sensor.elevations),
+        sensor.top_elevation,
     )
 
 
@@ -172,7 +172,7 @@ def window_scan(
     az_lo, az_hi, el_lo, el_hi = angular_window(origin, actor, sensor)
     if el_hi <= el_lo:
         raise Unscannable(f"target {actor.id!r} lies outside the sensor's vertical field of view")
-    top = max(sensor.elevations)
+    top = sensor.top_elevation
     ring_gap = (top - min(sensor.elevations)) / max(1, len(sensor.elevations) - 1)
     aspect = max(1.0, ring_gap / sensor.azimuth_step)  # rings this many times farther apart than columns
     rays = max(4 * density, 4096)

@@ -30,7 +30,7 @@ def angular_window(origin: np.ndarray, actor: Actor, sensor: SensorSpec) -> tupl
     az = centre + (az - centre + math.pi) % (2 * math.pi) - math.pi
     el = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
     el_lo = max(float(el.min()), min(sensor.elevations))
-    el_hi = min(float(el.max()), max(sensor.elevations))
+    el_hi = min(float(el.max()), sensor.top_elevation)
     return float(az.min()) - MARGIN, float(az.max()) + MARGIN, el_lo - MARGIN, el_hi + MARGIN
 
 
