@@ -19,10 +19,11 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   for a whole car's partial under LONE_SIDE across (a side seen alone, or a front cut off by
   an occluder: a face is symmetric about its own middle, and the best overlap then folds the
   seen part onto itself) whose far side the scan leaves open (of two open sides, the one
-  away from the sensor), among the planes whose image reaches a car OPEN_SIDE_WIDTH wide
-  from the seen side, not the narrow end of WIDTHS (random traffic's false-safe share 3.7%
-  -> 1.1%, README); then, where the partial shows both sides, moved to where the image of
-  its sides meets the partial (`refined_plane`);
+  away from the sensor), the plane whose image just reaches a car OPEN_SIDE_WIDTH wide from
+  the seen side, not the narrow end of WIDTHS (random traffic's false-safe share 3.7% ->
+  1.1%, README; until session 26 the best overlap among the planes reaching at least that
+  far, which past it meets PF-Net's blur by chance); then, where the partial shows both
+  sides, moved to where the image of its sides meets the partial (`refined_plane`);
 - the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
   denser mirror image only costs time, as `count` points come out; on the real-car views all
   10048 points against 2512 change the errors by at most 3%) not already covered by the
@@ -215,8 +216,15 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
     subset = _subset_sides(partial)
     allowed = _seen_side_planes(partial, check, subset)
     plane = face_plane(partial, check)
+    reach = _reach(partial, check)
+    if plane is None and reach is not None:
+        # the plane whose image just reaches it: past it the overlap cannot tell one plane from
+        # another (the seen part folded onto itself is ruled out, what is left meets PF-Net's
+        # blur by chance; a rear 1.0 m across, cut off by an occluder, came out 2.6 m wide, README)
+        y_lo, y_hi = float(partial[:, 1].min()), float(partial[:, 1].max())
+        plane = (reach + y_hi) / 2 if reach < y_lo else (reach + y_lo) / 2
     if plane is None:
-        bounds_of = dict(within=within, reach=_reach(partial, check), contradicted=contradicted)
+        bounds_of = dict(within=within, contradicted=contradicted)
         reference = np.concatenate([partial, predicted])
         plane = mirror_plane(partial, reference=reference, **bounds_of)
         # searched again within them only where the plane breaks them: a narrower search grid

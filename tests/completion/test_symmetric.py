@@ -204,6 +204,23 @@ def test_a_lone_side_whose_far_side_the_scan_leaves_open_is_completed_a_car_wide
     assert blind.max() - blind.min() < 1.6
 
 
+def test_a_lone_side_is_completed_just_a_car_wide_not_as_wide_as_a_blurred_guess_reaches():
+    rng = np.random.default_rng(10)
+    side = np.column_stack(
+        [rng.uniform(-2.2, 2.2, 1500), rng.uniform(0.65, 0.9, 1500), rng.uniform(0.3, 1.3, 1500)]
+    )
+    context = ScanContext.of(sensor=np.array([-100.0, 3.0, 1.7]), ground=0.0)
+    # PF-Net's guess blurred across 2.4 m past the wall: planes from a 1.8 m car to one over
+    # 3 m wide all meet some of it
+    guess = np.column_stack(
+        [rng.uniform(-2.2, 2.2, 512), rng.uniform(-1.5, 0.9, 512), rng.uniform(0.3, 1.3, 512)]
+    )
+    mirror = mirror_of(side, guess, context)
+    # the plane whose image of the wall (0.65 - 0.9 m) just reaches a car OPEN_SIDE_WIDTH wide
+    assert mirror.plane == pytest.approx(0.9 - OPEN_SIDE_WIDTH / 2, abs=0.01)
+    assert mirror.image[:, 1].min() == pytest.approx(0.9 - OPEN_SIDE_WIDTH, abs=0.02)
+
+
 def test_a_front_seen_whole_does_not_mirror_onto_itself_where_the_scan_saw_it():
     rng = np.random.default_rng(8)
     # a sparse sensor's four rings across a car's front (x = 2.2) and the front half of its
