@@ -10,6 +10,8 @@ Methods: "symmetric" (the default: PF-Net fused with the partial's mirror image,
 completion.symmetric), "pfnet" (the paper's PF-Net alone) and the baselines. What the caller
 knows of the scan (`sensor`, `ground`, `scan`, `top_elevation`: completion.consistency, same frame) is
 optional; with it, no predicted point lies in space the scan saw through or below the ground.
+`align` turns the frame by the partial's own fitted footprint first, for a heading known only
+roughly (a detector's box; completion.heading); the result is still in the caller's frame.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import torch
 
 from completion import baselines
 from completion.consistency import ScanContext, enforce
+from completion.heading import alignment
 from completion.inputs import Normalisation, check_cloud, check_sampler, input_scales
 from completion.methods import DEFAULT_METHOD, METHODS
 from completion.pfnet import Generator, fused_for_inference
@@ -110,11 +113,11 @@ class Completer:
     def config(self):
         return self.generator.config
 
-    def _prepare(self, points, sampler: str, seed: int):
-        cloud = check_cloud(points)
+    def _prepare(self, cloud: np.ndarray, sampler: str, seed: int):
+        """The normalisation and input scales of a checked cloud (n, 3)."""
         norm = Normalisation.of(cloud, self.config.unit)
         scales = input_scales(norm.to_model(cloud), self.config.scales, sampler, np.random.default_rng(seed))
-        return cloud, norm, scales
+        return norm, scales
 
     def complete(
         self,
@@ -127,16 +130,19 @@ class Completer:
         ground: float | None = None,
         scan=None,
         top_elevation: float | None = None,
+        align: bool = False,
     ) -> CompletionResult:
         """The completion of one cloud (module docstring); `sampler` overrides the one the
         weights were trained with; `seed` draws the largest scale's subset; `symmetric`
         fuses the prediction with the mirror image; sensor (3,), ground (z), scan (m, 3) and
         top_elevation (the sensor's highest beam, radians) are what the caller knows of the
-        scan, in the points' frame (completion.consistency.ScanContext)."""
+        scan, in the points' frame (completion.consistency.ScanContext); `align` completes in
+        the frame of the partial's fitted footprint (completion.heading), for a heading known
+        only to a few degrees."""
         sampler = check_sampler(sampler or self.sampler)
         context = ScanContext.of(sensor, ground, scan, top_elevation)
         (cloud,), (missing,), t_sample, t_generate = self._complete_all(
-            [points], sampler, seed, symmetric, [context], lambda _: ""
+            [points], sampler, seed, symmetric, [context], lambda _: "", align
         )
         return CompletionResult(
             missing,
@@ -155,10 +161,12 @@ class Completer:
         seed: int = 0,
         symmetric: bool = False,
         contexts: Sequence[dict] | None = None,
+        align: bool = False,
     ) -> list[CompletionResult]:
         """complete() of every cloud (each its own n), with one forward pass for all of them
         (per stage); each result carries the batch's times divided evenly. contexts: one dict
-        of complete()'s sensor/ground/scan/top_elevation per cloud, or None."""
+        of complete()'s sensor/ground/scan/top_elevation per cloud, or None; `align` as in
+        complete()."""
         sampler = check_sampler(sampler or self.sampler)
         if contexts is not None and len(contexts) != len(clouds):
             raise ValueError(f"contexts has {len(contexts)} entries for {len(clouds)} clouds")
@@ -166,7 +174,7 @@ class Completer:
         if len(clouds) == 0:
             return []
         inputs, missing, t_sample, t_generate = self._complete_all(
-            clouds, sampler, seed, symmetric, known, lambda i: f"cloud {i}: "
+            clouds, sampler, seed, symmetric, known, lambda i: f"cloud {i}: ", align
         )
         t1, t2 = 1e3 * t_sample / len(clouds), 1e3 * t_generate / len(clouds)
         method = _method(symmetric)
@@ -175,38 +183,57 @@ class Completer:
             for c, m in zip(inputs, missing, strict=True)
         ]
 
-    def _complete_all(self, clouds, sampler: str, seed: int, symmetric: bool, contexts, label):
+    def _complete_all(self, clouds, sampler: str, seed: int, symmetric: bool, contexts, label, align=False):
         """The checked clouds, their predictions (caller's frame) and the seconds spent
-        sampling (t1) and on the rest (t2). Cloud i takes seed + i; label(i) prefixes its errors."""
+        sampling (t1, the alignment included) and on the rest (t2). Cloud i takes seed + i;
+        label(i) prefixes its errors."""
         start = time.perf_counter()
-        prepared = []
+        checked = []
         for i, points in enumerate(clouds):
             try:
-                prepared.append(self._prepare(points, sampler, seed + i))
+                checked.append(check_cloud(points))
+            except ValueError as error:
+                raise ValueError(f"{label(i)}{error}") from None
+        # from here on everything is in the completion's frame, the aligned one where asked
+        turns = [alignment(c) if align else None for c in checked]
+        inputs = [c if t is None else t.forward(c) for c, t in zip(checked, turns, strict=True)]
+        contexts = [k if t is None else t.context(k) for k, t in zip(contexts, turns, strict=True)]
+        prepared = []
+        for i, cloud in enumerate(inputs):
+            try:
+                prepared.append(self._prepare(cloud, sampler, seed + i))
             except ValueError as error:
                 raise ValueError(f"{label(i)}{error}") from None
         t_sample = time.perf_counter() - start
-        first = self._generate([p[2] for p in prepared], self._model, self.path)
-        predicted = [norm.to_caller(d) for (_, norm, _), d in zip(prepared, first, strict=True)]
-        inputs = [p[0] for p in prepared]
+        first = self._generate([p[1] for p in prepared], self._model, self.path)
+        predicted = [norm.to_caller(d) for (norm, _), d in zip(prepared, first, strict=True)]
+        missing, t_second = self._held(inputs, predicted, sampler, seed, symmetric, contexts)
+        t_sample += t_second
+        missing = [m if t is None else t.back(m) for m, t in zip(missing, turns, strict=True)]
+        return checked, missing, t_sample, time.perf_counter() - start - t_sample
+
+    def _held(self, inputs, predicted, sampler: str, seed: int, symmetric: bool, contexts):
+        """The predictions (completion frame) held to what each scan shows, fused with the
+        mirror image where `symmetric` (through the second model where there is one), and the
+        seconds its input scales took (part of t1)."""
         if not symmetric:
-            missing = [enforce(p, c, k) for c, p, k in zip(inputs, predicted, contexts, strict=True)]
-        elif self.mirror is None:
-            missing = [fuse(c, p, k) for c, p, k in zip(inputs, predicted, contexts, strict=True)]
-        else:  # the second stage: the mirror this prediction chooses, then the model beyond it
-            mirrors = [mirror_of(c, p, k) for c, p, k in zip(inputs, predicted, contexts, strict=True)]
-            sampled = time.perf_counter()
-            seconds = [
-                self._mirror_input(c, m.image, sampler, seed + i)
-                for i, (c, m) in enumerate(zip(inputs, mirrors, strict=True))
-            ]
-            t_sample += time.perf_counter() - sampled
-            beyond = self._generate([s[1] for s in seconds], self._mirror_model, self.mirror_path)
-            missing = [
-                fuse(c, norm.to_caller(d), k, mirror=m)
-                for c, (norm, _), d, k, m in zip(inputs, seconds, beyond, contexts, mirrors, strict=True)
-            ]
-        return inputs, missing, t_sample, time.perf_counter() - start - t_sample
+            return [enforce(p, c, k) for c, p, k in zip(inputs, predicted, contexts, strict=True)], 0.0
+        if self.mirror is None:
+            return [fuse(c, p, k) for c, p, k in zip(inputs, predicted, contexts, strict=True)], 0.0
+        # the second stage: the mirror this prediction chooses, then the model beyond it
+        mirrors = [mirror_of(c, p, k) for c, p, k in zip(inputs, predicted, contexts, strict=True)]
+        sampled = time.perf_counter()
+        seconds = [
+            self._mirror_input(c, m.image, sampler, seed + i)
+            for i, (c, m) in enumerate(zip(inputs, mirrors, strict=True))
+        ]
+        t_second = time.perf_counter() - sampled
+        beyond = self._generate([s[1] for s in seconds], self._mirror_model, self.mirror_path)
+        missing = [
+            fuse(c, norm.to_caller(d), k, mirror=m)
+            for c, (norm, _), d, k, m in zip(inputs, seconds, beyond, contexts, mirrors, strict=True)
+        ]
+        return missing, t_second
 
     def _mirror_input(self, cloud: np.ndarray, image: np.ndarray, sampler: str, seed: int):
         """The second model's normalisation (the partial's) and input scales: the partial
@@ -275,11 +302,13 @@ def complete(
     ground: float | None = None,
     scan=None,
     top_elevation: float | None = None,
+    align: bool = False,
 ) -> CompletionResult:
     """Completes one partial cloud with the symmetry-aware PF-Net (the default), PF-Net alone
     (the shipped weights, or `weights`) or a baseline ("none", "mirror", "box"); sensor (3,),
     ground (z), scan (m, 3) and top_elevation (radians): what is known of the scan (module
-    docstring, completion.consistency.ScanContext), same frame.
+    docstring, completion.consistency.ScanContext), same frame; `align`: complete in the
+    frame of the partial's fitted footprint (completion.heading).
     `sampler` defaults to the one the weights were trained with, as in Completer.complete."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
@@ -292,10 +321,14 @@ def complete(
             ground=ground,
             scan=scan,
             top_elevation=top_elevation,
+            align=align,
         )
     context = ScanContext.of(sensor, ground, scan, top_elevation)
     start = time.perf_counter()
     cloud = check_cloud(points)
-    missing = enforce(baselines.BASELINES[method](cloud), cloud, context)
+    turn = alignment(cloud) if align else None
+    seen, context = (cloud, context) if turn is None else (turn.forward(cloud), turn.context(context))
+    missing = enforce(baselines.BASELINES[method](seen), seen, context)
+    missing = missing if turn is None else turn.back(missing)
     elapsed = 1e3 * (time.perf_counter() - start)
     return CompletionResult(missing, np.concatenate([cloud, missing]), 0.0, elapsed, method, None)

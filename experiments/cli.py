@@ -154,7 +154,9 @@ def _bench_completion(args: argparse.Namespace) -> int:
             densities=args.densities,
             repeats=args.repeats,
             real_densities=args.real_densities,
-            real_per_mesh=args.real_per_mesh,
+            real_per_mesh=bench.RealViews(
+                args.real_per_mesh, args.real_first_view, args.real_heading_error, args.align
+            ),
             procedural_per_body=args.procedural_per_body,
             progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
         )
@@ -189,6 +191,26 @@ def _register_bench_completion(benches) -> None:
     )
     bench_completion.add_argument(
         "--real-per-mesh", type=int, default=2, help="views per real mesh, view kind and density (0: none)"
+    )
+    bench_completion.add_argument(
+        "--real-first-view",
+        type=int,
+        default=0,
+        help="the first real-car view's index (the defaults' views, 0 and 1, are the ones the completion was "
+        "developed on; later ones it never saw)",
+    )
+    bench_completion.add_argument(
+        "--real-heading-error",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="show each real-car view in a frame turned this far off (alternately either way), as a "
+        "detector's box gives it",
+    )
+    bench_completion.add_argument(
+        "--align",
+        action="store_true",
+        help="complete the real-car views aligned to each partial's own footprint (completion.heading)",
     )
     bench_completion.add_argument(
         "--procedural-per-body",
@@ -607,6 +629,7 @@ def _complete(args: argparse.Namespace) -> int:
             sensor=sensor,
             ground=args.ground,
             top_elevation=None if args.top_elevation is None else np.radians(args.top_elevation),
+            align=args.align,
         )
         completed = np.concatenate([points, result.missing @ turn.T])
         write_cloud(args.out, completed)
@@ -661,6 +684,12 @@ def _register_complete(commands) -> None:
     complete.add_argument("--out", type=Path, required=True)
     complete.add_argument(
         "--yaw", type=float, default=0.0, help="the vehicle's heading in the file's frame, radians"
+    )
+    complete.add_argument(
+        "--align",
+        action="store_true",
+        help="refine --yaw by the partial's own fitted footprint (by at most 10 degrees): for a heading "
+        "known only to a few degrees, a detector's box; the completion mirrors about the vehicle's axis",
     )
     complete.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD)
     complete.add_argument(

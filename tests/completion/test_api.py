@@ -6,6 +6,7 @@ import pytest
 import completion
 from completion import Completer, baselines, complete
 from completion.baselines import MIRROR_SLACK, WIDTHS, fitted_box, mirror, mirror_plane
+from completion.inputs import check_cloud
 from experiments.completion_benchmark import held_out_samples as held_out
 from experiments.metrics import errors
 
@@ -101,7 +102,7 @@ def test_the_frozen_cpu_generator_answers_as_the_eager_one(scans):
     completer = Completer.from_pretrained()
     result = completer.complete(scans[1]["partial"])
     assert isinstance(completer._model, torch.jit.ScriptModule)  # the fast path was taken
-    _, norm, scales = completer._prepare(scans[1]["partial"], "cell_ifps", 0)
+    norm, scales = completer._prepare(check_cloud(scans[1]["partial"]), "cell_ifps", 0)
     with torch.inference_mode():
         eager = completer.generator(tuple(torch.from_numpy(s)[None] for s in scales))[2][0].numpy()
     np.testing.assert_allclose(result.missing, norm.to_caller(eager), atol=1e-4)

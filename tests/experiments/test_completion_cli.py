@@ -1,6 +1,7 @@
 """occbench complete, train and bench completion, run as a user would."""
 
 import numpy as np
+import pytest
 
 from completion.cloud_files import read_cloud
 from experiments.cli import main
@@ -52,6 +53,27 @@ def test_complete_holds_the_prediction_to_the_sensor_and_ground_given_in_the_fil
     assert main([*args[:-2], "--sensor", "0", "nan", "1", "--out", str(tmp_path / "bad.npy")]) == 2
     assert "sensor must be a finite (3,) position" in capsys.readouterr().err
     assert not (tmp_path / "bad.npy").exists()
+
+
+def test_complete_aligns_a_heading_known_only_roughly(tmp_path):
+    from completion import complete
+    from completion.heading import alignment
+    from experiments.real_cars import make_view
+
+    v = make_view("builtin:car-normal", "self-occluded", 2048, 0, caster="pybullet")
+    yaw, off = 0.7, np.radians(4.0)  # the file's frame has the car at 0.7 rad; its box says 4 degrees less
+    c, s = np.cos(yaw), np.sin(yaw)
+    turn = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    np.save(tmp_path / "car.npy", v.partial @ turn.T)
+    args = ["complete", str(tmp_path / "car.npy"), "--yaw", str(yaw - off), "--align"]
+    assert main([*args, "--out", str(tmp_path / "out.npy")]) == 0
+    got = np.load(tmp_path / "out.npy")[2048:]
+    # the API's aligned completion of the car in the box's frame, carried into the file's
+    c, s = np.cos(yaw - off), np.sin(yaw - off)
+    box = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    in_box = v.partial @ turn.T @ box
+    assert np.degrees(alignment(in_box).angle) == pytest.approx(-4.0, abs=0.6)
+    np.testing.assert_allclose(got, complete(in_box, align=True).missing @ box.T, atol=1e-3)
 
 
 def test_complete_takes_the_sensors_highest_beam_in_degrees(tmp_path, capsys):
