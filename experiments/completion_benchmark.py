@@ -19,6 +19,11 @@ real meshes adds can be told from the model's errors on its own generator's cars
 returns); "symmetric-blind" the same without them. Beside them, as a reference and not a
 method, "ideal-exterior" (experiments.real_cars.ideal_exterior): 512 points of the true hidden
 exterior, what a completion that knew every surface a sensor could see would score.
+`real_views` picks which views: by default the first two of each mesh, view kind and density
+(real_cars.make_view's index), the ones the completion was developed on; later ones it never
+saw. Each view can also be shown in a frame turned by a heading error, as a detector's box
+gives it, the prediction turned back before it is scored; with `align`, every method then
+completes aligned to the partial's own footprint (completion.heading).
 
 Latency: one vehicle of n = 10048 points on one core, t1 + t2 of the same weights with
 Cell-IFPS and with PF-Net's original sampler, alternating, median of `repeats`; and the
@@ -54,6 +59,39 @@ LATENCY_MS = 20.0
 # spans, and there the completed footprint may be at most SPANNED_WORSE worse (issue 10)
 SPANNED = 0.10
 SPANNED_WORSE = 0.05
+
+
+@dataclass(frozen=True)
+class RealViews:
+    """Which real-car views are scored, and how they are shown: views first .. first +
+    per_mesh - 1 of each mesh, view kind and density (real_cars.make_view's index), each in a
+    frame turned by heading_error degrees (one way for even indices, the other for odd), the
+    prediction turned back into the view's frame before it is scored; `align`: every method
+    completes aligned to the partial's own footprint (completion.heading)."""
+
+    per_mesh: int = 2
+    first: int = 0
+    heading_error: float = 0.0  # degrees
+    align: bool = False
+
+    def __post_init__(self) -> None:
+        if self.per_mesh < 0 or self.first < 0:
+            raise ValueError(
+                f"views per mesh and the first view must be >= 0, got {self.per_mesh} and {self.first}"
+            )
+        if not abs(self.heading_error) < 90:
+            raise ValueError(f"the heading error must be within (-90, 90) degrees, got {self.heading_error}")
+
+    def describe(self) -> str:
+        """One line for the report: which views, how they were shown."""
+        last = self.first + self.per_mesh - 1
+        which = f"view {self.first}" if last == self.first else f"views {self.first} to {last}"
+        line = f"{which} of each mesh, view kind and density"
+        if self.heading_error:
+            line += f", each in a frame turned {self.heading_error:g} degrees off (alternately either way)"
+        if self.align:
+            line += ", completed aligned to the partial's fitted footprint"
+        return line
 
 
 @dataclass(frozen=True)
@@ -101,17 +139,19 @@ def predict(
     partial: np.ndarray,
     context: dict | None = None,
     sampler: str | None = None,
+    align: bool = False,
 ) -> np.ndarray:
     """One method's predicted missing region (p, 3) of a partial (n, 3), its frame: "pfnet/S"
     is PF-Net alone with sampler S; "symmetric" the default completion, told `context` (the
     keyword arguments sensor, ground, scan, top_elevation) when one is given, with `sampler` (default: the
-    weights'); "symmetric-blind" the same told nothing; any other a baseline's."""
+    weights'); "symmetric-blind" the same told nothing; any other a baseline's. `align`:
+    completed aligned to the partial's fitted footprint (completion.heading)."""
     if method.startswith("pfnet/"):
-        return completer.complete(partial, sampler=method.split("/")[1]).missing
+        return completer.complete(partial, sampler=method.split("/")[1], align=align).missing
     if method in ("symmetric", "symmetric-blind"):
         known = context if method == "symmetric" and context is not None else {}
-        return completer.complete(partial, sampler=sampler, symmetric=True, **known).missing
-    return complete(partial, method=method).missing
+        return completer.complete(partial, sampler=sampler, symmetric=True, align=align, **known).missing
+    return complete(partial, method=method, align=align).missing
 
 
 @dataclass(frozen=True)
@@ -127,6 +167,7 @@ class RealRow:
     meshes: str = "real"  # "real", or "procedural": the control group (real_cars.procedural_mesh_ids)
     spanned: int = 0  # extents of the views that the partial spans (`spanned_extents`)
     spanned_worse: int = 0  # of those, the ones the default completion makes worse
+    views: RealViews = RealViews()  # which views, and how they were shown
 
 
 def _mean(values: Sequence[float]) -> float:
@@ -148,22 +189,45 @@ def spanned_extents(raw: dict[str, float], completed: dict[str, float]) -> tuple
 
 
 def real_car_rows(
-    completer: Completer, densities: Sequence[int], per_mesh: int, procedural_per_body: int = 0
+    completer: Completer,
+    densities: Sequence[int],
+    per_mesh: int | RealViews,
+    procedural_per_body: int = 0,
 ) -> list[RealRow]:
     """The real-car evaluation (module docstring), grouped by view, density and occlusion bin;
     then, with `procedural_per_body`, the same of the procedural control group
-    (real_cars.procedural_mesh_ids), its rows marked meshes="procedural"."""
+    (real_cars.procedural_mesh_ids), its rows marked meshes="procedural". per_mesh: the views
+    per mesh, view kind and density (the first ones), or the RealViews to score."""
     from experiments import real_cars
 
-    rows = _view_rows(completer, real_cars.real_mesh_ids(), densities, per_mesh, "real")
+    views = per_mesh if isinstance(per_mesh, RealViews) else RealViews(per_mesh)
+    rows = _view_rows(completer, real_cars.real_mesh_ids(), densities, views, "real")
     if procedural_per_body:
         ids = real_cars.procedural_mesh_ids(procedural_per_body)
-        rows += _view_rows(completer, ids, densities, per_mesh, "procedural")
+        rows += _view_rows(completer, ids, densities, views, "procedural")
     return rows
 
 
+def shown_prediction(completer: Completer, method: str, v, views: RealViews, index: int) -> np.ndarray:
+    """One method's prediction (p, 3) of real-car view v (real_cars.View), in the view's frame:
+    completed as `views` shows it (turned by its heading error, either way by `index`; aligned
+    where it says), then turned back."""
+    from completion.consistency import ScanContext
+    from completion.heading import Turn
+
+    if not views.heading_error:  # the view's own frame, to the bit
+        context = {"sensor": v.sensor, "ground": 0.0, "scan": v.context, "top_elevation": v.top_elevation}
+        return predict(completer, method, v.partial, context, align=views.align)
+    known = ScanContext.of(v.sensor, 0.0, v.context, v.top_elevation)
+    sign = 1.0 if index % 2 == 0 else -1.0
+    turn = Turn(math.radians(sign * views.heading_error), np.array([*(v.lo[:2] + v.hi[:2]) / 2, 0.0]))
+    known = turn.context(known)
+    context = {"sensor": known.sensor, "ground": 0.0, "scan": known.scan, "top_elevation": v.top_elevation}
+    return turn.back(predict(completer, method, turn.forward(v.partial), context, align=views.align))
+
+
 def _view_rows(
-    completer: Completer, mesh_ids: Sequence[str], densities: Sequence[int], per_mesh: int, meshes: str
+    completer: Completer, mesh_ids: Sequence[str], densities: Sequence[int], views: RealViews, meshes: str
 ) -> list[RealRow]:
     from dataclasses import asdict
 
@@ -173,16 +237,10 @@ def _view_rows(
     for mesh_id in mesh_ids:
         for view in real_cars.VIEWS:
             for density in densities:
-                for i in range(per_mesh):
+                for i in range(views.first, views.first + views.per_mesh):
                     v = real_cars.make_view(mesh_id, view, density, i)
-                    context = {
-                        "sensor": v.sensor,
-                        "ground": 0.0,
-                        "scan": v.context,
-                        "top_elevation": v.top_elevation,
-                    }
                     scores = {
-                        m: asdict(real_cars.score(predict(completer, m, v.partial, context), v))
+                        m: asdict(real_cars.score(shown_prediction(completer, m, v, views, i), v))
                         for m in REAL_METHODS
                     }
                     ideal = real_cars.ideal_exterior(v, completer.config.detail)
@@ -218,6 +276,7 @@ def _view_rows(
                 meshes,
                 sum(n for n, _ in spans),
                 sum(w for _, w in spans),
+                views,
             )
         )
     return rows
@@ -238,7 +297,8 @@ def real_totals(rows: Sequence[RealRow]) -> dict[tuple[str, int], RealRow]:
         }
         raw = {k: sum(r.raw[k] * r.count for r in part) / n for k in part[0].raw}
         spanned, worse = sum(r.spanned for r in part), sum(r.spanned_worse for r in part)
-        out[key] = RealRow(key[0], key[1], "all", n, scores, raw, part[0].meshes, spanned, worse)
+        first = part[0]
+        out[key] = RealRow(key[0], key[1], "all", n, scores, raw, first.meshes, spanned, worse, first.views)
     return out
 
 
@@ -297,10 +357,12 @@ def run_completion_benchmark(
     densities: Sequence[int] = DENSITIES,
     repeats: int = 15,
     real_densities: Sequence[int] = REAL_DENSITIES,
-    real_per_mesh: int = 2,
+    real_per_mesh: int | RealViews = 2,
     procedural_per_body: int = 1,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[list[AccuracyRow], list[RealRow], Latency]:
+    """The benchmark (module docstring); real_per_mesh: the real-car views per mesh, view kind
+    and density (0: none), or the RealViews to score."""
     completer = Completer.from_pretrained(weights)
     rows = []
     for vehicles, n in (("held-out", count), ("sumo-data", sumo_count)):
@@ -311,8 +373,9 @@ def run_completion_benchmark(
     if progress:
         progress("real cars (and the procedural control group), self-occluded and behind occluders")
     real = []
-    if real_per_mesh:
-        real = real_car_rows(completer, real_densities, real_per_mesh, procedural_per_body)
+    views = real_per_mesh if isinstance(real_per_mesh, RealViews) else RealViews(real_per_mesh)
+    if views.per_mesh:
+        real = real_car_rows(completer, real_densities, views, procedural_per_body)
     if progress:
         progress("latency at 10048 points on one core")
     return rows, real, latency(completer, repeats)
@@ -401,7 +464,7 @@ def _format_views(rows: Sequence[RealRow], title: str, targets: str) -> list[str
     lines = [
         f"{title}: Pred->GT / GT->Pred cm^2, the same against the hidden "
         "exterior alone, CD-L1 cm, F-score, share > 10 cm outside the box, footprint length / width / "
-        "centre error m (partial + prediction)",
+        f"centre error m (partial + prediction); {rows[0].views.describe()}",
         "",
         "| view | n | occlusion | count | method | Pred->GT | GT->Pred | exterior P->G / G->P | CD-L1 | F "
         "| outside | footprint L / W / C |",

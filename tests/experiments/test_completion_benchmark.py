@@ -2,7 +2,16 @@
 
 import pytest
 
-from experiments.completion_benchmark import REAL_ROWS, RealRow, real_checks, real_totals, spanned_extents
+from experiments.completion_benchmark import (
+    REAL_ROWS,
+    RealRow,
+    RealViews,
+    predict,
+    real_checks,
+    real_totals,
+    shown_prediction,
+    spanned_extents,
+)
 
 
 def test_an_extent_the_partial_spans_may_not_come_out_more_than_5_cm_worse():
@@ -32,3 +41,36 @@ def test_one_spanned_extent_made_worse_in_any_bin_misses_the_target(worse):
     assert checks[text] is (worse == 0)
     # the means alone, the same either way, would not tell
     assert checks["self-occluded 2048: symmetric beats mirror on both errors"]
+
+
+def test_the_views_scored_are_named_and_bad_ones_refused():
+    assert RealViews().describe() == "views 0 to 1 of each mesh, view kind and density"
+    shown = RealViews(3, first=2, heading_error=2.5, align=True).describe()
+    assert shown.startswith("views 2 to 4 of each mesh") and "turned 2.5 degrees off" in shown
+    assert "aligned to the partial's fitted footprint" in shown
+    with pytest.raises(ValueError, match="must be >= 0, got 2 and -1"):
+        RealViews(2, first=-1)
+    with pytest.raises(ValueError, match="within \\(-90, 90\\) degrees, got 95"):
+        RealViews(heading_error=95.0)
+
+
+def test_a_view_shown_in_a_turned_frame_is_scored_in_its_own():
+    import numpy as np
+
+    from completion import Completer
+    from experiments.real_cars import footprint_errors, make_view
+
+    completer = Completer.from_pretrained()
+    v = make_view("builtin:car-normal", "self-occluded", 10048, 0, caster="pybullet")
+    exact = shown_prediction(completer, "symmetric", v, RealViews(), 0)
+    context = {"sensor": v.sensor, "ground": 0.0, "scan": v.context, "top_elevation": v.top_elevation}
+    np.testing.assert_array_equal(exact, predict(completer, "symmetric", v.partial, context))
+    width = {}
+    for align in (False, True):
+        turned = shown_prediction(completer, "symmetric", v, RealViews(heading_error=4.0, align=align), 1)
+        # back in the view's frame: the car's own box holds it as it holds the exact frame's
+        assert abs(turned[:, 2].max() - exact[:, 2].max()) < 0.05
+        width[align] = footprint_errors(np.concatenate([v.partial, turned]), v)[1]
+    exact_width = footprint_errors(np.concatenate([v.partial, exact]), v)[1]
+    # 4 degrees off, the mirror image lies 8 off the far side; aligned, the width holds
+    assert width[False] > exact_width + 0.08 and width[True] < exact_width + 0.03
