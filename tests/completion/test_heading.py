@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from completion import Completer, complete
 from completion.consistency import ScanContext
@@ -86,3 +87,17 @@ def test_the_baselines_align_too(view):
     # aligned partial
     expected = turn.back(complete(turn.forward(partial), method="mirror").missing)
     np.testing.assert_allclose(result.missing, expected, atol=1e-9)
+
+
+def test_a_batch_aligns_each_cloud_by_its_own_footprint(view):
+    completer = Completer.from_pretrained()
+    _, left, _ = _turned(view, 3.0)
+    _, right, _ = _turned(view, -2.0)
+    batch = completer.complete_batch([left, right], symmetric=True, align=True)
+    for i, (cloud, result) in enumerate(zip((left, right), batch, strict=True)):
+        alone = completer.complete(cloud, seed=i, symmetric=True, align=True)
+        # the same points (a batched forward rounds differently, which may swap two equally
+        # far points in the final farthest point sampling)
+        assert cKDTree(alone.missing).query(result.missing)[0].max() < 1e-4
+        assert cKDTree(result.missing).query(alone.missing)[0].max() < 1e-4
+        np.testing.assert_array_equal(result.completed[: len(cloud)], cloud)
