@@ -3,15 +3,17 @@
 Completion assumes vehicle axes (x forward, y left, z up): the symmetric completion mirrors
 the partial about a plane y = c, and PF-Net learned cars whose length runs along x. A heading
 taken from a detector's box is off by a degree or more, and the mirror image of a side turned
-by d lies 2d off the true far side, its ends 2 d L / 2 across for a car L long. On the
+by d lies 2d off the true far side, its ends d L across off it for a car L long. On the
 real-car views of `real_car_rows(..., 3)` turned by 2 degrees, the default completion's width
 error seen self-occluded at 10048 points went from 0.053 to 0.096 m (the raw partial's 0.057),
 at 5 degrees to 0.22 m (README). Aligned, completion runs in the frame of the partial's
-fitted footprint (completion.baselines.fitted_box, the L-shape fit a planner makes) turned
+fitted footprint (completion.baselines.fitted_box, the L-shape fit a planner makes), turned
 by at most MAX_ALIGN, and the prediction is turned back into the caller's frame. That fit
 errs too: on those views by 0.4-0.5 degrees on average for a car seen alone and 1.2-1.5
 degrees behind occluders, so for a heading known exactly (a simulator's, the benchmark's)
-aligning costs a little, and for one off by 2 degrees or more it wins (README).
+aligning costs a little, and for one off by 2 degrees or more it wins (README). Short
+partials are turned too: keeping the caller's heading for a footprint under 3 m helped only
+in an exact frame, and 5 degrees off it cost more than it saved (README).
 """
 
 from __future__ import annotations
