@@ -185,17 +185,22 @@ def test_a_side_the_scan_leaves_open_keeps_a_car_wide_guess_past_a_narrow_image(
     assert fused[:, 1].min() > -0.5 - 0.1
 
 
-def test_a_lone_side_whose_far_side_the_scan_leaves_open_is_completed_a_car_wide():
-    rng = np.random.default_rng(9)
-    # the left side of a 1.8 m car, seen edge-on from 100 m behind: a wall 25 cm across
+def _lone_side(rng, guess_from: float):
+    """The left side of a 1.8 m car seen edge-on from 100 m behind (a wall 25 cm across, its
+    scan context) and PF-Net's guess, spread across from `guess_from` to the wall (m)."""
     side = np.column_stack(
         [rng.uniform(-2.2, 2.2, 1500), rng.uniform(0.65, 0.9, 1500), rng.uniform(0.3, 1.3, 1500)]
     )
     context = ScanContext.of(sensor=np.array([-100.0, 3.0, 1.7]), ground=0.0)
-    # PF-Net centred on the partial: its guess reaches only 0.5 m past the wall's middle
     guess = np.column_stack(
-        [rng.uniform(-2.2, 2.2, 512), rng.uniform(-0.4, 0.9, 512), rng.uniform(0.3, 1.3, 512)]
+        [rng.uniform(-2.2, 2.2, 512), rng.uniform(guess_from, 0.9, 512), rng.uniform(0.3, 1.3, 512)]
     )
+    return side, context, guess
+
+
+def test_a_lone_side_whose_far_side_the_scan_leaves_open_is_completed_a_car_wide():
+    # PF-Net centred on the partial: its guess reaches only 0.5 m past the wall's middle
+    side, context, guess = _lone_side(np.random.default_rng(9), -0.4)
     fused = fuse(side, guess, context)
     width = np.concatenate([side, fused])[:, 1]
     assert width.max() - width.min() >= OPEN_SIDE_WIDTH - 0.05
@@ -205,16 +210,9 @@ def test_a_lone_side_whose_far_side_the_scan_leaves_open_is_completed_a_car_wide
 
 
 def test_a_lone_side_is_completed_just_a_car_wide_not_as_wide_as_a_blurred_guess_reaches():
-    rng = np.random.default_rng(10)
-    side = np.column_stack(
-        [rng.uniform(-2.2, 2.2, 1500), rng.uniform(0.65, 0.9, 1500), rng.uniform(0.3, 1.3, 1500)]
-    )
-    context = ScanContext.of(sensor=np.array([-100.0, 3.0, 1.7]), ground=0.0)
     # PF-Net's guess blurred across 2.4 m past the wall: planes from a 1.8 m car to one over
     # 3 m wide all meet some of it
-    guess = np.column_stack(
-        [rng.uniform(-2.2, 2.2, 512), rng.uniform(-1.5, 0.9, 512), rng.uniform(0.3, 1.3, 512)]
-    )
+    side, context, guess = _lone_side(np.random.default_rng(10), -1.5)
     mirror = mirror_of(side, guess, context)
     # the plane whose image of the wall (0.65 - 0.9 m) just reaches a car OPEN_SIDE_WIDTH wide
     assert mirror.plane == pytest.approx(0.9 - OPEN_SIDE_WIDTH / 2, abs=0.01)
