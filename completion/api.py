@@ -188,22 +188,21 @@ class Completer:
         sampling (t1, the alignment included) and on the rest (t2). Cloud i takes seed + i;
         label(i) prefixes its errors."""
         start = time.perf_counter()
-        checked = []
+        # checked: the caller's clouds; inputs and contexts: in the completion's frame, the
+        # aligned one where asked (turns)
+        checked, turns, inputs, prepared = [], [], [], []
         for i, points in enumerate(clouds):
             try:
-                checked.append(check_cloud(points))
+                cloud = check_cloud(points)
+                turn = alignment(cloud) if align else None
+                seen = cloud if turn is None else turn.forward(cloud)
+                prepared.append(self._prepare(seen, sampler, seed + i))
             except ValueError as error:
                 raise ValueError(f"{label(i)}{error}") from None
-        # from here on everything is in the completion's frame, the aligned one where asked
-        turns = [alignment(c) if align else None for c in checked]
-        inputs = [c if t is None else t.forward(c) for c, t in zip(checked, turns, strict=True)]
+            checked.append(cloud)
+            turns.append(turn)
+            inputs.append(seen)
         contexts = [k if t is None else t.context(k) for k, t in zip(contexts, turns, strict=True)]
-        prepared = []
-        for i, cloud in enumerate(inputs):
-            try:
-                prepared.append(self._prepare(cloud, sampler, seed + i))
-            except ValueError as error:
-                raise ValueError(f"{label(i)}{error}") from None
         t_sample = time.perf_counter() - start
         first = self._generate([p[1] for p in prepared], self._model, self.path)
         predicted = [norm.to_caller(d) for (norm, _), d in zip(prepared, first, strict=True)]
