@@ -19,11 +19,12 @@ real meshes adds can be told from the model's errors on its own generator's cars
 returns); "symmetric-blind" the same without them. Beside them, as a reference and not a
 method, "ideal-exterior" (experiments.real_cars.ideal_exterior): 512 points of the true hidden
 exterior, what a completion that knew every surface a sensor could see would score.
-`real_views` picks which views: by default the first two of each mesh, view kind and density
-(real_cars.make_view's index), the ones the completion was developed on; later ones it never
-saw. Each view can also be shown in a frame turned by a heading error, as a detector's box
-gives it, the prediction turned back before it is scored; with `align`, every method then
-completes aligned to the partial's own footprint (completion.heading).
+Which real-car views (RealViews, `real_per_mesh`): by default the first two of each mesh,
+view kind and density (real_cars.make_view's index), the ones the completion was developed
+on; later ones it never saw. Each view can also be shown in a frame turned by a heading
+error, as a detector's box gives it, the prediction turned back before it is scored; with
+`align`, every method then completes aligned to the partial's own footprint
+(completion.heading).
 
 Latency: one vehicle of n = 10048 points on one core, t1 + t2 of the same weights with
 Cell-IFPS and with PF-Net's original sampler, alternating, median of `repeats`; and the
