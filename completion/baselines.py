@@ -85,9 +85,10 @@ def mirror_plane(
     stays inside that y extent (the scan's, completion.consistency) by MIRROR_SLACK: the
     image of a side seen flat cannot lie past the other side the scan shows (unless no plane
     within WIDTHS can keep it inside; then the widths alone decide). With `reach` (a y
-    below or above the points), only planes whose image reaches at least that far: for a
-    caller that knows the car extends at least so far (ignored where no plane within the
-    other bounds can). With `contradicted` ((k, 3) points -> (k,) bool: those a scan shows
+    below or above the points), the plane whose image just reaches that far, or the nearest
+    to it within WIDTHS, `within` and `between`, unscored: for a caller that knows the car
+    extends at least so far and nothing of how much farther (ignored where no plane within
+    those bounds reaches it). With `contradicted` ((k, 3) points -> (k,) bool: those a scan shows
     cannot be surface, completion.consistency), only planes whose image it contradicts in a
     share at most CONTRADICTED_SLACK above the least contradicted plane's: an image where
     the scan saw through is no car's, though its overlap with a blurred reference (PF-Net's
@@ -104,15 +105,21 @@ def mirror_plane(
         inside_lo, inside_hi = (within[0] + y_hi - MIRROR_SLACK) / 2, (within[1] + y_lo + MIRROR_SLACK) / 2
         if max(lo, inside_lo) <= min(hi, inside_hi):
             lo, hi = max(lo, inside_lo), min(hi, inside_hi)
-    if reach is not None:
-        if reach < y_lo:  # the image's low end, 2c - y_hi, at or below it
-            reach_lo, reach_hi = lo, min(hi, (reach + y_hi) / 2)
-        else:  # its high end, 2c - y_lo, at or above it
-            reach_lo, reach_hi = max(lo, (reach + y_lo) / 2), hi
-        if reach_lo <= reach_hi:
-            lo, hi = reach_lo, reach_hi
     if between is not None and max(lo, between[0]) <= min(hi, between[1]):
         lo, hi = max(lo, between[0]), min(hi, between[1])
+    if reach is not None:
+        # the plane whose image just reaches it (the nearest to it within the other bounds):
+        # past it the overlap cannot tell one plane from another, the part it would fold
+        # onto itself being ruled out (a real rear 1.0 m across, cut off by an occluder, came
+        # out 2.6 m wide against PF-Net's blur, README)
+        if reach < y_lo:  # the image's low end, 2c - y_hi, at or below it
+            edge = (reach + y_hi) / 2
+            if edge >= lo:
+                return min(edge, hi)
+        else:  # its high end, 2c - y_lo, at or above it
+            edge = (reach + y_lo) / 2
+            if edge <= hi:
+                return max(edge, lo)
     tree = NearestTree(points if reference is None else reference)
     subset = points[:: max(1, len(points) // 512)]
 

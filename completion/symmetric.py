@@ -216,15 +216,8 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
     subset = _subset_sides(partial)
     allowed = _seen_side_planes(partial, check, subset)
     plane = face_plane(partial, check)
-    reach = _reach(partial, check)
-    if plane is None and reach is not None:
-        # the plane whose image just reaches it: past it the overlap cannot tell one plane from
-        # another (the seen part folded onto itself is ruled out, what is left meets PF-Net's
-        # blur by chance; a rear 1.0 m across, cut off by an occluder, came out 2.6 m wide, README)
-        y_lo, y_hi = float(partial[:, 1].min()), float(partial[:, 1].max())
-        plane = (reach + y_hi) / 2 if reach < y_lo else (reach + y_lo) / 2
     if plane is None:
-        bounds_of = dict(within=within, contradicted=contradicted)
+        bounds_of = dict(within=within, reach=_reach(partial, check), contradicted=contradicted)
         reference = np.concatenate([partial, predicted])
         plane = mirror_plane(partial, reference=reference, **bounds_of)
         # searched again within them only where the plane breaks them: a narrower search grid

@@ -233,9 +233,13 @@ def test_the_mirror_plane_reaches_as_far_as_the_caller_knows_the_car_extends():
     )
     narrow = mirror_plane(side)
     assert 2 * narrow - 0.9 > -0.6
-    # told that the car reaches y = -0.9 at least, the image's far side gets there
-    assert 2 * mirror_plane(side, reach=-0.9) - 0.9 <= -0.9 + 1e-9
-    assert 2 * mirror_plane(side, reach=2.6) - 0.65 >= 2.6 - 1e-9  # the other way
+    y_lo, y_hi = side[:, 1].min(), side[:, 1].max()
+    # told that the car reaches y = -0.9 at least, the image's far side gets there, and no
+    # farther: past it the overlap tells nothing
+    assert 2 * mirror_plane(side, reach=-0.9) - y_hi == pytest.approx(-0.9, abs=1e-9)
+    assert 2 * mirror_plane(side, reach=2.6) - y_lo == pytest.approx(2.6, abs=1e-9)  # the other way
+    # where another bound keeps the plane from it, the nearest plane within that bound
+    assert mirror_plane(side, reach=-0.9, between=(-1.0, -0.2)) == pytest.approx(-0.2, abs=1e-9)
     # a reach no plane within WIDTHS gets to is ignored
     assert mirror_plane(side, reach=-5.0) == narrow
 
