@@ -216,14 +216,13 @@ def shown_prediction(completer: Completer, method: str, v, views: RealViews, ind
     from completion.consistency import ScanContext
     from completion.heading import Turn
 
+    context = {"sensor": v.sensor, "ground": 0.0, "scan": v.context, "top_elevation": v.top_elevation}
     if not views.heading_error:  # the view's own frame, to the bit
-        context = {"sensor": v.sensor, "ground": 0.0, "scan": v.context, "top_elevation": v.top_elevation}
         return predict(completer, method, v.partial, context, align=views.align)
-    known = ScanContext.of(v.sensor, 0.0, v.context, v.top_elevation)
     sign = 1.0 if index % 2 == 0 else -1.0
     turn = Turn(math.radians(sign * views.heading_error), np.array([*(v.lo[:2] + v.hi[:2]) / 2, 0.0]))
-    known = turn.context(known)
-    context = {"sensor": known.sensor, "ground": 0.0, "scan": known.scan, "top_elevation": v.top_elevation}
+    turned = turn.context(ScanContext.of(**context))
+    context = {**context, "sensor": turned.sensor, "scan": turned.scan}
     return turn.back(predict(completer, method, turn.forward(v.partial), context, align=views.align))
 
 
