@@ -12,6 +12,8 @@ knows of the scan (`sensor`, `ground`, `scan`, `top_elevation`: completion.consi
 optional; with it, no predicted point lies in space the scan saw through or below the ground.
 `align` turns the frame by the partial's own fitted footprint first, for a heading known only
 roughly (a detector's box; completion.heading); the result is still in the caller's frame.
+The road's returns in the cloud (a box crop of a real scan holds them) are left out of the
+completion (completion.ground; `CompletionResult.road` says which), and `completed` keeps them.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import torch
 
 from completion import baselines
 from completion.consistency import ScanContext, enforce
+from completion.ground import off_road
 from completion.heading import alignment
 from completion.inputs import Normalisation, check_cloud, check_sampler, input_scales
 from completion.methods import DEFAULT_METHOD, METHODS
@@ -42,7 +45,9 @@ DEFAULT_MIRROR_WEIGHTS = Path(__file__).parent / "pretrained" / "mirror_default.
 
 @dataclass(frozen=True, eq=False)
 class CompletionResult:
-    """missing (m, 3) and completed (n + m, 3), float64, the caller's frame; times in ms."""
+    """missing (m, 3) and completed (n + m, 3), float64, the caller's frame; times in ms; road
+    (n,) bool: the input points taken as the road's returns and left out of the completion
+    (completion.ground; `completed` holds them still)."""
 
     missing: np.ndarray
     completed: np.ndarray
@@ -50,6 +55,7 @@ class CompletionResult:
     t_generate_ms: float
     method: str
     sampler: str | None
+    road: np.ndarray | None = None
 
     @property
     def t_total_ms(self) -> float:
@@ -141,7 +147,7 @@ class Completer:
         only to a few degrees."""
         sampler = check_sampler(sampler or self.sampler)
         context = ScanContext.of(sensor, ground, scan, top_elevation)
-        (cloud,), (missing,), t_sample, t_generate = self._complete_all(
+        (cloud,), (road,), (missing,), t_sample, t_generate = self._complete_all(
             [points], sampler, seed, symmetric, [context], lambda _: "", align
         )
         return CompletionResult(
@@ -151,6 +157,7 @@ class Completer:
             1e3 * t_generate,
             _method(symmetric),
             sampler,
+            road,
         )
 
     def complete_batch(
@@ -173,33 +180,36 @@ class Completer:
         known = [ScanContext.of(**c) for c in contexts] if contexts is not None else [None] * len(clouds)
         if len(clouds) == 0:
             return []
-        inputs, missing, t_sample, t_generate = self._complete_all(
+        inputs, roads, missing, t_sample, t_generate = self._complete_all(
             clouds, sampler, seed, symmetric, known, lambda i: f"cloud {i}: ", align
         )
         t1, t2 = 1e3 * t_sample / len(clouds), 1e3 * t_generate / len(clouds)
         method = _method(symmetric)
         return [
-            CompletionResult(m, np.concatenate([c, m]), t1, t2, method, sampler)
-            for c, m in zip(inputs, missing, strict=True)
+            CompletionResult(m, np.concatenate([c, m]), t1, t2, method, sampler, r)
+            for c, r, m in zip(inputs, roads, missing, strict=True)
         ]
 
     def _complete_all(self, clouds, sampler: str, seed: int, symmetric: bool, contexts, label, align=False):
-        """The checked clouds, their predictions (caller's frame) and the seconds spent
-        sampling (t1, the alignment included) and on the rest (t2). Cloud i takes seed + i;
-        label(i) prefixes its errors."""
+        """The checked clouds, their road returns (completion.ground), their predictions
+        (caller's frame) and the seconds spent sampling (t1, the alignment included) and on the
+        rest (t2). Cloud i takes seed + i; label(i) prefixes its errors."""
         start = time.perf_counter()
-        # checked: the caller's clouds; inputs and contexts: in the completion's frame, the
-        # aligned one where asked (turns)
-        checked, turns, inputs, prepared = [], [], [], []
+        # checked: the caller's clouds; inputs and contexts: the car's points in the
+        # completion's frame, the aligned one where asked (turns)
+        checked, roads, turns, inputs, prepared = [], [], [], [], []
+        contexts = list(contexts)
         for i, points in enumerate(clouds):
             try:
-                cloud = check_cloud(points)
+                checked_cloud = check_cloud(points)
+                cloud, road, contexts[i] = off_road(checked_cloud, contexts[i])
                 turn = alignment(cloud) if align else None
                 seen = cloud if turn is None else turn.forward(cloud)
                 prepared.append(self._prepare(seen, sampler, seed + i))
             except ValueError as error:
                 raise ValueError(f"{label(i)}{error}") from None
-            checked.append(cloud)
+            checked.append(checked_cloud)
+            roads.append(road)
             turns.append(turn)
             inputs.append(seen)
         contexts = [k if t is None else t.context(k) for k, t in zip(contexts, turns, strict=True)]
@@ -209,7 +219,7 @@ class Completer:
         missing, t_second = self._held(inputs, predicted, sampler, seed, symmetric, contexts)
         t_sample += t_second
         missing = [m if t is None else t.back(m) for m, t in zip(missing, turns, strict=True)]
-        return checked, missing, t_sample, time.perf_counter() - start - t_sample
+        return checked, roads, missing, t_sample, time.perf_counter() - start - t_sample
 
     def _held(self, inputs, predicted, sampler: str, seed: int, symmetric: bool, contexts):
         """The predictions (completion frame) held to what each scan shows, fused with the
@@ -324,10 +334,11 @@ def complete(
         )
     context = ScanContext.of(sensor, ground, scan, top_elevation)
     start = time.perf_counter()
-    cloud = check_cloud(points)
+    checked = check_cloud(points)
+    cloud, road, context = off_road(checked, context)
     turn = alignment(cloud) if align else None
     seen, context = (cloud, context) if turn is None else (turn.forward(cloud), turn.context(context))
     missing = enforce(baselines.BASELINES[method](seen), seen, context)
     missing = missing if turn is None else turn.back(missing)
     elapsed = 1e3 * (time.perf_counter() - start)
-    return CompletionResult(missing, np.concatenate([cloud, missing]), 0.0, elapsed, method, None)
+    return CompletionResult(missing, np.concatenate([checked, missing]), 0.0, elapsed, method, None, road)

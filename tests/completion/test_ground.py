@@ -1,0 +1,119 @@
+"""completion.ground: the road's returns in a box crop of a real car's scan, left out of the completion."""
+
+import numpy as np
+import pytest
+
+from completion import Completer, complete
+from completion.ground import ROAD_LAYER, off_road, road_returns
+from completion.inputs import MIN_POINTS
+from experiments.real_cars import make_view, score
+
+MARGIN = 0.2  # m: the crop's box, the true one widened as a detector's box would be
+
+
+@pytest.fixture(scope="module")
+def view():
+    """A real car seen from its side, with the road beside and under it in the scan."""
+    return make_view("builtin:car-normal", "self-occluded", 2048, 0, caster="pybullet")
+
+
+@pytest.fixture(scope="module")
+def crop(view):
+    """(crop, road, rest): the partial followed by the scan's returns inside the box (the road,
+    1.5 cm of height noise), which of the crop's points are those, and the scan's others."""
+    scan = view.context.copy()
+    scan[:, 2] += np.random.default_rng(0).normal(0.0, 0.015, len(scan)) * (scan[:, 2] < 0.01)
+    inside = np.all((scan[:, :2] >= view.lo[:2] - MARGIN) & (scan[:, :2] <= view.hi[:2] + MARGIN), axis=1)
+    inside &= scan[:, 2] <= view.hi[2]
+    points = np.concatenate([view.partial, scan[inside]])
+    road = np.arange(len(points)) >= len(view.partial)
+    assert road.sum() > 300 and (np.abs(points[road, 2]) < 0.08).all()  # the road, and only the road
+    return points, road, scan[~inside]
+
+
+@pytest.fixture(scope="module")
+def completer():
+    return Completer.from_pretrained()
+
+
+def test_a_known_ground_takes_every_return_near_it_and_nothing_above(crop):
+    points, road, _ = crop
+    found = road_returns(points, ground=0.0)
+    assert found[road].all()
+    np.testing.assert_array_equal(found, points[:, 2] < ROAD_LAYER)
+    assert found[~road].sum() < 0.01 * (~road).sum()  # a tyre's last few centimetres
+
+
+def test_without_the_ground_the_road_is_found_and_a_car_alone_keeps_every_point(view, crop):
+    points, road, _ = crop
+    found = road_returns(points)
+    assert found[road].mean() > 0.95
+    assert (points[found & ~road, 2] < 0.1).all()  # of the car, only its lowest returns
+    assert not road_returns(view.partial).any()
+    other = make_view("procedural:suv:7000000", "occluded", 10048, 1, caster="pybullet")
+    assert not road_returns(other.partial).any()
+
+
+def test_the_crop_completes_as_the_car_alone_with_the_road_among_the_scans_returns(view, crop, completer):
+    points, _, rest = crop
+    known = {"sensor": view.sensor, "ground": 0.0, "top_elevation": view.top_elevation}
+    cropped = completer.complete(points, symmetric=True, scan=rest, **known)
+    # the caller's own cut: the car's returns, the road's among the scan's others
+    car = points[:, 2] >= ROAD_LAYER
+    alone = completer.complete(
+        points[car], symmetric=True, scan=np.concatenate([rest, points[~car]]), **known
+    )
+    np.testing.assert_allclose(cropped.missing, alone.missing, atol=1e-6)
+    np.testing.assert_array_equal(cropped.road, ~car)
+    np.testing.assert_array_equal(cropped.completed[: len(points)], points)  # the input unchanged
+    s = score(cropped.missing, view)
+    assert s.outside <= 0.01 and (cropped.missing[:, 2] >= 0.0).all()
+
+
+def test_every_method_and_the_batch_leave_the_road_out(crop):
+    points, road, _ = crop
+    for method in ("box", "mirror", "none"):
+        result = complete(points, method=method, ground=0.0)
+        assert result.road[road].all() and result.road.sum() < road.sum() + 0.01 * len(points)
+        assert result.missing[:, 2].min() >= ROAD_LAYER - 1e-9 or method == "box"
+    batch = Completer.from_pretrained().complete_batch(
+        [points, points[~road]], contexts=[{"ground": 0.0}] * 2
+    )
+    assert batch[0].road[road].all() and not batch[1].road.any()
+
+
+def test_a_car_seen_in_part_keeps_its_flat_roof_and_its_low_returns(view):
+    # a roof seen alone over another car is as flat and dense as a road
+    roof = view.partial[view.partial[:, 2] > view.partial[:, 2].max() - 0.15]
+    assert len(roof) >= 100 and not road_returns(roof).any()
+    # a car's low parts seen under an occluder: a few returns near the road, the rest high up
+    high = view.partial[view.partial[:, 2] > 0.6]
+    low = view.partial[view.partial[:, 2] < ROAD_LAYER][:6]
+    assert len(low) == 6
+    seen = np.concatenate([high, low])
+    assert not road_returns(seen, ground=0.0).any() and not road_returns(seen).any()
+
+
+def test_a_cloud_that_is_nearly_all_road_is_a_clear_error(crop):
+    points, road, _ = crop
+    car = np.argsort(np.where(road, -np.inf, points[:, 2]))[-(MIN_POINTS - 2) :]  # its highest
+    few = np.concatenate([points[road], points[car]])
+    with pytest.raises(ValueError, match=r"points lie less than 0.05 m above the ground z = 0 .* leaves 30"):
+        complete(few, ground=0.0)
+    with pytest.raises(ValueError, match=r"lie in a flat layer at its bottom .* leaves 30"):
+        complete(few)
+    with pytest.raises(ValueError, match=r"cloud 1: .*the road's returns"):
+        Completer.from_pretrained().complete_batch([points, few], contexts=[{"ground": 0.0}] * 2)
+    with pytest.raises(ValueError, match="ground must be a finite height"):
+        complete(points, ground=float("nan"))
+
+
+def test_the_road_joins_the_scan_only_where_there_is_one(crop, view):
+    points, _, rest = crop
+    from completion.consistency import ScanContext
+
+    car, found, context = off_road(points, ScanContext.of(view.sensor, 0.0, rest))
+    assert len(car) == (~found).sum() and len(context.scan) == len(rest) + found.sum()
+    # without a scan the road does not become one: a scan tells what stands around the car
+    _, _, bare = off_road(points, ScanContext.of(view.sensor, 0.0))
+    assert bare.scan is None
