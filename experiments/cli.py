@@ -155,7 +155,7 @@ def _bench_completion(args: argparse.Namespace) -> int:
             repeats=args.repeats,
             real_densities=args.real_densities,
             real_per_mesh=bench.RealViews(
-                args.real_per_mesh, args.real_first_view, args.real_heading_error, args.align
+                args.real_per_mesh, args.real_first_view, args.real_heading_error, args.align, args.real_crop
             ),
             procedural_per_body=args.procedural_per_body,
             progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
@@ -211,6 +211,14 @@ def _register_bench_completion(benches) -> None:
         "--align",
         action="store_true",
         help="complete the real-car views aligned to each partial's own footprint (completion.heading)",
+    )
+    bench_completion.add_argument(
+        "--real-crop",
+        type=float,
+        default=None,
+        metavar="M",
+        help="give every method a box crop of each real-car view's scan, the car's true box widened by M "
+        "metres (the road beside and under the car in it), instead of the car's own returns",
     )
     bench_completion.add_argument(
         "--procedural-per-body",
@@ -637,8 +645,11 @@ def _complete(args: argparse.Namespace) -> int:
         return _error(error)
     except OSError as error:
         return _error(f"cannot write the output: {error}")
+    road = int(result.road.sum())
     print(
-        f"{args.input}: {len(points)} points + {len(result.missing)} predicted ({args.method}"
+        f"{args.input}: {len(points)} points"
+        f"{f' ({road} of them the road, left out of the completion)' if road else ''} + "
+        f"{len(result.missing)} predicted ({args.method}"
         f"{', ' + result.sampler if result.sampler else ''}; t1 {result.t_sample_ms:.1f} ms, "
         f"t2 {result.t_generate_ms:.1f} ms)\nwrote {args.out}"
     )
@@ -702,7 +713,12 @@ def _register_complete(commands) -> None:
         "else unknown); no predicted point then lies where the scan saw through",
     )
     complete.add_argument(
-        "--ground", type=float, default=None, help="the ground's height in the file's frame, metres"
+        "--ground",
+        type=float,
+        default=None,
+        help="the ground's height in the file's frame, metres: no predicted point lies below it, and "
+        "the returns less than 5 cm above it are the road's, left out of the completion (without it, a "
+        "dense flat layer at the cloud's bottom is)",
     )
     complete.add_argument(
         "--top-elevation",

@@ -24,7 +24,9 @@ view kind and density (real_cars.make_view's index), the ones the completion was
 on; later ones it never saw. Each view can also be shown in a frame turned by a heading
 error, as a detector's box gives it, the prediction turned back before it is scored; with
 `align`, every method then completes aligned to the partial's own footprint
-(completion.heading).
+(completion.heading); with `crop`, every method is given what a box cut out of the scan holds
+(the car's returns and the road's beside and under it, `box_crop`), while the footprint
+figures stay those of the car's own returns and the prediction.
 
 Latency: one vehicle of n = 10048 points on one core, t1 + t2 of the same weights with
 Cell-IFPS and with PF-Net's original sampler, alternating, median of `repeats`; and the
@@ -60,6 +62,7 @@ LATENCY_MS = 20.0
 # spans, and there the completed footprint may be at most SPANNED_WORSE worse (issue 10)
 SPANNED = 0.10
 SPANNED_WORSE = 0.05
+MAX_CROP = 2.0  # m: the widest box crop's margin (RealViews.crop)
 
 
 @dataclass(frozen=True)
@@ -68,12 +71,15 @@ class RealViews:
     per_mesh - 1 of each mesh, view kind and density (real_cars.make_view's index), each in a
     frame turned by heading_error degrees (one way for even indices, the other for odd), the
     prediction turned back into the view's frame before it is scored; `align`: every method
-    completes aligned to the partial's own footprint (completion.heading)."""
+    completes aligned to the partial's own footprint (completion.heading); `crop` (metres, or
+    None): every method completes the scan's returns inside the car's true box widened by that
+    much (`box_crop`), the road's among them, not the car's returns alone."""
 
     per_mesh: int = 2
     first: int = 0
     heading_error: float = 0.0  # degrees
     align: bool = False
+    crop: float | None = None  # m
 
     def __post_init__(self) -> None:
         if self.per_mesh < 0 or self.first < 0:
@@ -82,6 +88,8 @@ class RealViews:
             )
         if not abs(self.heading_error) < 90:
             raise ValueError(f"the heading error must be within (-90, 90) degrees, got {self.heading_error}")
+        if self.crop is not None and not 0 <= self.crop <= MAX_CROP:
+            raise ValueError(f"the crop's margin must be 0 to {MAX_CROP} m, got {self.crop}")
 
     def describe(self) -> str:
         """One line for the report: which views, how they were shown."""
@@ -92,7 +100,19 @@ class RealViews:
             line += f", each in a frame turned {self.heading_error:g} degrees off (alternately either way)"
         if self.align:
             line += ", completed aligned to the partial's fitted footprint"
+        if self.crop is not None:
+            line += f", each a box crop of the scan {self.crop:g} m wider than the car (the road in it)"
         return line
+
+
+def box_crop(v, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """(crop, rest): real-car view v's partial followed by the scan's other returns (v.context)
+    inside the car's true box widened by `margin` metres across and along (up to its roof), as a
+    detector's box with its bottom on the road cuts them out; and the scan's returns outside it.
+    Metres, the view's vehicle frame."""
+    inside = np.all((v.context[:, :2] >= v.lo[:2] - margin) & (v.context[:, :2] <= v.hi[:2] + margin), axis=1)
+    inside &= v.context[:, 2] <= v.hi[2]
+    return np.concatenate([v.partial, v.context[inside]]), v.context[~inside]
 
 
 @dataclass(frozen=True)
@@ -211,19 +231,20 @@ def real_car_rows(
 
 def shown_prediction(completer: Completer, method: str, v, views: RealViews, index: int) -> np.ndarray:
     """One method's prediction (p, 3) of real-car view v (real_cars.View), in the view's frame:
-    completed as `views` shows it (turned by its heading error, either way by `index`; aligned
-    where it says), then turned back."""
+    completed as `views` shows it (a box crop where it says; turned by its heading error, either
+    way by `index`; aligned where it says), then turned back."""
     from completion.consistency import ScanContext
     from completion.heading import Turn
 
-    context = {"sensor": v.sensor, "ground": 0.0, "scan": v.context, "top_elevation": v.top_elevation}
+    partial, scan = (v.partial, v.context) if views.crop is None else box_crop(v, views.crop)
+    context = {"sensor": v.sensor, "ground": 0.0, "scan": scan, "top_elevation": v.top_elevation}
     if not views.heading_error:  # the view's own frame, to the bit
-        return predict(completer, method, v.partial, context, align=views.align)
+        return predict(completer, method, partial, context, align=views.align)
     sign = 1.0 if index % 2 == 0 else -1.0
     turn = Turn(math.radians(sign * views.heading_error), np.array([*(v.lo[:2] + v.hi[:2]) / 2, 0.0]))
     turned = turn.context(ScanContext.of(**context))
     context = {**context, "sensor": turned.sensor, "scan": turned.scan}
-    return turn.back(predict(completer, method, turn.forward(v.partial), context, align=views.align))
+    return turn.back(predict(completer, method, turn.forward(partial), context, align=views.align))
 
 
 def _view_rows(

@@ -6,6 +6,7 @@ from experiments.completion_benchmark import (
     REAL_ROWS,
     RealRow,
     RealViews,
+    box_crop,
     predict,
     real_checks,
     real_totals,
@@ -52,6 +53,9 @@ def test_the_views_scored_are_named_and_bad_ones_refused():
         RealViews(2, first=-1)
     with pytest.raises(ValueError, match="within \\(-90, 90\\) degrees, got 95"):
         RealViews(heading_error=95.0)
+    assert "a box crop of the scan 0.2 m wider than the car" in RealViews(crop=0.2).describe()
+    with pytest.raises(ValueError, match=r"the crop's margin must be 0 to 2\.0 m, got -0\.1"):
+        RealViews(crop=-0.1)
 
 
 def test_a_view_shown_in_a_turned_frame_is_scored_in_its_own():
@@ -74,3 +78,27 @@ def test_a_view_shown_in_a_turned_frame_is_scored_in_its_own():
     exact_width = footprint_errors(np.concatenate([v.partial, exact]), v)[1]
     # 4 degrees off, the mirror image lies 8 off the far side; aligned, the width holds
     assert width[False] > exact_width + 0.08 and width[True] < exact_width + 0.03
+
+
+def test_a_box_crop_holds_the_car_and_the_road_and_is_completed_as_the_car():
+    import numpy as np
+
+    from completion import Completer
+    from experiments.real_cars import make_view
+
+    v = make_view("builtin:car-normal", "self-occluded", 2048, 0, caster="pybullet")
+    crop, rest = box_crop(v, 0.2)
+    np.testing.assert_array_equal(crop[: len(v.partial)], v.partial)
+    added = crop[len(v.partial) :]
+    assert len(added) > 300 and (np.abs(added[:, 2]) < 0.01).all()  # the road beside and under it
+    assert len(added) + len(rest) == len(v.context)
+    assert (np.abs(added[:, :2]) <= v.hi[:2] + 0.2 + 1e-9).all()
+    # the crop's road goes among the scan's returns, so the completion is the car's own
+    completer = Completer.from_pretrained()
+    cropped = shown_prediction(completer, "symmetric", v, RealViews(crop=0.2), 0)
+    car = crop[:, 2] >= 0.05
+    context = {"sensor": v.sensor, "ground": 0.0, "top_elevation": v.top_elevation}
+    alone = predict(
+        completer, "symmetric", crop[car], {**context, "scan": np.concatenate([rest, crop[~car]])}
+    )
+    np.testing.assert_allclose(cropped, alone, atol=1e-6)

@@ -55,6 +55,26 @@ def test_complete_holds_the_prediction_to_the_sensor_and_ground_given_in_the_fil
     assert not (tmp_path / "bad.npy").exists()
 
 
+def test_complete_leaves_the_road_of_a_box_crop_out_and_says_so(tmp_path, capsys):
+    from experiments.real_cars import make_view
+
+    v = make_view("builtin:car-normal", "self-occluded", 2048, 0, caster="pybullet")
+    inside = np.all((v.context[:, :2] >= v.lo[:2] - 0.2) & (v.context[:, :2] <= v.hi[:2] + 0.2), axis=1)
+    crop = np.concatenate([v.partial, v.context[inside & (v.context[:, 2] < 0.01)]])
+    crop[:, 2] -= 1.73  # the file's frame: KITTI's, the sensor 1.73 m above the road
+    np.save(tmp_path / "crop.npy", crop)
+    road = int((crop[:, 2] < -1.73 + 0.05).sum())
+    args = ["complete", str(tmp_path / "crop.npy"), "--out", str(tmp_path / "out.npy"), "--ground", "-1.73"]
+    assert main(args) == 0
+    assert (
+        f"{len(crop)} points ({road} of them the road, left out of the completion) + 512"
+        in capsys.readouterr().out
+    )
+    out = np.load(tmp_path / "out.npy")
+    np.testing.assert_allclose(out[: len(crop)], crop)  # the road is still in the file written
+    assert out[len(crop) :, 2].min() >= -1.73
+
+
 def test_complete_aligns_a_heading_known_only_roughly(tmp_path):
     from completion import complete
     from completion.heading import alignment
