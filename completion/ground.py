@@ -53,7 +53,8 @@ def road_returns(points: np.ndarray, ground: float | None = None) -> np.ndarray:
     without, such a layer found at the cloud's bottom; else none."""
     z = points[:, 2]
     if ground is None:
-        bottom = float(np.quantile(z, LOW_QUANTILE))
+        low = int(LOW_QUANTILE * (len(z) - 1))
+        bottom = float(np.partition(z, low)[low])  # np.quantile interpolates, at 7x the time
         layer = z <= bottom + BLIND_LAYER
         # a car seen over another may show its roof alone, as flat and dense as a road
         if z.max() - bottom < CAR_ABOVE or not _dense(z, layer, bottom + BLIND_LAYER, BLIND_LAYER):
