@@ -155,7 +155,12 @@ def _bench_completion(args: argparse.Namespace) -> int:
             repeats=args.repeats,
             real_densities=args.real_densities,
             real_per_mesh=bench.RealViews(
-                args.real_per_mesh, args.real_first_view, args.real_heading_error, args.align, args.real_crop
+                args.real_per_mesh,
+                args.real_first_view,
+                args.real_heading_error,
+                args.align,
+                args.real_crop,
+                args.real_strays,
             ),
             procedural_per_body=args.procedural_per_body,
             progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
@@ -219,6 +224,14 @@ def _register_bench_completion(benches) -> None:
         metavar="M",
         help="give every method a box crop of each real-car view's scan, the car's true box widened by M "
         "metres (the road beside and under the car in it), instead of the car's own returns",
+    )
+    bench_completion.add_argument(
+        "--real-strays",
+        type=int,
+        default=0,
+        metavar="K",
+        help="add K stray returns to each real-car view (points pushed 0.3-1.5 m on along their rays, as "
+        "mixed pixels at a silhouette's edge)",
     )
     bench_completion.add_argument(
         "--procedural-per-body",

@@ -26,7 +26,9 @@ error, as a detector's box gives it, the prediction turned back before it is sco
 `align`, every method then completes aligned to the partial's own footprint
 (completion.heading); with `crop`, every method is given what a box cut out of the scan holds
 (the car's returns and the road's beside and under it, `box_crop`), while the footprint
-figures stay those of the car's own returns and the prediction.
+figures stay those of the car's own returns and the prediction; with `strays`, that many of the
+partial's points are given twice, once pushed on along their rays as a mixed pixel at a
+silhouette's edge is (`with_strays`).
 
 Latency: one vehicle of n = 10048 points on one core, t1 + t2 of the same weights with
 Cell-IFPS and with PF-Net's original sampler, alternating, median of `repeats`; and the
@@ -63,6 +65,8 @@ LATENCY_MS = 20.0
 SPANNED = 0.10
 SPANNED_WORSE = 0.05
 MAX_CROP = 2.0  # m: the widest box crop's margin (RealViews.crop)
+STRAY_REACH = (0.3, 1.5)  # m past the return a stray of RealViews.strays lies, along its ray
+STRAY_SEED = 30_000  # + the view's index: the strays' draw
 
 
 @dataclass(frozen=True)
@@ -73,13 +77,15 @@ class RealViews:
     prediction turned back into the view's frame before it is scored; `align`: every method
     completes aligned to the partial's own footprint (completion.heading); `crop` (metres, or
     None): every method completes the scan's returns inside the car's true box widened by that
-    much (`box_crop`), the road's among them, not the car's returns alone."""
+    much (`box_crop`), the road's among them, not the car's returns alone; `strays`: that many
+    stray returns added to what every method completes (`with_strays`)."""
 
     per_mesh: int = 2
     first: int = 0
     heading_error: float = 0.0  # degrees
     align: bool = False
     crop: float | None = None  # m
+    strays: int = 0
 
     def __post_init__(self) -> None:
         if self.per_mesh < 0 or self.first < 0:
@@ -90,6 +96,8 @@ class RealViews:
             raise ValueError(f"the heading error must be within (-90, 90) degrees, got {self.heading_error}")
         if self.crop is not None and not 0 <= self.crop <= MAX_CROP:
             raise ValueError(f"the crop's margin must be 0 to {MAX_CROP} m, got {self.crop}")
+        if self.strays < 0:
+            raise ValueError(f"the stray returns a view must be >= 0, got {self.strays}")
 
     def describe(self) -> str:
         """One line for the report: which views, how they were shown."""
@@ -102,7 +110,21 @@ class RealViews:
             line += ", completed aligned to the partial's fitted footprint"
         if self.crop is not None:
             line += f", each a box crop of the scan {self.crop:g} m wider than the car (the road in it)"
+        if self.strays:
+            reach = f"{STRAY_REACH[0]:g}-{STRAY_REACH[1]:g} m on along their rays"
+            line += f", {self.strays} stray returns added to each ({reach})"
         return line
+
+
+def with_strays(v, points: np.ndarray, count: int, seed: int) -> np.ndarray:
+    """points (n, 3) followed by `count` stray returns: points of real-car view v's partial
+    drawn at random (seeded), each pushed on along its ray from v.sensor by STRAY_REACH metres
+    (uniform), as a LiDAR's mixed pixels trail a silhouette's edge. Metres, vehicle frame."""
+    rng = np.random.default_rng(seed)
+    picked = v.partial[rng.choice(len(v.partial), count)]
+    rays = picked - v.sensor
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    return np.concatenate([points, picked + rays * rng.uniform(*STRAY_REACH, (count, 1))])
 
 
 def box_crop(v, margin: float) -> tuple[np.ndarray, np.ndarray]:
@@ -231,12 +253,14 @@ def real_car_rows(
 
 def shown_prediction(completer: Completer, method: str, v, views: RealViews, index: int) -> np.ndarray:
     """One method's prediction (p, 3) of real-car view v (real_cars.View), in the view's frame:
-    completed as `views` shows it (a box crop where it says; turned by its heading error, either
-    way by `index`; aligned where it says), then turned back."""
+    completed as `views` shows it (a box crop and stray returns where it says; turned by its
+    heading error, either way by `index`; aligned where it says), then turned back."""
     from completion.consistency import ScanContext
     from completion.heading import Turn
 
     partial, scan = (v.partial, v.context) if views.crop is None else box_crop(v, views.crop)
+    if views.strays:
+        partial = with_strays(v, partial, views.strays, STRAY_SEED + index)
     context = {"sensor": v.sensor, "ground": 0.0, "scan": scan, "top_elevation": v.top_elevation}
     if not views.heading_error:  # the view's own frame, to the bit
         return predict(completer, method, partial, context, align=views.align)

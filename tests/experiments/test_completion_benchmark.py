@@ -56,6 +56,9 @@ def test_the_views_scored_are_named_and_bad_ones_refused():
     assert "a box crop of the scan 0.2 m wider than the car" in RealViews(crop=0.2).describe()
     with pytest.raises(ValueError, match=r"the crop's margin must be 0 to 2\.0 m, got -0\.1"):
         RealViews(crop=-0.1)
+    assert "10 stray returns added to each (0.3-1.5 m on" in RealViews(strays=10).describe()
+    with pytest.raises(ValueError, match="stray returns a view must be >= 0, got -1"):
+        RealViews(strays=-1)
 
 
 def test_a_view_shown_in_a_turned_frame_is_scored_in_its_own():
@@ -102,3 +105,24 @@ def test_a_box_crop_holds_the_car_and_the_road_and_is_completed_as_the_car():
         completer, "symmetric", crop[car], {**context, "scan": np.concatenate([rest, crop[~car]])}
     )
     np.testing.assert_allclose(cropped, alone, atol=1e-6)
+
+
+def test_stray_returns_lie_on_along_the_rays_of_the_partials_points():
+    import numpy as np
+
+    from experiments.completion_benchmark import STRAY_REACH, with_strays
+    from experiments.real_cars import make_view
+
+    v = make_view("builtin:car-normal", "self-occluded", 2048, 0, caster="pybullet")
+    out = with_strays(v, v.partial, 10, seed=3)
+    np.testing.assert_array_equal(out[:2048], v.partial)
+    np.testing.assert_array_equal(out, with_strays(v, v.partial, 10, seed=3))  # seeded
+    strays = out[2048:]
+    # each one STRAY_REACH past a partial point, on that point's ray from the sensor
+    seen = v.partial - v.sensor
+    seen_range = np.linalg.norm(seen, axis=1)
+    for stray in strays - v.sensor:
+        cosine = seen @ stray / (seen_range * np.linalg.norm(stray))
+        j = int(np.argmax(cosine))
+        assert cosine[j] > 1 - 1e-12
+        assert STRAY_REACH[0] <= np.linalg.norm(stray) - seen_range[j] <= STRAY_REACH[1]
