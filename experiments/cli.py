@@ -729,9 +729,9 @@ def _register_complete(commands) -> None:
         "--ground",
         type=float,
         default=None,
-        help="the ground's height in the file's frame, metres: no predicted point lies below it, and "
-        "the returns less than 5 cm above it are the road's, left out of the completion (without it, a "
-        "dense flat layer at the cloud's bottom is)",
+        help="the ground's height in the file's frame, metres: no predicted point lies below it, and a "
+        "dense layer of returns less than 5 cm above it is the road's, left out of the completion (without "
+        "it, such a layer at the cloud's very bottom)",
     )
     complete.add_argument(
         "--top-elevation",
