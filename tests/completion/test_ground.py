@@ -1,11 +1,14 @@
 """completion.ground: the road's returns in a box crop of a real car's scan, left out of the completion."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from completion import Completer, complete
 from completion.ground import ROAD_LAYER, off_road, road_returns
 from completion.inputs import MIN_POINTS
+from experiments.completion_benchmark import box_crop
 from experiments.real_cars import make_view, score
 
 MARGIN = 0.2  # m: the crop's box, the true one widened as a detector's box would be
@@ -23,12 +26,10 @@ def crop(view):
     1.5 cm of height noise), which of the crop's points are those, and the scan's others."""
     scan = view.context.copy()
     scan[:, 2] += np.random.default_rng(0).normal(0.0, 0.015, len(scan)) * (scan[:, 2] < 0.01)
-    inside = np.all((scan[:, :2] >= view.lo[:2] - MARGIN) & (scan[:, :2] <= view.hi[:2] + MARGIN), axis=1)
-    inside &= scan[:, 2] <= view.hi[2]
-    points = np.concatenate([view.partial, scan[inside]])
+    points, rest = box_crop(replace(view, context=scan), MARGIN)
     road = np.arange(len(points)) >= len(view.partial)
     assert road.sum() > 300 and (np.abs(points[road, 2]) < 0.08).all()  # the road, and only the road
-    return points, road, scan[~inside]
+    return points, road, rest
 
 
 @pytest.fixture(scope="module")

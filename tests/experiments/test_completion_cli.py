@@ -56,11 +56,12 @@ def test_complete_holds_the_prediction_to_the_sensor_and_ground_given_in_the_fil
 
 
 def test_complete_leaves_the_road_of_a_box_crop_out_and_says_so(tmp_path, capsys):
+    from experiments.completion_benchmark import box_crop
     from experiments.real_cars import make_view
 
     v = make_view("builtin:car-normal", "self-occluded", 2048, 0, caster="pybullet")
-    inside = np.all((v.context[:, :2] >= v.lo[:2] - 0.2) & (v.context[:, :2] <= v.hi[:2] + 0.2), axis=1)
-    crop = np.concatenate([v.partial, v.context[inside & (v.context[:, 2] < 0.01)]])
+    crop, _ = box_crop(v, 0.2)
+    assert (np.abs(crop[len(v.partial) :, 2]) < 0.01).all()  # what the box adds is the road
     crop[:, 2] -= 1.73  # the file's frame: KITTI's, the sensor 1.73 m above the road
     np.save(tmp_path / "crop.npy", crop)
     road = int((crop[:, 2] < -1.73 + 0.05).sum())
