@@ -201,18 +201,14 @@ class Completer:
         contexts = list(contexts)
         for i, points in enumerate(clouds):
             try:
-                checked_cloud = check_cloud(points)
-                cloud, road, contexts[i] = off_road(checked_cloud, contexts[i])
-                turn = alignment(cloud) if align else None
-                seen = cloud if turn is None else turn.forward(cloud)
+                cloud, road, seen, contexts[i], turn = _in_completion_frame(points, contexts[i], align)
                 prepared.append(self._prepare(seen, sampler, seed + i))
             except ValueError as error:
                 raise ValueError(f"{label(i)}{error}") from None
-            checked.append(checked_cloud)
+            checked.append(cloud)
             roads.append(road)
             turns.append(turn)
             inputs.append(seen)
-        contexts = [k if t is None else t.context(k) for k, t in zip(contexts, turns, strict=True)]
         t_sample = time.perf_counter() - start
         first = self._generate([p[1] for p in prepared], self._model, self.path)
         predicted = [norm.to_caller(d) for (norm, _), d in zip(prepared, first, strict=True)]
@@ -334,11 +330,21 @@ def complete(
         )
     context = ScanContext.of(sensor, ground, scan, top_elevation)
     start = time.perf_counter()
-    checked = check_cloud(points)
-    cloud, road, context = off_road(checked, context)
-    turn = alignment(cloud) if align else None
-    seen, context = (cloud, context) if turn is None else (turn.forward(cloud), turn.context(context))
+    checked, road, seen, context, turn = _in_completion_frame(points, context, align)
     missing = enforce(baselines.BASELINES[method](seen), seen, context)
     missing = missing if turn is None else turn.back(missing)
     elapsed = 1e3 * (time.perf_counter() - start)
     return CompletionResult(missing, np.concatenate([checked, missing]), 0.0, elapsed, method, None, road)
+
+
+def _in_completion_frame(points, context: ScanContext | None, align: bool):
+    """(checked, road, seen, context, turn): the caller's points checked (check_cloud), which
+    of them are the road's (completion.ground.off_road), the car's points and the context in
+    the completion's frame, and the Turn to it where `align` (completion.heading), else None.
+    ValueError names what is wrong with the points."""
+    checked = check_cloud(points)
+    cloud, road, context = off_road(checked, context)
+    if not align:
+        return checked, road, cloud, context, None
+    turn = alignment(cloud)
+    return checked, road, turn.forward(cloud), turn.context(context), turn
