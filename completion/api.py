@@ -12,8 +12,9 @@ knows of the scan (`sensor`, `ground`, `scan`, `top_elevation`: completion.consi
 optional; with it, no predicted point lies in space the scan saw through or below the ground.
 `align` turns the frame by the partial's own fitted footprint first, for a heading known only
 roughly (a detector's box; completion.heading); the result is still in the caller's frame.
-The road's returns in the cloud (a box crop of a real scan holds them) are left out of the
-completion (completion.ground; `CompletionResult.road` says which), and `completed` keeps them.
+The road's returns in the cloud (a box crop of a real scan holds them) and stray returns off
+the car (mixed pixels, dust) are left out of the completion (completion.ground,
+completion.strays; `CompletionResult.road` and `.strays` say which), and `completed` keeps them.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from completion.heading import alignment
 from completion.inputs import Normalisation, check_cloud, check_sampler, input_scales
 from completion.methods import DEFAULT_METHOD, METHODS
 from completion.pfnet import Generator, fused_for_inference
+from completion.strays import stray_returns
 from completion.symmetric import fuse, mirror_of
 from completion.weights import load_weights
 
@@ -46,8 +48,9 @@ DEFAULT_MIRROR_WEIGHTS = Path(__file__).parent / "pretrained" / "mirror_default.
 @dataclass(frozen=True, eq=False)
 class CompletionResult:
     """missing (m, 3) and completed (n + m, 3), float64, the caller's frame; times in ms; road
-    (n,) bool: the input points taken as the road's returns and left out of the completion
-    (completion.ground; `completed` holds them still)."""
+    and strays (n,) bool: the input points taken as the road's returns and as stray returns,
+    left out of the completion (completion.ground, completion.strays; `completed` holds them
+    still)."""
 
     missing: np.ndarray
     completed: np.ndarray
@@ -56,6 +59,7 @@ class CompletionResult:
     method: str
     sampler: str | None
     road: np.ndarray | None = None
+    strays: np.ndarray | None = None
 
     @property
     def t_total_ms(self) -> float:
@@ -147,7 +151,7 @@ class Completer:
         only to a few degrees."""
         sampler = check_sampler(sampler or self.sampler)
         context = ScanContext.of(sensor, ground, scan, top_elevation)
-        (cloud,), (road,), (missing,), t_sample, t_generate = self._complete_all(
+        (cloud,), (left,), (missing,), t_sample, t_generate = self._complete_all(
             [points], sampler, seed, symmetric, [context], lambda _: "", align
         )
         return CompletionResult(
@@ -157,7 +161,7 @@ class Completer:
             1e3 * t_generate,
             _method(symmetric),
             sampler,
-            road,
+            *left,
         )
 
     def complete_batch(
@@ -180,33 +184,34 @@ class Completer:
         known = [ScanContext.of(**c) for c in contexts] if contexts is not None else [None] * len(clouds)
         if len(clouds) == 0:
             return []
-        inputs, roads, missing, t_sample, t_generate = self._complete_all(
+        inputs, lefts, missing, t_sample, t_generate = self._complete_all(
             clouds, sampler, seed, symmetric, known, lambda i: f"cloud {i}: ", align
         )
         t1, t2 = 1e3 * t_sample / len(clouds), 1e3 * t_generate / len(clouds)
         method = _method(symmetric)
         return [
-            CompletionResult(m, np.concatenate([c, m]), t1, t2, method, sampler, r)
-            for c, r, m in zip(inputs, roads, missing, strict=True)
+            CompletionResult(m, np.concatenate([c, m]), t1, t2, method, sampler, *left)
+            for c, left, m in zip(inputs, lefts, missing, strict=True)
         ]
 
     def _complete_all(self, clouds, sampler: str, seed: int, symmetric: bool, contexts, label, align=False):
-        """The checked clouds, their road returns (completion.ground), their predictions
+        """The checked clouds, the (road, strays) masks of the points left out of each
+        (_in_completion_frame), their predictions
         (caller's frame) and the seconds spent sampling (t1, the alignment included) and on the
         rest (t2). Cloud i takes seed + i; label(i) prefixes its errors."""
         start = time.perf_counter()
         # checked: the caller's clouds; inputs and contexts: the car's points in the
         # completion's frame, the aligned one where asked (turns)
-        checked, roads, turns, inputs, prepared = [], [], [], [], []
+        checked, lefts, turns, inputs, prepared = [], [], [], [], []
         contexts = list(contexts)
         for i, points in enumerate(clouds):
             try:
-                cloud, road, seen, contexts[i], turn = _in_completion_frame(points, contexts[i], align)
+                cloud, left, seen, contexts[i], turn = _in_completion_frame(points, contexts[i], align)
                 prepared.append(self._prepare(seen, sampler, seed + i))
             except ValueError as error:
                 raise ValueError(f"{label(i)}{error}") from None
             checked.append(cloud)
-            roads.append(road)
+            lefts.append(left)
             turns.append(turn)
             inputs.append(seen)
         t_sample = time.perf_counter() - start
@@ -215,7 +220,7 @@ class Completer:
         missing, t_second = self._held(inputs, predicted, sampler, seed, symmetric, contexts)
         t_sample += t_second
         missing = [m if t is None else t.back(m) for m, t in zip(missing, turns, strict=True)]
-        return checked, roads, missing, t_sample, time.perf_counter() - start - t_sample
+        return checked, lefts, missing, t_sample, time.perf_counter() - start - t_sample
 
     def _held(self, inputs, predicted, sampler: str, seed: int, symmetric: bool, contexts):
         """The predictions (completion frame) held to what each scan shows, fused with the
@@ -330,21 +335,26 @@ def complete(
         )
     context = ScanContext.of(sensor, ground, scan, top_elevation)
     start = time.perf_counter()
-    checked, road, seen, context, turn = _in_completion_frame(points, context, align)
+    checked, left, seen, context, turn = _in_completion_frame(points, context, align)
     missing = enforce(baselines.BASELINES[method](seen), seen, context)
     missing = missing if turn is None else turn.back(missing)
     elapsed = 1e3 * (time.perf_counter() - start)
-    return CompletionResult(missing, np.concatenate([checked, missing]), 0.0, elapsed, method, None, road)
+    return CompletionResult(missing, np.concatenate([checked, missing]), 0.0, elapsed, method, None, *left)
 
 
 def _in_completion_frame(points, context: ScanContext | None, align: bool):
-    """(checked, road, seen, context, turn): the caller's points checked (check_cloud), which
-    of them are the road's (completion.ground.off_road), the car's points and the context in
+    """(checked, (road, strays), seen, context, turn): the caller's points checked
+    (check_cloud), which of them are stray returns (completion.strays) and, of the rest, the
+    road's (completion.ground.off_road), both (n,) bool; the car's points and the context in
     the completion's frame, and the Turn to it where `align` (completion.heading), else None.
     ValueError names what is wrong with the points."""
     checked = check_cloud(points)
-    cloud, road, context = off_road(checked, context)
+    strays = stray_returns(checked)
+    # strays first: one below the car would pass for the road's bottom
+    cloud, kept_road, context = off_road(checked[~strays] if strays.any() else checked, context)
+    road = np.zeros(len(checked), dtype=bool)
+    road[~strays] = kept_road
     if not align:
-        return checked, road, cloud, context, None
+        return checked, (road, strays), cloud, context, None
     turn = alignment(cloud)
-    return checked, road, turn.forward(cloud), turn.context(context), turn
+    return checked, (road, strays), turn.forward(cloud), turn.context(context), turn

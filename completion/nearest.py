@@ -1,4 +1,5 @@
-"""Nearest-neighbour distances to a fixed cloud, for the completions' repeated searches.
+"""Nearest-neighbour distances to a fixed cloud, for the completions' repeated searches, and
+each point's count of near neighbours, for the stray returns completion leaves out.
 
 The symmetric completion scores each candidate mirror plane by the distances of a mirror
 image to the same cloud, about 33 searches of 512 points per vehicle; this k-d tree (C++ in
@@ -45,3 +46,18 @@ class NearestTree:
         if not bound > 0:
             raise ValueError(f"upper_bound must be positive, got {upper_bound!r}")
         return self._tree.distances(q, bound)
+
+
+def neighbour_counts(points, radius: float, at_most: int) -> np.ndarray:
+    """(n,) int32: for each of points (n, 3) how many other points lie nearer than radius (> 0,
+    the points' units), counted up to at_most (>= 1: a point with at least that many gets
+    at_most); duplicates are each other's neighbours at distance 0. A grid of cells as wide as
+    the radius answers it (completion/sampling/native/neighbours.hpp), in well under a
+    millisecond for a 10,000-point vehicle."""
+    data = _checked(points, "points")
+    r = float(radius)
+    if not (r > 0 and np.isfinite(r)):
+        raise ValueError(f"radius must be positive and finite, got {radius!r}")
+    if int(at_most) != at_most or not 1 <= at_most < 2**31:
+        raise ValueError(f"at_most must be a whole number of at least 1, got {at_most!r}")
+    return _native.neighbour_counts(data, r, int(at_most))

@@ -658,10 +658,11 @@ def _complete(args: argparse.Namespace) -> int:
         return _error(error)
     except OSError as error:
         return _error(f"cannot write the output: {error}")
-    road = int(result.road.sum())
+    counts = [(int(result.road.sum()), "the road's"), (int(result.strays.sum()), "stray returns")]
+    left = " and ".join(f"{count} {what}" for count, what in counts if count)
     print(
         f"{args.input}: {len(points)} points"
-        f"{f' ({road} of them the road, left out of the completion)' if road else ''} + "
+        f"{f' (of them {left}, left out of the completion)' if left else ''} + "
         f"{len(result.missing)} predicted ({args.method}"
         f"{', ' + result.sampler if result.sampler else ''}; t1 {result.t_sample_ms:.1f} ms, "
         f"t2 {result.t_generate_ms:.1f} ms)\nwrote {args.out}"

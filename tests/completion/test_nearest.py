@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from completion.nearest import NearestTree
+from completion.nearest import NearestTree, neighbour_counts
 from experiments.benchmark_clouds import box_surface, car_scan
 
 
@@ -104,3 +104,55 @@ def test_bad_queries_and_bounds_are_named():
     for bound in (0.0, -1.0, np.nan):
         with pytest.raises(ValueError, match="upper_bound must be positive"):
             tree.distances([[0, 0, 0]], bound)
+
+
+def counts_brute_force(points: np.ndarray, radius: float, at_most: int) -> np.ndarray:
+    """How many other points lie nearer than radius, every pair computed as the tree's distances
+    are ((dx*dx + dy*dy) + dz*dz) < radius^2, capped at at_most."""
+    d = points[:, None, :] - points[None, :, :]
+    d2 = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2]
+    np.fill_diagonal(d2, np.inf)
+    return np.minimum((d2 < radius * radius).sum(axis=1), at_most)
+
+
+@pytest.mark.parametrize("shape", [car_scan, box_surface])
+@pytest.mark.parametrize("radius, at_most", [(0.005, 1), (0.03, 3), (0.3, 3), (0.3, 10_000), (5.0, 7)])
+def test_neighbour_counts_equal_the_brute_force(shape, radius, at_most, rng):
+    points = shape(2048, seed=5).astype(np.float64)
+    # lone returns scattered around the car, a few of them close to each other or to the car
+    strays = rng.uniform(points.min(0) - 1.5, points.max(0) + 1.5, size=(60, 3))
+    cloud = np.concatenate([points, strays, strays[:5] + 0.01])
+    got = neighbour_counts(cloud, radius, at_most)
+    assert got.dtype == np.int32
+    np.testing.assert_array_equal(got, counts_brute_force(cloud, radius, at_most))
+    if (radius, at_most) == (0.3, 3):  # the car's own returns lie among many; the strays alone
+        assert (got[:2048] == 3).all() and 40 <= (got[2048:2108] == 0).sum() and (got[2108:] >= 1).all()
+
+
+def test_neighbour_counts_of_duplicates_exact_distances_and_wide_clouds():
+    # duplicates are each other's neighbours; a point exactly at the radius is not nearer
+    np.testing.assert_array_equal(neighbour_counts(np.zeros((3, 3)), 0.1, 5), [2, 2, 2])
+    pair = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    assert (neighbour_counts(pair, 0.5, 1) == 0).all()
+    assert (neighbour_counts(pair, np.nextafter(0.5, 1), 1) == 1).all()
+    assert neighbour_counts(np.zeros((1, 3)), 1.0, 1)[0] == 0
+    assert neighbour_counts(np.zeros((0, 3)), 1.0, 1).shape == (0,)
+    # a scene-wide cloud with a small radius: the grid's cells widen to fit, the counts stay exact
+    rng = np.random.default_rng(7)
+    wide = np.concatenate([rng.uniform(-5e3, 5e3, size=(500, 3)), rng.normal(scale=0.01, size=(300, 3))])
+    np.testing.assert_array_equal(neighbour_counts(wide, 0.02, 50), counts_brute_force(wide, 0.02, 50))
+    utm = car_scan(1024, seed=2).astype(np.float64) + np.array([6.5e6, 4.2e5, 30.0])
+    np.testing.assert_array_equal(neighbour_counts(utm, 0.05, 4), counts_brute_force(utm, 0.05, 4))
+
+
+def test_neighbour_counts_name_bad_points_radii_and_caps():
+    with pytest.raises(ValueError, match=r"points must have shape \(n, 3\), got \(4,\)"):
+        neighbour_counts(np.zeros(4), 0.1, 1)
+    with pytest.raises(ValueError, match=r"NaN or infinite coordinates \(point 1\)"):
+        neighbour_counts([[0, 0, 0], [np.nan, 0, 0]], 0.1, 1)
+    for radius in (0.0, -1.0, np.nan, np.inf):
+        with pytest.raises(ValueError, match="radius must be positive and finite"):
+            neighbour_counts(np.zeros((3, 3)), radius, 1)
+    for at_most in (0, -2, 1.5, 2**31):
+        with pytest.raises(ValueError, match="at_most must be a whole number of at least 1"):
+            neighbour_counts(np.zeros((3, 3)), 0.1, at_most)

@@ -68,12 +68,29 @@ def test_complete_leaves_the_road_of_a_box_crop_out_and_says_so(tmp_path, capsys
     args = ["complete", str(tmp_path / "crop.npy"), "--out", str(tmp_path / "out.npy"), "--ground", "-1.73"]
     assert main(args) == 0
     assert (
-        f"{len(crop)} points ({road} of them the road, left out of the completion) + 512"
+        f"{len(crop)} points (of them {road} the road's, left out of the completion) + 512"
         in capsys.readouterr().out
     )
     out = np.load(tmp_path / "out.npy")
     np.testing.assert_allclose(out[: len(crop)], crop)  # the road is still in the file written
     assert out[len(crop) :, 2].min() >= -1.73
+
+
+def test_complete_leaves_stray_returns_out_and_says_so(tmp_path, capsys):
+    from experiments.real_cars import make_view
+
+    v = make_view("builtin:car-normal", "self-occluded", 2048, 0, caster="pybullet")
+    strays = v.hi + np.array([[0.8, 0.0, 0.5], [0.0, 0.9, 0.4], [-1.5, 0.7, 0.3]])  # off the car, apart
+    points = np.concatenate([v.partial, strays])
+    np.save(tmp_path / "car.npy", points)
+    assert main(["complete", str(tmp_path / "car.npy"), "--out", str(tmp_path / "out.npy")]) == 0
+    said = capsys.readouterr().out
+    assert "2051 points (of them 3 stray returns, left out of the completion) + 512" in said
+    out = np.load(tmp_path / "out.npy")
+    np.testing.assert_allclose(out[:2051], points)  # the strays are still in the file written
+    from completion import complete
+
+    np.testing.assert_allclose(out[2051:], complete(v.partial).missing, atol=1e-9)
 
 
 def test_complete_aligns_a_heading_known_only_roughly(tmp_path):

@@ -24,6 +24,7 @@
 #include "cloud.hpp"
 #include "fps.hpp"
 #include "nearest.hpp"
+#include "neighbours.hpp"
 #include "worker_pool.hpp"
 
 namespace nb = nanobind;
@@ -264,6 +265,19 @@ void bind_nearest(nb::module_& m) {
             },
             nb::arg("queries").noconvert(), nb::arg("bound"),
             "Per query point, the distance to its nearest point, +inf where none is nearer than bound.");
+    m.def(
+        "neighbour_counts",
+        [](const Coordinates64& points, double radius, int32_t at_most) {
+            std::vector<int32_t> out(points.shape(0));
+            {
+                nb::gil_scoped_release release;
+                neighbour_counts(points.data(), static_cast<int64_t>(points.shape(0)), radius, at_most,
+                                 out.data());
+            }
+            return to_numpy(std::move(out));
+        },
+        nb::arg("points").noconvert(), nb::arg("radius"), nb::arg("at_most"),
+        "Per point, how many others lie nearer than radius, up to at_most.");
 }
 
 }  // namespace

@@ -1,5 +1,5 @@
-"""The native module (samplers, nearest-neighbour tree) built once under AddressSanitizer and
-driven through every entry point."""
+"""The native module (samplers, nearest-neighbour tree, neighbour counts) built once under
+AddressSanitizer and driven through every entry point."""
 
 import os
 import shutil
@@ -61,6 +61,8 @@ DRIVER = textwrap.dedent(
                 for bound in (1e-6, 0.1, float("inf")):
                     assert len(tree.distances(batch[0][:100], bound)) == 100
                 tree.distances(np.zeros((0, 3)), 1.0)
+                for radius, at_most in ((1e-6, 1), (0.1, 3), (1e-3, 1000), (1e9, 2)):  # tiny cells widen
+                    assert len(native.neighbour_counts(c, radius, at_most)) == len(c)
                 calls += 1
         ifps(batch, 1, [0] * len(batch), 3)
         cell_ifps(batch, [1], 0.9, "centroid", [(0.0, 0.0, 0.0)] * len(batch), 3)
@@ -75,6 +77,9 @@ DRIVER = textwrap.dedent(
             lambda: cell_sample([bad], 0.1, "centre", 1),
             lambda: ifps([np.zeros((0, 3), dtype)], 1, [0], 1),
             lambda: cell_ifps([batch[0]], [10**6], 0.9, "centre", [(0.0, 0.0, 0.0)], 1),
+            lambda: native.neighbour_counts(np.ascontiguousarray(clouds[0]), 0.0, 1),
+            lambda: native.neighbour_counts(np.ascontiguousarray(clouds[0]), 0.1, 0),
+            lambda: native.neighbour_counts(np.array([[-1e308, 0, 0], [1e308, 0, 0]]), 0.1, 1),
         ):
             try:
                 call()
