@@ -47,6 +47,16 @@ class NearestTree:
             raise ValueError(f"upper_bound must be positive, got {upper_bound!r}")
         return self._tree.distances(q, bound)
 
+    def k_nearest(self, queries, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(indices, distances), both (m, k): for each of queries (m, 3) its k nearest points of
+        the tree (1 <= k <= len(self)), nearest first, as indices into `data` (int64) and
+        distances (float64), as scipy's cKDTree.query(queries, k) (among points at the same
+        distance, which come first may differ)."""
+        q = _checked(queries, "queries")
+        if int(k) != k or not 1 <= k <= len(self):
+            raise ValueError(f"k must be a whole number from 1 to the tree's {len(self)} points, got {k!r}")
+        return self._tree.k_nearest(q, int(k))
+
 
 def neighbour_counts(points, radius: float, at_most: int) -> np.ndarray:
     """(n,) int32: for each of points (n, 3) how many other points lie nearer than radius (> 0,

@@ -84,7 +84,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from completion.baselines import best_plane, farther_than, mirror_plane, new_points, reflected
 from completion.consistency import END_SHARE, END_SLOPE, Check, ScanContext, checker, on_ground
@@ -235,10 +234,41 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
 def _normals(sample: np.ndarray) -> np.ndarray:
     """(k, 3) unit surface normals of the points of a subset (k, 3), k > NORMAL_NEIGHBOURS: the
     direction of least spread of each one's NORMAL_NEIGHBOURS nearest (by PCA; either sign)."""
-    _, near = cKDTree(sample).query(sample, k=NORMAL_NEIGHBOURS)
-    around = sample[near] - sample[near].mean(axis=1, keepdims=True)
-    # eigh sorts the eigenvalues ascending
-    return np.linalg.eigh(np.einsum("nki,nkj->nij", around, around))[1][:, :, 0]
+    near, _ = NearestTree(sample).k_nearest(sample, NORMAL_NEIGHBOURS)
+    around = sample[near]
+    around -= around.mean(axis=1, keepdims=True)
+    return _least_spread(around.transpose(0, 2, 1) @ around)
+
+
+def _least_spread(cov: np.ndarray) -> np.ndarray:
+    """(k, 3) unit eigenvectors (either sign) of the smallest eigenvalue of each symmetric
+    positive semi-definite (k, 3, 3): the closed form (the eigenvalue by the trigonometric
+    solution of the characteristic cubic, the vector as the longest cross product of two rows
+    of cov - lambda I), in a third of np.linalg.eigh's time; eigh still answers where the two
+    smallest eigenvalues nearly meet (a neighbourhood along a line, or no spread at all)."""
+    a00, a11, a22 = cov[:, 0, 0], cov[:, 1, 1], cov[:, 2, 2]
+    a01, a02, a12 = cov[:, 0, 1], cov[:, 0, 2], cov[:, 1, 2]
+    q = (a00 + a11 + a22) / 3
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    p = np.sqrt(((a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2 * off) / 6)
+    safe = np.where(p > 0, p, 1.0)
+    b00, b11, b22 = (a00 - q) / safe, (a11 - q) / safe, (a22 - q) / safe
+    b01, b02, b12 = a01 / safe, a02 / safe, a12 / safe
+    det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
+    half_det = det / 2
+    least = q + 2 * p * np.cos(np.arccos(np.clip(half_det, -1.0, 1.0)) / 3 + 2 * np.pi / 3)
+    rows = cov - least[:, None, None] * np.eye(3)
+    pairs = ((0, 1), (0, 2), (1, 2))
+    crosses = np.stack([np.cross(rows[:, i], rows[:, j]) for i, j in pairs], axis=1)
+    lengths = np.einsum("kij,kij->ki", crosses, crosses)
+    pick = lengths.argmax(axis=1)
+    longest = lengths[np.arange(len(cov)), pick]
+    vectors = crosses[np.arange(len(cov)), pick] / np.sqrt(np.where(longest > 0, longest, 1.0))[:, None]
+    # the cross products vanish as the two smallest eigenvalues meet: no direction is least there
+    unsure = ~(longest > 1e-10 * (p * p) ** 2)
+    if unsure.any():
+        vectors[unsure] = np.linalg.eigh(cov[unsure])[1][:, :, 0]
+    return vectors
 
 
 def _subset_sides(partial: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

@@ -106,6 +106,35 @@ def test_bad_queries_and_bounds_are_named():
             tree.distances([[0, 0, 0]], bound)
 
 
+@pytest.mark.parametrize("shape", [car_scan, box_surface])
+@pytest.mark.parametrize("n, k", [(1, 1), (17, 17), (300, 5), (2048, 12)])
+def test_k_nearest_equal_the_brute_force(shape, n, k):
+    points = shape(max(n, 2), seed=3)[:n].astype(np.float64)
+    queries = np.concatenate([mirrored(shape(2048, seed=4).astype(np.float64), 0.1)[:200], points[:50]])
+    index, distance = NearestTree(points).k_nearest(queries, k)
+    assert index.shape == distance.shape == (len(queries), k) and index.dtype == np.int64
+    d = queries[:, None, :] - points[None, :, :]
+    d2 = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2]
+    want = np.sqrt(np.sort(d2, axis=1)[:, :k])
+    np.testing.assert_array_equal(distance, want)  # the k smallest, nearest first
+    np.testing.assert_array_equal(np.sqrt(np.take_along_axis(d2, index, axis=1)), distance)  # of those points
+    assert all(len(set(row)) == k for row in index.tolist())  # k distinct points
+    np.testing.assert_array_equal(distance, cKDTree(points).query(queries, k=k)[0].reshape(len(queries), k))
+
+
+def test_k_nearest_of_duplicates_and_bad_ks():
+    same = np.full((20, 3), 1.5)
+    index, distance = NearestTree(same).k_nearest([[1.5, 1.5, 1.5]], 20)
+    assert sorted(index[0].tolist()) == list(range(20)) and (distance == 0).all()
+    tree = NearestTree(box_surface(64, seed=0))
+    assert tree.k_nearest(np.zeros((0, 3)), 3)[0].shape == (0, 3)
+    for k in (0, 65, 2.5, -1):
+        with pytest.raises(ValueError, match="k must be a whole number from 1 to the tree's 64 points"):
+            tree.k_nearest([[0, 0, 0]], k)
+    with pytest.raises(ValueError, match=r"queries must have shape \(n, 3\)"):
+        tree.k_nearest(np.zeros(3), 1)
+
+
 def counts_brute_force(points: np.ndarray, radius: float, at_most: int) -> np.ndarray:
     """How many other points lie nearer than radius, every pair computed as the tree's distances
     are ((dx*dx + dy*dy) + dz*dz) < radius^2, capped at at_most."""

@@ -15,6 +15,7 @@ from completion.symmetric import (
     OPEN_SIDE_WIDTH,
     ROOF_STEP,
     Mirror,
+    _least_spread,
     beyond_mirror,
     face_plane,
     fuse,
@@ -460,3 +461,20 @@ def test_a_side_seen_flat_with_the_roof_across_is_not_folded_onto_itself():
     assert abs(plane) < 0.05  # the car is symmetric about y = 0
     far = np.sort(v.partial[:, 1])[FAR_STRAYS]
     assert 2 * plane - v.partial[:, 1].max() <= far  # the side's image reaches past the roof
+
+
+def test_the_closed_form_least_spread_direction_is_eighs(rng):
+    # neighbourhoods of a surface, of a curved one, of a line and of nothing, and random spreads
+    around = rng.normal(size=(500, 12, 3)) * rng.uniform(0.001, 1.0, size=(500, 1, 3))
+    line = np.zeros((1, 12, 3))
+    line[0, :, 0] = np.arange(12.0)
+    plane = np.zeros((1, 12, 3))
+    plane[0, :, :2] = rng.normal(size=(12, 2))
+    cov = np.concatenate([a.transpose(0, 2, 1) @ a for a in (around, line, plane, np.zeros((1, 12, 3)))])
+    got = _least_spread(cov)
+    want = np.linalg.eigh(cov)[1][:, :, 0]
+    np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.abs((got[:-3] * want[:-3]).sum(axis=1)), 1.0, atol=1e-9)  # either sign
+    np.testing.assert_allclose(np.abs(got[-2]), [0.0, 0.0, 1.0], atol=1e-12)  # the plane's normal
+    # the line's least spread is any direction across it, nothing's any at all: eigh's answer
+    np.testing.assert_array_equal(got[[-3, -1]], want[[-3, -1]])

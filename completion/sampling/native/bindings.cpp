@@ -110,6 +110,13 @@ nb::ndarray<nb::numpy, V, nb::ndim<1>> to_numpy(std::vector<V>&& v) {
     return nb::ndarray<nb::numpy, V, nb::ndim<1>>(owned->data(), {owned->size()}, owner);
 }
 
+// An (rows, cols) numpy array that owns the vector (allocated with new, taken over here).
+template <class V>
+nb::ndarray<nb::numpy, V, nb::ndim<2>> to_numpy_2d(std::vector<V>* owned, int64_t rows, int64_t cols) {
+    nb::capsule owner(owned, [](void* p) noexcept { delete static_cast<std::vector<V>*>(p); });
+    return nb::ndarray<nb::numpy, V, nb::ndim<2>>(owned->data(), {size_t(rows), size_t(cols)}, owner);
+}
+
 std::vector<IndexArray> to_numpy_all(std::vector<std::vector<int64_t>>& results) {
     std::vector<IndexArray> out;
     out.reserve(results.size());
@@ -264,7 +271,29 @@ void bind_nearest(nb::module_& m) {
                 return to_numpy(std::move(out));
             },
             nb::arg("queries").noconvert(), nb::arg("bound"),
-            "Per query point, the distance to its nearest point, +inf where none is nearer than bound.");
+            "Per query point, the distance to its nearest point, +inf where none is nearer than bound.")
+        .def(
+            "k_nearest",
+            [](const NearestTree& t, const Coordinates64& queries, int32_t k) {
+                if (k < 1 || k > t.size())
+                    throw std::invalid_argument("NearestTree.k_nearest: k must be 1 to the tree's " +
+                                                std::to_string(t.size()) + " points, got " +
+                                                std::to_string(k));
+                const int64_t m = static_cast<int64_t>(queries.shape(0));
+                auto* index = new std::vector<int64_t>(m * k);
+                auto* distance = new std::vector<double>(m * k);
+                {
+                    nb::gil_scoped_release release;
+                    const double* q = queries.data();
+                    for (int64_t i = 0; i < m; ++i)
+                        t.k_nearest(q[3 * i], q[3 * i + 1], q[3 * i + 2], k, index->data() + i * k,
+                                    distance->data() + i * k);
+                }
+                return std::make_tuple(to_numpy_2d(index, m, k), to_numpy_2d(distance, m, k));
+            },
+            nb::arg("queries").noconvert(), nb::arg("k"),
+            "Per query point, the input indices (m, k) and distances (m, k) of its k nearest points, nearest "
+            "first.");
     m.def(
         "neighbour_counts",
         [](const Coordinates64& points, double radius, int32_t at_most) {

@@ -1,5 +1,6 @@
 // Nearest-neighbour distances to a fixed cloud: a k-d tree, built once, queried many times
-// with an upper bound.
+// with an upper bound; and each query's k nearest points (the symmetric completion's surface
+// normals).
 //
 // The completion's mirror-plane search scores about 33 planes a vehicle, each by the distances
 // of 512 mirrored points to the same 10,000-point cloud; scipy's cKDTree answered at about
@@ -37,18 +38,22 @@ class NearestTree {
             throw std::invalid_argument("NearestTree: more than 2^31 - 1 points");
         std::vector<Entry> entries(n);
         for (int64_t i = 0; i < n; ++i)
-            entries[i] = {{points[3 * i], points[3 * i + 1], points[3 * i + 2]}};
+            entries[i] = {{points[3 * i], points[3 * i + 1], points[3 * i + 2]}, static_cast<int32_t>(i)};
         nodes_.reserve(size_t(2 * (n / kLeafSize + 1)));
         build(entries, 0, static_cast<int32_t>(n));
         x_.resize(n);
         y_.resize(n);
         z_.resize(n);
+        index_.resize(n);
         for (int64_t i = 0; i < n; ++i) {
             x_[i] = entries[i].p[0];
             y_[i] = entries[i].p[1];
             z_[i] = entries[i].p[2];
+            index_[i] = entries[i].index;
         }
     }
+
+    int64_t size() const { return static_cast<int64_t>(x_.size()); }
 
     // Distance from (qx, qy, qz) to the nearest point of the tree, or +inf when no point lies
     // nearer than `bound` (> 0, may be +inf): cKDTree's distance_upper_bound.
@@ -59,9 +64,26 @@ class NearestTree {
         return best < bound * bound ? std::sqrt(best) : std::numeric_limits<double>::infinity();
     }
 
+    // The k nearest points of the tree to (qx, qy, qz), 1 <= k <= size(): their input indices
+    // into index[0..k) and distances into distance[0..k), nearest first. Among points at the
+    // same distance the search keeps the first it meets: deterministic, but not by index.
+    void k_nearest(double qx, double qy, double qz, int32_t k, int64_t* index, double* distance) const {
+        thread_local std::vector<double> d2;
+        thread_local std::vector<int32_t> at;
+        d2.assign(k, std::numeric_limits<double>::infinity());
+        at.assign(k, -1);
+        const double q[3] = {qx, qy, qz};
+        search_k(0, q, d2.data(), at.data(), k);
+        for (int32_t j = 0; j < k; ++j) {
+            index[j] = index_[at[j]];
+            distance[j] = std::sqrt(d2[j]);
+        }
+    }
+
   private:
     struct Entry {
         double p[3];
+        int32_t index;  // in the caller's points
     };
     struct Node {
         double lo[3], hi[3];  // the box of the node's points
@@ -72,6 +94,7 @@ class NearestTree {
 
     std::vector<Node> nodes_;
     std::vector<double> x_, y_, z_;  // by tree order
+    std::vector<int32_t> index_;     // by tree order: the point's index in the caller's points
 
     int32_t build(std::vector<Entry>& e, int32_t from, int32_t to) {
         Node node;
@@ -125,6 +148,35 @@ class NearestTree {
             d += g * g;
         }
         return d;
+    }
+
+    // search() for the k best so far, d2 (squared distances, ascending) and at (tree order),
+    // d2[k - 1] the bound.
+    void search_k(int32_t id, const double q[3], double* d2, int32_t* at, int32_t k) const {
+        const Node& n = nodes_[id];
+        if (n.left < 0) {
+            for (int32_t i = n.from; i < n.to; ++i) {
+                const double dx = x_[i] - q[0], dy = y_[i] - q[1], dz = z_[i] - q[2];
+                const double d = (dx * dx + dy * dy) + dz * dz;
+                if (!(d < d2[k - 1]))
+                    continue;
+                int32_t j = k - 1;
+                for (; j > 0 && d < d2[j - 1]; --j) {
+                    d2[j] = d2[j - 1];
+                    at[j] = at[j - 1];
+                }
+                d2[j] = d;
+                at[j] = i;
+            }
+            return;
+        }
+        const double gl = gap2(nodes_[n.left], q), gr = gap2(nodes_[n.right], q);
+        const int32_t first = gl <= gr ? n.left : n.right, second = gl <= gr ? n.right : n.left;
+        const double g_first = gl <= gr ? gl : gr, g_second = gl <= gr ? gr : gl;
+        if (g_first < d2[k - 1])
+            search_k(first, q, d2, at, k);
+        if (g_second < d2[k - 1])
+            search_k(second, q, d2, at, k);
     }
 
     void search(int32_t id, const double q[3], double& best) const {
