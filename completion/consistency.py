@@ -56,9 +56,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from completion.inputs import bounds
+from completion.nearest import NearestTree
 
 GROUND_TOLERANCE = 0.05  # m below the ground still taken as on it (range noise, a tilted road)
 FREE_MARGIN = 0.15  # m a ray must pass beyond a point to clear it (range noise, thin parts)
@@ -160,7 +160,7 @@ class Rays:
     sensor: np.ndarray
     ranges: np.ndarray
     directions: np.ndarray
-    tree: cKDTree
+    tree: NearestTree
     own: int
 
     @classmethod
@@ -168,7 +168,7 @@ class Rays:
         """own: how many of the hits, first, are the vehicle's (default: all)."""
         sensor = np.asarray(sensor, dtype=np.float64)
         directions, ranges = _rays(np.asarray(hits, dtype=np.float64), sensor)
-        return cls(sensor, ranges, directions, cKDTree(directions), len(hits) if own is None else own)
+        return cls(sensor, ranges, directions, NearestTree(directions), len(hits) if own is None else own)
 
     @classmethod
     def of_scan(cls, partial: np.ndarray, context: ScanContext) -> Rays:
@@ -186,15 +186,14 @@ class Rays:
         """The points' directions (m, 3) and ranges (m,) from the sensor, and their k nearest
         rays (m, k): indices, and whether each lies within MAX_ANGLE."""
         directions, ranges = _rays(points, self.sensor)
-        distance, nearest = self.tree.query(directions, k=k, distance_upper_bound=MAX_ANGLE)
-        m = len(points)
-        return directions, ranges, nearest.reshape(m, k), np.isfinite(distance.reshape(m, k))
+        nearest, distance = self.tree.k_nearest(directions, k, MAX_ANGLE)
+        return directions, ranges, nearest, np.isfinite(distance)
 
     def clear_of_others(self, points: np.ndarray) -> np.ndarray:
         """(m,) bool: whether the NEIGHBOUR_RAYS rays nearest each point's direction (all
         within MAX_ANGLE) show nothing but the vehicle itself nearer the sensor than the point
         by more than FREE_MARGIN: no occluder stands in front of it."""
-        m, k = len(points), min(NEIGHBOUR_RAYS, self.tree.n)
+        m, k = len(points), min(NEIGHBOUR_RAYS, len(self.tree))
         if m == 0:
             return np.zeros(0, dtype=bool)
         _, ranges, nearest, found = self._nearest(points, k)
@@ -208,7 +207,7 @@ class Rays:
         """(m,) bool: every one of the NEIGHBOUR_RAYS rays nearest a point's direction lies
         within MAX_ANGLE and `holds`: holds(rays (f,) indices, ranges (f,) of their points)
         -> (f,) bool."""
-        m, k = len(points), min(NEIGHBOUR_RAYS, self.tree.n)
+        m, k = len(points), min(NEIGHBOUR_RAYS, len(self.tree))
         if m == 0:
             return np.zeros(0, dtype=bool)
         _, ranges, nearest, found = self._nearest(points, k)
@@ -244,7 +243,7 @@ class Rays:
         little, the others stand in for it, and on real cars its prediction is the better for
         it (Pred->GT 7-20% lower than with this rule); a loss that is not zero on the true
         surface would teach the model to avoid it."""
-        m, k = len(points), min(SEARCH_RAYS, self.tree.n)
+        m, k = len(points), min(SEARCH_RAYS, len(self.tree))
         if m == 0:
             return np.zeros(0)
         directions, _, nearest, found = self._nearest(points, k)

@@ -47,15 +47,20 @@ class NearestTree:
             raise ValueError(f"upper_bound must be positive, got {upper_bound!r}")
         return self._tree.distances(q, bound)
 
-    def k_nearest(self, queries, k: int) -> tuple[np.ndarray, np.ndarray]:
+    def k_nearest(self, queries, k: int, upper_bound: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
         """(indices, distances), both (m, k): for each of queries (m, 3) its k nearest points of
-        the tree (1 <= k <= len(self)), nearest first, as indices into `data` (int64) and
-        distances (float64), as scipy's cKDTree.query(queries, k) (among points at the same
-        distance, which come first may differ)."""
+        the tree (1 <= k <= len(self)) nearer than upper_bound (> 0), nearest first, as indices
+        into `data` (int64) and distances (float64); where fewer lie that near, the rest are
+        index len(self) and distance +inf. As scipy's cKDTree.query(queries, k,
+        distance_upper_bound=upper_bound) (among points at the same distance, which come first
+        may differ)."""
         q = _checked(queries, "queries")
         if int(k) != k or not 1 <= k <= len(self):
             raise ValueError(f"k must be a whole number from 1 to the tree's {len(self)} points, got {k!r}")
-        return self._tree.k_nearest(q, int(k))
+        bound = float(upper_bound)
+        if not bound > 0:
+            raise ValueError(f"upper_bound must be positive, got {upper_bound!r}")
+        return self._tree.k_nearest(q, int(k), bound)
 
 
 def neighbour_counts(points, radius: float, at_most: int) -> np.ndarray:

@@ -122,6 +122,20 @@ def test_k_nearest_equal_the_brute_force(shape, n, k):
     np.testing.assert_array_equal(distance, cKDTree(points).query(queries, k=k)[0].reshape(len(queries), k))
 
 
+@pytest.mark.parametrize("bound, within", [(0.02, 0.10), (0.1, 0.43), (0.3, 0.57)])
+def test_a_bounded_k_nearest_answers_as_cKDTree(bound, within):
+    points = car_scan(4048, seed=1).astype(np.float64)
+    queries = mirrored(points, -0.05)
+    index, distance = NearestTree(points).k_nearest(queries, 3, bound)
+    want_distance, want_index = cKDTree(points).query(queries, k=3, distance_upper_bound=bound)
+    np.testing.assert_array_equal(distance, want_distance)
+    missing = ~np.isfinite(distance)
+    assert (index[missing] == len(points)).all()
+    assert 1 - missing.mean() == pytest.approx(within, abs=0.01)  # the share the bound keeps
+    same = (index == want_index) | missing
+    assert same.mean() > 0.999  # only points at exactly the same distance may come in another order
+
+
 def test_k_nearest_of_duplicates_and_bad_ks():
     same = np.full((20, 3), 1.5)
     index, distance = NearestTree(same).k_nearest([[1.5, 1.5, 1.5]], 20)
@@ -133,6 +147,9 @@ def test_k_nearest_of_duplicates_and_bad_ks():
             tree.k_nearest([[0, 0, 0]], k)
     with pytest.raises(ValueError, match=r"queries must have shape \(n, 3\)"):
         tree.k_nearest(np.zeros(3), 1)
+    for bound in (0.0, -1.0, np.nan):
+        with pytest.raises(ValueError, match="upper_bound must be positive"):
+            tree.k_nearest([[0, 0, 0]], 1, bound)
 
 
 def counts_brute_force(points: np.ndarray, radius: float, at_most: int) -> np.ndarray:

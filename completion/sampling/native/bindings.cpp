@@ -274,7 +274,10 @@ void bind_nearest(nb::module_& m) {
             "Per query point, the distance to its nearest point, +inf where none is nearer than bound.")
         .def(
             "k_nearest",
-            [](const NearestTree& t, const Coordinates64& queries, int32_t k) {
+            [](const NearestTree& t, const Coordinates64& queries, int32_t k, double bound) {
+                if (!(bound > 0))
+                    throw std::invalid_argument("NearestTree.k_nearest: the bound must be positive, got " +
+                                                std::to_string(bound));
                 if (k < 1 || k > t.size())
                     throw std::invalid_argument("NearestTree.k_nearest: k must be 1 to the tree's " +
                                                 std::to_string(t.size()) + " points, got " +
@@ -286,14 +289,14 @@ void bind_nearest(nb::module_& m) {
                     nb::gil_scoped_release release;
                     const double* q = queries.data();
                     for (int64_t i = 0; i < m; ++i)
-                        t.k_nearest(q[3 * i], q[3 * i + 1], q[3 * i + 2], k, index->data() + i * k,
+                        t.k_nearest(q[3 * i], q[3 * i + 1], q[3 * i + 2], k, bound, index->data() + i * k,
                                     distance->data() + i * k);
                 }
                 return std::make_tuple(to_numpy_2d(index, m, k), to_numpy_2d(distance, m, k));
             },
-            nb::arg("queries").noconvert(), nb::arg("k"),
-            "Per query point, the input indices (m, k) and distances (m, k) of its k nearest points, nearest "
-            "first.");
+            nb::arg("queries").noconvert(), nb::arg("k"), nb::arg("bound"),
+            "Per query point, the input indices (m, k) and distances (m, k) of its k nearest points nearer "
+            "than bound, nearest first (index n and +inf past the last).");
     m.def(
         "neighbour_counts",
         [](const Coordinates64& points, double radius, int32_t at_most) {

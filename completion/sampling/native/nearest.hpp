@@ -64,19 +64,23 @@ class NearestTree {
         return best < bound * bound ? std::sqrt(best) : std::numeric_limits<double>::infinity();
     }
 
-    // The k nearest points of the tree to (qx, qy, qz), 1 <= k <= size(): their input indices
-    // into index[0..k) and distances into distance[0..k), nearest first. Among points at the
-    // same distance the search keeps the first it meets: deterministic, but not by index.
-    void k_nearest(double qx, double qy, double qz, int32_t k, int64_t* index, double* distance) const {
+    // The k nearest points of the tree to (qx, qy, qz) nearer than `bound` (> 0, may be +inf),
+    // 1 <= k <= size(): their input indices into index[0..k) and distances into
+    // distance[0..k), nearest first; where fewer than k lie that near, the rest get index
+    // size() and distance +inf (cKDTree's convention). Among points at the same distance the
+    // search keeps the first it meets: deterministic, but not by index.
+    void k_nearest(double qx, double qy, double qz, int32_t k, double bound, int64_t* index,
+                   double* distance) const {
         thread_local std::vector<double> d2;
         thread_local std::vector<int32_t> at;
-        d2.assign(k, std::numeric_limits<double>::infinity());
+        d2.assign(k, bound * bound);  // an inf bound stays inf
         at.assign(k, -1);
         const double q[3] = {qx, qy, qz};
         search_k(0, q, d2.data(), at.data(), k);
         for (int32_t j = 0; j < k; ++j) {
-            index[j] = index_[at[j]];
-            distance[j] = std::sqrt(d2[j]);
+            const bool found = at[j] >= 0;
+            index[j] = found ? index_[at[j]] : size();
+            distance[j] = found ? std::sqrt(d2[j]) : std::numeric_limits<double>::infinity();
         }
     }
 

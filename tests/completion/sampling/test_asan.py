@@ -62,8 +62,8 @@ DRIVER = textwrap.dedent(
                     assert len(tree.distances(batch[0][:100], bound)) == 100
                 tree.distances(np.zeros((0, 3)), 1.0)
                 for k in sorted({1, min(len(c), 12), len(c)}):
-                    index, distance = tree.k_nearest(batch[0][:50], k)
-                    assert index.shape == (50, k) and int(index.max()) < len(c)
+                    index, distance = tree.k_nearest(batch[0][:50], k, 0.05 if k > 1 else float("inf"))
+                    assert index.shape == (50, k) and int(index.max()) <= len(c)
                 for radius, at_most in ((1e-6, 1), (0.1, 3), (1e-3, 1000), (1e9, 2)):  # tiny cells widen
                     assert len(native.neighbour_counts(c, radius, at_most)) == len(c)
                 calls += 1
@@ -81,7 +81,8 @@ DRIVER = textwrap.dedent(
             lambda: ifps([np.zeros((0, 3), dtype)], 1, [0], 1),
             lambda: cell_ifps([batch[0]], [10**6], 0.9, "centre", [(0.0, 0.0, 0.0)], 1),
             lambda: native.neighbour_counts(np.ascontiguousarray(clouds[0]), 0.0, 1),
-            lambda: native.NearestTree(np.ascontiguousarray(clouds[0])).k_nearest(np.zeros((2, 3)), 0),
+            lambda: native.NearestTree(np.ascontiguousarray(clouds[0])).k_nearest(np.zeros((2, 3)), 0, 1.0),
+            lambda: native.NearestTree(np.ascontiguousarray(clouds[0])).k_nearest(np.zeros((2, 3)), 1, 0.0),
             lambda: native.neighbour_counts(np.ascontiguousarray(clouds[0]), 0.1, 0),
             lambda: native.neighbour_counts(np.array([[-1e308, 0, 0], [1e308, 0, 0]]), 0.1, 1),
         ):
