@@ -196,9 +196,9 @@ class Completer:
 
     def _complete_all(self, clouds, sampler: str, seed: int, symmetric: bool, contexts, label, align=False):
         """The checked clouds, the (road, strays) masks of the points left out of each
-        (_in_completion_frame), their predictions
-        (caller's frame) and the seconds spent sampling (t1, the alignment included) and on the
-        rest (t2). Cloud i takes seed + i; label(i) prefixes its errors."""
+        (_in_completion_frame), their predictions (caller's frame) and the seconds spent
+        sampling (t1, the alignment included) and on the rest (t2). Cloud i takes seed + i;
+        label(i) prefixes its errors."""
         start = time.perf_counter()
         # checked: the caller's clouds; inputs and contexts: the car's points in the
         # completion's frame, the aligned one where asked (turns)

@@ -15,6 +15,11 @@ takes the lone pairs a real car shows through a window of its far side, which te
 (the blind self-occluded GT->Pred at 2048 points 341 -> 422 cm^2 on the benchmark's clean
 views), while the strays that lone returns leave behind cost little (README).
 
+A lone return is sometimes the car's own (a sparse ring across its far side, a corner seen past
+an occluder), and the points alone do not tell it from a stray: both are a beam grazing an
+edge. Leaving those out costs the heaviest occlusion bin of `occbench regress` 12-37% (README,
+"Stray returns"), the price of a completion that real scans' mixed pixels do not derail.
+
 Where more than MAX_STRAY_SHARE of the cloud lies alone, none is taken: that is a sparse
 scan (a far car, a coarse sensor), not a few strays, and its lone points are the car's. Nor
 where taking them would leave fewer points than completion needs (MIN_POINTS).
