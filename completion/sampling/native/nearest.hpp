@@ -1,6 +1,6 @@
 // Nearest-neighbour distances to a fixed cloud: a k-d tree, built once, queried many times
-// with an upper bound; and each query's k nearest points (the symmetric completion's surface
-// normals).
+// with an upper bound; and each query's k nearest points within a bound (the symmetric
+// completion's surface normals, the scan's rays around a direction in completion.consistency).
 //
 // The completion's mirror-plane search scores about 33 planes a vehicle, each by the distances
 // of 512 mirrored points to the same 10,000-point cloud; scipy's cKDTree answered at about
