@@ -61,6 +61,7 @@ def _bench_sampling(args: argparse.Namespace) -> int:
             methods=args.methods,
             repeats=args.repeats,
             seed=args.seed,
+            clouds=args.clouds,
             batch_vehicles=args.batch,
             progress=lambda what: print(f"timing {what} ...", file=sys.stderr, flush=True),
         )
@@ -94,6 +95,13 @@ def _register_bench_sampling(benches) -> None:
         default=0,
         help="seed of the generated clouds (the scan's rings and the box's points move with it, "
         "and so do the size search's passes and the quality ratios)",
+    )
+    sampling.add_argument(
+        "--clouds",
+        type=_positive_int,
+        default=1,
+        help="time each method round this many clouds (seeds seed, seed+1, ...), a new one each "
+        "call as a pipeline sees them, instead of the seed's cloud again and again",
     )
     sampling.add_argument(
         "--batch",

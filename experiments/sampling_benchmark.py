@@ -6,6 +6,12 @@ noise hits them alike; each time is the median of ``repeats`` runs after a warm-
 method faster than WARM_BELOW_MS is run once untimed right before each timed run. Quality
 is measured on the same outputs: the coverage radius (largest distance from an input point to
 its nearest sample) and the Chamfer distance to the input, both as ratios to exact IFPS.
+
+With ``clouds`` > 1 the timed runs go round that many clouds of the shape and size (seeds
+seed, seed + 1, ...), each method's untimed run on the cloud before the timed one, as a
+pipeline samples a new vehicle each call: a branch predictor that has learnt one cloud's
+passes (the same cloud called back to back) makes Cell-IFPS up to 1.8x faster than it is on
+the next vehicle. Quality is still judged on the first cloud (seed).
 """
 
 from __future__ import annotations
@@ -222,18 +228,24 @@ def _check_arguments(sizes, shapes, methods, repeats, batch_vehicles, table) -> 
 
 
 def _time_alternately(
-    runners: dict[str, Callable[[], Stages]], warmup: int, repeats: int
+    runners: dict[str, list[Callable[[], Stages]]], warmup: int, repeats: int
 ) -> tuple[dict[str, list[float]], dict[str, Stages]]:
-    """Each method's timed runs (ms) and last output, the methods taking turns."""
+    """Each method's timed runs (ms) and its last output on the first cloud, the methods taking
+    turns. runners: per method, one runner per cloud; run r is timed on cloud r % clouds."""
     times: dict[str, list[float]] = {m: [] for m in runners}
     outputs: dict[str, Stages] = {}
     for run in range(warmup + repeats):
-        for m, runner in runners.items():
+        for m, per_cloud in runners.items():
+            at = run % len(per_cloud)
             if not times[m] or times[m][-1] < WARM_BELOW_MS:
-                runner()  # untimed: its own data in cache, not the last method's
+                # untimed: its own data in cache, not the last method's; on the cloud before,
+                # so that nothing it learnt of the timed cloud is left over
+                per_cloud[at - 1]()
             start = time.perf_counter()
-            outputs[m] = runner()
+            out = per_cloud[at]()
             elapsed = time.perf_counter() - start
+            if at == 0:
+                outputs[m] = out
             if run >= warmup:
                 times[m].append(elapsed * 1e3)
     return times, outputs
@@ -271,25 +283,32 @@ def run_sampling_benchmark(
     repeats: int = 21,
     warmup: int = 2,
     seed: int = 0,
+    clouds: int = 1,
     batch_vehicles: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> Report:
     """Times every method on every (shape, n) and scores its output; see the module docstring.
+    clouds: how many clouds (seeds seed, seed + 1, ...) the timed runs go round.
     With batch_vehicles, also times a frame of that many 10048-point vehicles through the
     batch call on 1 and 2 threads (run_batch_benchmark)."""
     table = available_methods()
     chosen = _check_arguments(sizes, shapes, methods, repeats, batch_vehicles, table)
+    if clouds < 1:
+        raise ValueError(f"clouds must be at least 1, got {clouds}")
     rows: list[Row] = []
     with one_core() as pinned:
         for shape in shapes:
             for n in sizes:
-                points = SHAPES[shape](n, seed=seed)
+                each = [SHAPES[shape](n, seed=seed + c) for c in range(clouds)]
                 if progress:
                     progress(f"{shape} n={n}")
-                times, outputs = _time_alternately({m: table[m](points) for m in chosen}, warmup, repeats)
-                rows += _rows(shape, points, times, outputs, repeats)
+                runners = {m: [table[m](points) for points in each] for m in chosen}
+                times, outputs = _time_alternately(runners, warmup, repeats)
+                rows += _rows(shape, each[0], times, outputs, repeats)
     environment = {
-        "clouds": f"seed {seed}",
+        "clouds": f"seed {seed}"
+        if clouds == 1
+        else f"seeds {seed}-{seed + clouds - 1} in turn (quality on seed {seed})",
         "cores": pinned,
         # read when the OpenMP runtimes load: `occbench bench sampling` sets PASSIVE first
         "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "unset"),

@@ -43,6 +43,10 @@ def test_bench_sampling_times_the_clouds_of_another_seed(tmp_path):
         assert main([*args, "--repeats", "1", "--batch", "0", "--seed", str(seed), "--json", str(out)]) == 0
         runs[seed] = json.loads(out.read_text())
     assert runs[5]["environment"]["clouds"] == "seed 5"
+    out = tmp_path / "round.json"
+    round_two = ["--repeats", "2", "--batch", "0", "--seed", "5", "--clouds", "2", "--json", str(out)]
+    assert main([*args, *round_two]) == 0
+    assert json.loads(out.read_text())["environment"]["clouds"] == "seeds 5-6 in turn (quality on seed 5)"
     # other clouds: the quality ratios of cell_ifps against IFPS differ
     ratio = {seed: r["rows"][0]["chamfer_ratio"] for seed, r in runs.items()}
     assert ratio[0] != ratio[5]

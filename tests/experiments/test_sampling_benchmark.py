@@ -39,6 +39,35 @@ def test_a_small_run_gives_rows_ratios_and_targets(tmp_path):
     assert len(loaded["rows"]) == 3 and loaded["environment"]["fps_kernel"] in ("avx2", "scalar")
 
 
+def test_timed_runs_go_round_the_clouds_each_after_an_untimed_run_on_the_one_before():
+    calls = []
+
+    def runner(method, cloud):
+        def run():
+            calls.append((method, cloud))
+            return (np.full((1, 3), cloud), np.full((1, 3), cloud))
+
+        return run
+
+    runners = {m: [runner(m, c) for c in range(3)] for m in ("a", "b")}
+    times, outputs = bench._time_alternately(runners, warmup=1, repeats=4)
+    # run r: each method untimed on cloud (r - 1) % 3, then timed on r % 3, the methods in turn
+    expected = [(m, c) for r in range(5) for m in ("a", "b") for c in ((r - 1) % 3, r % 3)]
+    assert calls == expected
+    assert {m: len(t) for m, t in times.items()} == {"a": 4, "b": 4}
+    assert all(out[0][0, 0] == 0 for out in outputs.values())  # the first cloud's output
+
+
+def test_round_several_clouds_the_quality_is_still_the_first_clouds():
+    args = dict(sizes=[2048], shapes=["box_surface"], methods=["cell_ifps", "ifps"], repeats=3)
+    one = bench.run_sampling_benchmark(**args)
+    round_three = bench.run_sampling_benchmark(**args, clouds=3)
+    assert one.environment["clouds"] == "seed 0"
+    assert round_three.environment["clouds"] == "seeds 0-2 in turn (quality on seed 0)"
+    for a, b in zip(one.rows, round_three.rows, strict=True):
+        assert (a.method, a.coverage_ratio, a.chamfer_ratio) == (b.method, b.coverage_ratio, b.chamfer_ratio)
+
+
 def test_targets_are_judged_from_the_rows():
     def row(method, ms, n=10048, cov=(1.0, 1.0), cd=(1.0, 1.0)):
         return bench.Row("car_scan", n, method, ms, 21, (1024, 512), cov, cd)
@@ -92,3 +121,5 @@ def test_bad_arguments():
         bench.run_sampling_benchmark(repeats=0)
     with pytest.raises(ValueError, match="batch_vehicles"):
         bench.run_sampling_benchmark(batch_vehicles=1)
+    with pytest.raises(ValueError, match="clouds must be at least 1, got 0"):
+        bench.run_sampling_benchmark(clouds=0)
