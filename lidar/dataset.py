@@ -286,11 +286,11 @@ def make_dataset(
     except BaseException:
         results.close()  # the workers are stopped: none writes after the scan below
         # A shard a worker finished as the interruption came is whole (written to a temporary
-        # file, then renamed) but missing from the manifest: it is kept, not left a stray.
-        finished = {s for s in todo if shard_path(out, s).exists()}
-        if finished - done:
-            done |= finished
-            _write_manifest(out, config, sorted(done))
+        # file, then renamed) but missing from the manifest: it is kept, not left a stray. The
+        # manifest is written again even when every finished shard is in `done`: the
+        # interruption may have cut short the very write that was to record the last of them.
+        done |= {s for s in todo if shard_path(out, s).exists()}
+        _write_manifest(out, config, sorted(done))
         if fresh and not done:  # nothing to resume: leave no folder that would refuse the fixed rerun
             shutil.rmtree(out, ignore_errors=True)
         raise

@@ -74,6 +74,28 @@ def test_an_interrupted_run_resumes_without_loss_or_repeat(straight, tmp_path):
     assert make_dataset(SMALL, tmp_path) == 0
 
 
+def test_an_interruption_during_the_manifest_write_still_records_the_finished_shard(tmp_path, monkeypatch):
+    import lidar.dataset as dataset
+
+    writes = []
+    write = dataset._write_manifest
+
+    def cut_short_after_the_first_shard(out, config, done):
+        writes.append(list(done))
+        if writes == [[], [0]]:  # the signal arrives as the shard just made is being recorded
+            raise KeyboardInterrupt
+        write(out, config, done)
+
+    monkeypatch.setattr(dataset, "_write_manifest", cut_short_after_the_first_shard)
+    with pytest.raises(KeyboardInterrupt):
+        make_dataset(SMALL, tmp_path, workers=1)
+    monkeypatch.undo()
+    assert writes == [[], [0], [0]]  # the start, the write cut short, the one after it
+    assert read_manifest(tmp_path)[1] == [0]
+    assert sorted(p.name for p in tmp_path.glob("shard-*.npz")) == [shard_path(tmp_path, 0).name]
+    assert not list(tmp_path.glob(".manifest*"))
+
+
 def test_another_config_or_a_corrupt_manifest_is_refused(straight, tmp_path):
     with pytest.raises(ValueError, match="holds another dataset \\(seed 4 here, 3 there\\)"):
         make_dataset(DatasetConfig(samples=5, seed=4, shard_size=2, points=512, gt_points=1024), straight)
