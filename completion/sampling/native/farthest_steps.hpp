@@ -52,7 +52,8 @@ struct Buckets {
     Scratch<T> dist;                  // per candidate: squared distance to the chosen set, an upper
                                       // bound until its bucket is exact; -1 marks a chosen point
     std::vector<int32_t> rep_start;   // per bucket: first representative; rep_start[buckets] = cells
-    std::vector<T> rx, ry, rz;        // per representative, by bucket: relative coordinates
+    std::vector<T> rx, ry, rz;        // per representative, by bucket: relative coordinates (then 8
+                                      // unused, read by gather_near)
     std::vector<T> box;               // per bucket: its candidates' bounding box, then its
                                       // representatives' (12 values: lo xyz, hi xyz, twice)
     std::vector<int32_t> cursor;      // scratch of the grouping
@@ -216,9 +217,10 @@ void fill_buckets(const Points<T>& r, const Slots& slots, const Scratch<T>& own,
         ++b.rep_start[bucket_of[slot_of[kept[j]]] + 1];
     for (int32_t t = 0; t < buckets; ++t)
         b.rep_start[t + 1] += b.rep_start[t];
-    b.rx.resize(cells + kept_count);
-    b.ry.resize(cells + kept_count);
-    b.rz.resize(cells + kept_count);
+    // 8 more: gather_near reads a bucket's last vector whole
+    b.rx.resize(cells + kept_count + 8);
+    b.ry.resize(cells + kept_count + 8);
+    b.rz.resize(cells + kept_count + 8);
     b.cursor.resize(buckets);
     for (int32_t t = 0; t < buckets; ++t) {
         int32_t at = b.rep_start[t];
@@ -307,9 +309,9 @@ void fill_buckets(const Points<T>& r, const Slots& slots, const Scratch<T>& own,
     // without error.
     b.box.resize(12 * size_t(buckets));
     for (int32_t k = 0; k < buckets; ++k) {
-        bounding_box(b.x.data(), b.y.data(), b.z.data(), b.start[k], b.filled[k], &b.box[12 * k]);
+        bounding_box(b.x.data(), b.y.data(), b.z.data(), b.start[k], b.filled[k], &b.box[12 * k], simd);
         bounding_box(b.rx.data(), b.ry.data(), b.rz.data(), b.rep_start[k], b.rep_start[k + 1],
-                     &b.box[12 * k + 6]);
+                     &b.box[12 * k + 6], simd);
     }
 }
 

@@ -250,31 +250,45 @@ int32_t gather_near_scalar(const T* box, const T* px, const T* py, const T* pz, 
 
 #ifdef OCCBENCH_X86
 // Eight points at a time: the near lanes are packed to the front (PackingTable) and the whole
-// vector is stored.
+// vector is stored. The last vector too, its lanes past `to` masked off, so (px, py, pz) must be
+// readable 8 values past `to`: a scalar tail's loop of 1-7 points mispredicted its exit about
+// once a call, on a new cloud each call (1,200 mispredictions of a 10048-point car scan's two
+// stages; 3-4% of their time, README).
+// One vector of gather_near_avx2: of the 8 points from j, those of the lanes in `lanes` (a bit
+// mask) nearer the box (lo, hi) than `limit`, packed to (nx, ny, nz) from `at`; returns the end.
+__attribute__((target("avx2"))) inline int32_t gather_near_vector(const __m256 lo[3], const __m256 hi[3],
+                                                                  __m256 limit, const float* px,
+                                                                  const float* py, const float* pz, int32_t j,
+                                                                  int lanes, int32_t at, float* nx, float* ny,
+                                                                  float* nz) {
+    using A = Avx2<float>;
+    const __m256 p[3] = {A::load(px + j), A::load(py + j), A::load(pz + j)};
+    __m256 gap[3];
+    for (int a = 0; a < 3; ++a)
+        gap[a] = A::max(A::max(A::sub(lo[a], p[a]), A::sub(p[a], hi[a])), A::zero());
+    const __m256 d2 = A::add(A::add(A::mul(gap[0], gap[0]), A::mul(gap[1], gap[1])), A::mul(gap[2], gap[2]));
+    const int mask = A::mask_of(A::less(d2, limit)) & lanes;
+    const __m256i pack = packing(mask);
+    A::store(nx + at, _mm256_permutevar8x32_ps(p[0], pack));
+    A::store(ny + at, _mm256_permutevar8x32_ps(p[1], pack));
+    A::store(nz + at, _mm256_permutevar8x32_ps(p[2], pack));
+    return at + __builtin_popcount(static_cast<unsigned>(mask));
+}
+
 __attribute__((target("avx2"))) inline int32_t gather_near_avx2(const float* box, const float* px,
                                                                 const float* py, const float* pz,
                                                                 int32_t from, int32_t to, float bound,
                                                                 int32_t at, float* nx, float* ny, float* nz) {
     using A = Avx2<float>;
-    const __m256 zero = A::zero(), limit = A::set1(bound);
+    const __m256 limit = A::set1(bound);
     const __m256 lo[3] = {A::set1(box[0]), A::set1(box[1]), A::set1(box[2])};
     const __m256 hi[3] = {A::set1(box[3]), A::set1(box[4]), A::set1(box[5])};
     int32_t j = from;
-    for (; j + 8 <= to; j += 8) {
-        const __m256 p[3] = {A::load(px + j), A::load(py + j), A::load(pz + j)};
-        __m256 gap[3];
-        for (int a = 0; a < 3; ++a)
-            gap[a] = A::max(A::max(A::sub(lo[a], p[a]), A::sub(p[a], hi[a])), zero);
-        const __m256 d2 =
-            A::add(A::add(A::mul(gap[0], gap[0]), A::mul(gap[1], gap[1])), A::mul(gap[2], gap[2]));
-        const int mask = A::mask_of(A::less(d2, limit));
-        const __m256i pack = packing(mask);
-        A::store(nx + at, _mm256_permutevar8x32_ps(p[0], pack));
-        A::store(ny + at, _mm256_permutevar8x32_ps(p[1], pack));
-        A::store(nz + at, _mm256_permutevar8x32_ps(p[2], pack));
-        at += __builtin_popcount(static_cast<unsigned>(mask));
-    }
-    return gather_near_scalar(box, px, py, pz, j, to, bound, at, nx, ny, nz);
+    for (; j + 8 <= to; j += 8)
+        at = gather_near_vector(lo, hi, limit, px, py, pz, j, 0xff, at, nx, ny, nz);
+    if (j < to)
+        at = gather_near_vector(lo, hi, limit, px, py, pz, j, (1 << (to - j)) - 1, at, nx, ny, nz);
+    return at;
 }
 #endif
 
@@ -333,9 +347,41 @@ int32_t indices_at_least(const T* u, int32_t n, T floor, int32_t* out, bool simd
     return indices_at_least_scalar(u, 0, n, floor, 0, out);
 }
 
+#ifdef OCCBENCH_X86
+// All three axes in one loop of whole vectors, the last one's lanes past `to` left out, so the
+// arrays must be readable 8 values past `to`: three axes' loops with their scalar tails
+// mispredicted their exits several times a bucket on a new cloud each call (README).
+__attribute__((target("avx2"))) inline void bounding_box_avx2(const float* x, const float* y, const float* z,
+                                                              int32_t from, int32_t to, float out[6]) {
+    using A = Avx2<float>;
+    const float* axes[3] = {x, y, z};
+    const __m256 far = A::set1(std::numeric_limits<float>::infinity()),
+                 near = A::set1(-std::numeric_limits<float>::infinity());
+    __m256 lo[3] = {far, far, far}, hi[3] = {near, near, near};
+    for (int32_t j = from; j < to; j += 8) {
+        const __m256i in = A::first(to - j < 8 ? to - j : 8);
+        for (int a = 0; a < 3; ++a) {
+            const __m256 v = A::load(axes[a] + j);
+            lo[a] = A::min(lo[a], A::select(in, v, far));
+            hi[a] = A::max(hi[a], A::select(in, v, near));
+        }
+    }
+    for (int a = 0; a < 3; ++a) {
+        out[a] = A::smallest(lo[a]);
+        out[3 + a] = A::largest(hi[a]);
+    }
+}
+#endif
+
 // The bounding box (lo xyz, hi xyz) of the points [from, to); lo > hi when there are none.
 template <class T>
-void bounding_box(const T* x, const T* y, const T* z, int32_t from, int32_t to, T out[6]) {
+void bounding_box(const T* x, const T* y, const T* z, int32_t from, int32_t to, T out[6], bool simd) {
+#ifdef OCCBENCH_X86
+    if constexpr (std::is_same_v<T, float>)
+        if (simd)
+            return bounding_box_avx2(x, y, z, from, to, out);
+#endif
+    (void)simd;
     const T* axes[3] = {x, y, z};
     for (int a = 0; a < 3; ++a) {
         T lo = std::numeric_limits<T>::infinity(), hi = -lo;

@@ -55,6 +55,12 @@ struct Avx2<float> {
         m = _mm256_max_ps(m, _mm256_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
         return _mm256_cvtss_f32(m);
     }
+    OCCBENCH_AVX2 static float smallest(V v) {
+        V m = _mm256_min_ps(v, _mm256_permute2f128_ps(v, v, 1));
+        m = _mm256_min_ps(m, _mm256_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));
+        m = _mm256_min_ps(m, _mm256_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
+        return _mm256_cvtss_f32(m);
+    }
     OCCBENCH_AVX2 static __m256i lane_indices() { return _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7); }
     OCCBENCH_AVX2 static __m256i next(__m256i i) { return _mm256_add_epi32(i, _mm256_set1_epi32(kLanes)); }
     OCCBENCH_AVX2 static __m256i blend_index(__m256i a, __m256i b, V mask) {
