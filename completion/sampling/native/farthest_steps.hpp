@@ -53,7 +53,7 @@ struct Buckets {
                                       // bound until its bucket is exact; -1 marks a chosen point
     std::vector<int32_t> rep_start;   // per bucket: first representative; rep_start[buckets] = cells
     std::vector<T> rx, ry, rz;        // per representative, by bucket: relative coordinates (then 8
-                                      // unused, read by gather_near)
+                                      // unused: gather_near and bounding_box read whole vectors)
     std::vector<T> box;               // per bucket: its candidates' bounding box, then its
                                       // representatives' (12 values: lo xyz, hi xyz, twice)
     std::vector<int32_t> cursor;      // scratch of the grouping
@@ -217,7 +217,7 @@ void fill_buckets(const Points<T>& r, const Slots& slots, const Scratch<T>& own,
         ++b.rep_start[bucket_of[slot_of[kept[j]]] + 1];
     for (int32_t t = 0; t < buckets; ++t)
         b.rep_start[t + 1] += b.rep_start[t];
-    // 8 more: gather_near reads a bucket's last vector whole
+    // 8 more: gather_near and bounding_box read a bucket's last vector whole
     b.rx.resize(cells + kept_count + 8);
     b.ry.resize(cells + kept_count + 8);
     b.rz.resize(cells + kept_count + 8);
@@ -306,7 +306,8 @@ void fill_buckets(const Points<T>& r, const Slots& slots, const Scratch<T>& own,
         }
     // Bounding boxes, of the real candidates: a point's distance to a box never exceeds its
     // distance, as computed, to any point in the box (rounding is monotonic), so boxes prune
-    // without error.
+    // without error. (The candidates' last vector reads into the padding, the representatives'
+    // into the 8 values past them.)
     b.box.resize(12 * size_t(buckets));
     for (int32_t k = 0; k < buckets; ++k) {
         bounding_box(b.x.data(), b.y.data(), b.z.data(), b.start[k], b.filled[k], &b.box[12 * k], simd);
