@@ -21,6 +21,13 @@ def _checked(points, name: str) -> np.ndarray:
     return np.ascontiguousarray(check_points(points, name))
 
 
+def _checked_bound(upper_bound) -> float:
+    bound = float(upper_bound)
+    if not bound > 0:
+        raise ValueError(f"upper_bound must be positive, got {upper_bound!r}")
+    return bound
+
+
 class NearestTree:
     """A k-d tree over points (n, 3), n >= 1, any float or int dtype. `data`: those points as
     float64, a read-only view (the tree holds its own copy, so later edits of the caller's
@@ -41,11 +48,7 @@ class NearestTree:
         """(m,) float64: for each of queries (m, 3) the distance to its nearest point of the
         tree, +inf where none lies nearer than upper_bound (> 0; a bounded search stops there
         and answers faster), as scipy's cKDTree.query(queries, distance_upper_bound=...)[0]."""
-        q = _checked(queries, "queries")
-        bound = float(upper_bound)
-        if not bound > 0:
-            raise ValueError(f"upper_bound must be positive, got {upper_bound!r}")
-        return self._tree.distances(q, bound)
+        return self._tree.distances(_checked(queries, "queries"), _checked_bound(upper_bound))
 
     def k_nearest(self, queries, k: int, upper_bound: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
         """(indices, distances), both (m, k): for each of queries (m, 3) its k nearest points of
@@ -57,10 +60,7 @@ class NearestTree:
         q = _checked(queries, "queries")
         if int(k) != k or not 1 <= k <= len(self):
             raise ValueError(f"k must be a whole number from 1 to the tree's {len(self)} points, got {k!r}")
-        bound = float(upper_bound)
-        if not bound > 0:
-            raise ValueError(f"upper_bound must be positive, got {upper_bound!r}")
-        return self._tree.k_nearest(q, int(k), bound)
+        return self._tree.k_nearest(q, int(k), _checked_bound(upper_bound))
 
 
 def neighbour_counts(points, radius: float, at_most: int) -> np.ndarray:

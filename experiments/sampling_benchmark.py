@@ -206,10 +206,12 @@ class Report:
     batch: BatchThroughput | None = None
 
 
-def _check_arguments(sizes, shapes, methods, repeats, batch_vehicles, table) -> list[str]:
+def _check_arguments(sizes, shapes, methods, repeats, clouds, batch_vehicles, table) -> list[str]:
     """The methods to run; ValueError naming whatever cannot work."""
     if repeats < 1:
         raise ValueError(f"repeats must be at least 1, got {repeats}")
+    if clouds < 1:
+        raise ValueError(f"clouds must be at least 1, got {clouds}")
     if batch_vehicles < 0 or batch_vehicles == 1:
         raise ValueError(f"batch_vehicles must be 0 (no batch) or at least 2, got {batch_vehicles}")
     unknown_shapes = set(shapes) - set(SHAPES)
@@ -292,9 +294,7 @@ def run_sampling_benchmark(
     With batch_vehicles, also times a frame of that many 10048-point vehicles through the
     batch call on 1 and 2 threads (run_batch_benchmark)."""
     table = available_methods()
-    chosen = _check_arguments(sizes, shapes, methods, repeats, batch_vehicles, table)
-    if clouds < 1:
-        raise ValueError(f"clouds must be at least 1, got {clouds}")
+    chosen = _check_arguments(sizes, shapes, methods, repeats, clouds, batch_vehicles, table)
     rows: list[Row] = []
     with one_core() as pinned:
         for shape in shapes:
