@@ -249,11 +249,6 @@ int32_t gather_near_scalar(const T* box, const T* px, const T* py, const T* pz, 
 }
 
 #ifdef OCCBENCH_X86
-// Eight points at a time: the near lanes are packed to the front (PackingTable) and the whole
-// vector is stored. The last vector too, its lanes past `to` masked off, so (px, py, pz) must be
-// readable 8 values past `to`: a scalar tail's loop of 1-7 points mispredicted its exit about
-// once a call, on a new cloud each call (1,200 mispredictions of a 10048-point car scan's two
-// stages; 3-4% of their time, README).
 // One vector of gather_near_avx2: of the 8 points from j, those of the lanes in `lanes` (a bit
 // mask) nearer the box (lo, hi) than `limit`, packed to (nx, ny, nz) from `at`; returns the end.
 __attribute__((target("avx2"))) inline int32_t gather_near_vector(const __m256 lo[3], const __m256 hi[3],
@@ -275,6 +270,11 @@ __attribute__((target("avx2"))) inline int32_t gather_near_vector(const __m256 l
     return at + __builtin_popcount(static_cast<unsigned>(mask));
 }
 
+// Eight points at a time: the near lanes are packed to the front (PackingTable) and the whole
+// vector is stored. The last vector too, its lanes past `to` masked off, so (px, py, pz) must be
+// readable 8 values past `to`: a scalar tail's loop of 1-7 points mispredicted its exit about
+// once a call, on a new cloud each call (1,200 mispredictions of a 10048-point car scan's two
+// stages; 3-4% of their time, README).
 __attribute__((target("avx2"))) inline int32_t gather_near_avx2(const float* box, const float* px,
                                                                 const float* py, const float* pz,
                                                                 int32_t from, int32_t to, float bound,
