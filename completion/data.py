@@ -16,6 +16,10 @@ that inference would take, completion.train.mirror_planes), and its
 missing region is what lies beyond that mirror image (completion.symmetric.beyond_mirror), as
 PF-Net's is what lies beyond its input: the fusion puts the mirror image's own points on the
 rest, so the model's points are spent on the ends and the roof that no mirror reaches.
+
+Where asked, a share of the partials is given a few stray returns and every partial is cut as
+the completion cuts it before the model sees it (completion.augment), before the
+normalisation, so that training sees what inference gives the model.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from completion.augment import as_inferred, training_strays
 from completion.inputs import Normalisation, input_scales
 from completion.pfnet import PFNetConfig
 from completion.sampling import ifps
@@ -112,16 +117,25 @@ def make_examples(
     sampler: str,
     seed: int = 0,
     planes: np.ndarray | None = None,
+    strays: float = 0.0,
+    inferred: bool = False,
 ) -> Examples:
     """The examples of read_dataset's samples (module docstring); samples with no hidden
     surface sample are left out (nothing to predict). planes (N,): the y of each sample's
-    mirror plane (metres, vehicle frame), which a mirror-input model needs."""
+    mirror plane (metres, vehicle frame), which a mirror-input model needs. `strays`: the
+    share of partials given stray returns (completion.augment.training_strays, drawn from
+    `seed`); `inferred`: each partial as the completion would give it to the model
+    (completion.augment.as_inferred: lone returns and the road left out), after the strays."""
+    if not 0 <= strays <= 1:
+        raise ValueError(f"the share of partials given strays must lie in [0, 1], got {strays}")
     if config.mirror_input and (planes is None or len(planes) != len(samples["partial"])):
         got = "none" if planes is None else len(planes)
         raise ValueError(
             f"a mirror-input model needs one mirror plane per sample: {len(samples['partial'])}, got {got}"
         )
     rng = np.random.default_rng(seed)
+    # its own stream: the input scales drawn as without strays
+    stray_rng = np.random.default_rng([seed, 1])
     unknown = np.full((len(samples["partial"]), 3), np.nan)
     sensor_positions = samples.get("sensor_position", unknown)
     scales = [[], [], []]
@@ -132,6 +146,11 @@ def make_examples(
         if not hidden.any():
             continue
         partial = samples["partial"][i].astype(np.float64)
+        sensor = sensor_positions[i].astype(np.float64)
+        if strays > 0 and stray_rng.random() < strays:
+            partial = np.concatenate([partial, training_strays(partial, sensor, stray_rng)])
+        if inferred:
+            partial = as_inferred(partial, sensor)
         try:
             norm = Normalisation.of(partial, config.unit)
         except ValueError as error:
@@ -149,7 +168,7 @@ def make_examples(
             truth[j].append(g)
         centres.append(norm.centre)
         sizes.append(norm.scale)
-        sensors.append(norm.to_model(sensor_positions[i].astype(np.float64)))
+        sensors.append(norm.to_model(sensor))
         grounds.append(norm.to_model(np.zeros(3))[2])
         complete = samples["complete"][i].astype(np.float64)
         boxes.append(norm.to_model(np.stack([complete.min(axis=0), complete.max(axis=0)])))

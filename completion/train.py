@@ -122,7 +122,15 @@ def mirror_planes(samples: dict[str, np.ndarray], weights: Path | None, batch: i
 def _examples(folder: Path, config: TrainConfig, model: PFNetConfig, seed: int) -> Examples:
     samples = read_dataset(folder)
     planes = mirror_planes(samples, config.plane_weights) if model.mirror_input else None
-    return make_examples(samples, model, config.sampler, seed=seed, planes=planes)
+    return make_examples(
+        samples,
+        model,
+        config.sampler,
+        seed=seed,
+        planes=planes,
+        strays=config.strays,
+        inferred=config.as_inferred,
+    )
 
 
 def _split(config: TrainConfig, model: PFNetConfig, log: Callable[[str], None]) -> tuple[Examples, Examples]:

@@ -19,7 +19,7 @@ def _cuda_available() -> bool:
 
 
 # Settings added after checkpoints were already written without them (same_run).
-ADDED_AFTER_CHECKPOINTS = ("box_weight", "extent_weight", "extent_short")
+ADDED_AFTER_CHECKPOINTS = ("box_weight", "extent_weight", "extent_short", "strays", "as_inferred")
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,11 @@ class TrainConfig:
     # the weights whose prediction places a mirror-input run's mirror planes, as at inference
     # (completion.train.mirror_planes); None: the shipped PF-Net
     plane_weights: Path | None = None
+    # the share of partials given a few stray returns (completion.augment.training_strays),
+    # training and validation alike, and whether each partial is what the completion would
+    # give the model (completion.augment.as_inferred: lone returns and the road left out)
+    strays: float = 0.0
+    as_inferred: bool = False
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2:
@@ -74,6 +79,8 @@ class TrainConfig:
             weight = getattr(self, name)
             if not (math.isfinite(weight) and weight >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {weight}")
+        if not (math.isfinite(self.strays) and 0 <= self.strays <= 1):
+            raise ValueError(f"strays must be a share from 0 to 1, got {self.strays}")
         if not (math.isfinite(self.extent_short) and self.extent_short > 0):
             raise ValueError(f"extent_short must be a finite number > 0, got {self.extent_short}")
         if self.mirror_input and self.scan_weight > 0:

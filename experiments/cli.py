@@ -525,6 +525,8 @@ def _train(args: argparse.Namespace) -> int:
             extent_short=args.extent_short,
             mirror_input=args.mirror_input,
             plane_weights=args.plane_weights,
+            strays=args.strays,
+            as_inferred=args.as_inferred,
         )
         summary = train(
             config,
@@ -608,6 +610,19 @@ def _register_train(commands) -> None:
         default=None,
         help="with --mirror-input: the weights whose prediction places the mirror planes "
         "(default: the shipped PF-Net)",
+    )
+    train.add_argument(
+        "--strays",
+        type=float,
+        default=_default(TrainConfig, "strays"),
+        help="the share of partials (0-1) given a few stray returns, mixed pixels and spray "
+        "(completion.augment)",
+    )
+    train.add_argument(
+        "--as-inferred",
+        action="store_true",
+        help="train on each partial as the completion gives it to the model: lone returns and the "
+        "road's layer left out",
     )
     train.add_argument("--sampler", choices=SAMPLERS, default=_default(TrainConfig, "sampler"))
     train.add_argument("--seed", type=int, default=_default(TrainConfig, "seed"))

@@ -141,9 +141,31 @@ def test_train_and_dataset_defaults_are_the_configs_own():
         (
             train,
             TrainConfig,
-            ("epochs", "width", "unit", "batch_size", "lr", "sampler", "seed", "scan_weight"),
+            (
+                "epochs",
+                "width",
+                "unit",
+                "batch_size",
+                "lr",
+                "sampler",
+                "seed",
+                "scan_weight",
+                "strays",
+                "as_inferred",
+            ),
         ),
         (dataset, DatasetConfig, ("seed", "shard_size", "points", "vehicles", "caster")),
     ):
         defaults = {f.name: f.default for f in dataclasses.fields(config)}
         assert {n: getattr(args, n) for n in names} == {n: defaults[n] for n in names}
+    augmented = parser.parse_args(
+        ["train", "--data", "d", "--out", "w.safetensors", "--strays", "0.5", "--as-inferred"]
+    )
+    assert (augmented.strays, augmented.as_inferred) == (0.5, True)
+
+
+def test_train_refuses_a_share_of_strays_outside_0_to_1(tmp_path, capsys):
+    out = tmp_path / "w.safetensors"
+    assert main(["train", "--data", str(tmp_path), "--out", str(out), "--strays", "1.5"]) == 2
+    assert "strays must be a share from 0 to 1, got 1.5" in capsys.readouterr().err
+    assert not out.exists()
