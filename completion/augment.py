@@ -69,8 +69,9 @@ def _directions(rng: np.random.Generator, count: int) -> np.ndarray:
 def as_inferred(partial: np.ndarray, sensor: np.ndarray) -> np.ndarray:
     """The points (m, 3) of a partial (n, 3) that the completion keeps for the model, as
     completion.api does it: stray returns (completion.strays), then the road's layer told the
-    ground z = 0 (completion.ground), left out; the partial itself where the road's rule would
-    leave too few. Metres, vehicle frame; `sensor` (3,) may be NaN (not recorded)."""
+    ground z = 0 (completion.ground), left out; only the strays where the road's rule would
+    leave too few (there `complete` refuses the cloud). Metres, vehicle frame; `sensor` (3,)
+    may be NaN (not recorded)."""
     partial = np.asarray(partial, dtype=np.float64)
     strays = stray_returns(partial)
     kept = partial[~strays] if strays.any() else partial
