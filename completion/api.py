@@ -342,6 +342,22 @@ def complete(
     return CompletionResult(missing, np.concatenate([checked, missing]), 0.0, elapsed, method, None, *left)
 
 
+def car_returns(
+    checked: np.ndarray, context: ScanContext | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, ScanContext | None]:
+    """(car, road, strays, context): of a checked cloud (n, 3) (check_cloud; metres), the points
+    the completion keeps for the model, and which of the n it leaves out as stray returns
+    (completion.strays) and, of the rest, as the road's (completion.ground.off_road), both (n,)
+    bool; the context with the road's returns among its scan's. ValueError where too few points
+    lie above the road. Training cuts its partials with it too (completion.augment)."""
+    strays = stray_returns(checked)
+    # strays first: one below the car would pass for the road's bottom
+    car, kept_road, context = off_road(checked[~strays] if strays.any() else checked, context)
+    road = np.zeros(len(checked), dtype=bool)
+    road[~strays] = kept_road
+    return car, road, strays, context
+
+
 def _in_completion_frame(points, context: ScanContext | None, align: bool):
     """(checked, (road, strays), seen, context, turn): the caller's points checked
     (check_cloud), which of them are stray returns (completion.strays) and, of the rest, the
@@ -349,11 +365,7 @@ def _in_completion_frame(points, context: ScanContext | None, align: bool):
     the completion's frame, and the Turn to it where `align` (completion.heading), else None.
     ValueError names what is wrong with the points."""
     checked = check_cloud(points)
-    strays = stray_returns(checked)
-    # strays first: one below the car would pass for the road's bottom
-    cloud, kept_road, context = off_road(checked[~strays] if strays.any() else checked, context)
-    road = np.zeros(len(checked), dtype=bool)
-    road[~strays] = kept_road
+    cloud, road, strays, context = car_returns(checked, context)
     if not align:
         return checked, (road, strays), cloud, context, None
     turn = alignment(cloud)

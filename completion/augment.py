@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from completion.api import car_returns
 from completion.consistency import ScanContext
-from completion.ground import off_road
 from completion.strays import stray_returns
 
 MAX_STRAYS = 10  # per partial: a handful, as in a real car's scan (0.1-0.5% of 2048 points)
@@ -67,17 +67,15 @@ def _directions(rng: np.random.Generator, count: int) -> np.ndarray:
 
 
 def as_inferred(partial: np.ndarray, sensor: np.ndarray) -> np.ndarray:
-    """The points (m, 3) of a partial (n, 3) that the completion keeps for the model, as
-    completion.api does it: stray returns (completion.strays), then the road's layer told the
-    ground z = 0 (completion.ground), left out; only the strays where the road's rule would
-    leave too few (there `complete` refuses the cloud). Metres, vehicle frame; `sensor` (3,)
-    may be NaN (not recorded)."""
+    """The points (m, 3) of a partial (n, 3) that the completion keeps for the model, by the
+    completion's own cut (completion.api.car_returns): stray returns (completion.strays), then
+    the road's layer told the ground z = 0 (completion.ground), left out; only the strays where
+    the road's rule would leave too few (there `complete` refuses the cloud). Metres, vehicle
+    frame; `sensor` (3,) may be NaN (not recorded)."""
     partial = np.asarray(partial, dtype=np.float64)
-    strays = stray_returns(partial)
-    kept = partial[~strays] if strays.any() else partial
     known = sensor if np.isfinite(sensor).all() else None
     try:
-        car, _, _ = off_road(kept, ScanContext.of(known, 0.0))
+        car, _, _, _ = car_returns(partial, ScanContext.of(known, 0.0))
     except ValueError:  # fewer than the completion needs above the road: it would refuse
-        return kept
+        return partial[~stray_returns(partial)]
     return car
