@@ -94,12 +94,12 @@ inline double single_cell_size(const Bounds& b) {
 // the one of the largest count not above target, else a single cell. `dim` returns the last
 // estimate of the count's power law.
 //
-// With `assign`, each pass also assigns r's points to slots (in w.slots), and `assigned` says
-// whether they hold the returned size's assignment.
+// The passes only count: a counting pass is branch-free and a few times cheaper than one that
+// also numbers the cells, which a new cloud's unpredictable new-cell tests make slow (with the
+// numbering done on every pass, as before, the two stages took 1.10x the time).
 template <class T>
 double search_size(const Points<T>& r, int64_t k, int64_t target, int64_t accept, const double shift[3],
-                   Workspace<T>& w, CellIfpsInfo& info, double& dim, bool assign, bool& assigned) {
-    assigned = false;
+                   Workspace<T>& w, CellIfpsInfo& info, double& dim) {
     const Bounds& b = r.bounds;
     const double ext = b.max_extent();
     const int64_t cap = dense_cap_for(r.n);
@@ -119,8 +119,7 @@ double search_size(const Points<T>& r, int64_t k, int64_t target, int64_t accept
     double prev_size = 0, prev_count = 0;
     for (int p = 0; p < kMaxSearchPasses; ++p) {
         const Grid<T> g = make_grid<T>(b, size, shift, cap, "cell_ifps");
-        const double count =
-            assign ? assign_slots(r, g, w.index, w.slots, 2 * k) : count_cells(r, g, 2 * k, w.index);
+        const double count = count_cells(r, g, 2 * k, w.index);
         ++info.passes;
         if (count <= double(target)) {
             if (count > best_count) {
@@ -128,10 +127,8 @@ double search_size(const Points<T>& r, int64_t k, int64_t target, int64_t accept
                 best_size = size;
             }
             too_large = std::min(too_large, size);
-            if (count >= double(accept)) {
-                assigned = assign;
+            if (count >= double(accept))
                 return size;
-            }
         } else {
             too_small = std::max(too_small, size);
         }
@@ -164,19 +161,14 @@ Grid<T> assign_at_chosen_size(const Points<T>& r, Workspace<T>& w, int64_t k, in
     // A subsample misses a few sparse cells, so its count aims a little lower.
     const int64_t top = sub ? std::max<int64_t>(accept, target - std::max<int64_t>(1, k / 32)) : target;
     double dim = 2.0;
-    bool assigned = false;
-    double size = search_size(searched, k, top, accept, shift, w, info, dim, !sub, assigned);
+    double size = search_size(searched, k, top, accept, shift, w, info, dim);
     const double no_shift[3] = {0, 0, 0};
-    assigned = assigned && size < single;
     for (int attempt = 0;; ++attempt) {
         // The single cell holds everything only on an unshifted grid.
         const Grid<T> g =
             make_grid<T>(r.bounds, size, size >= single ? no_shift : shift, dense_cap_for(r.n), "cell_ifps");
-        if (!assigned) {
-            assign_slots(r, g, w.index, w.slots);
-            ++info.passes;
-        }
-        assigned = false;
+        assign_slots(r, g, w.index, w.slots);
+        ++info.passes;
         const int64_t cells = w.slots.count();
         if (cells <= target) {
             info.cell_size = size;

@@ -413,8 +413,9 @@ OCCBENCH_CLONES inline void dense_cells(const Points<double>& p, const Grid<doub
 constexpr int64_t kBlock = 4096;
 
 // Counts the occupied cells of grid g. Counting stops once more than stop_above cells are
-// occupied and returns an estimate of the full count, extrapolated from the share counted so
-// far; otherwise the exact count. `lin` is scratch for the points' dense cell indices.
+// occupied (checked a block at a time) and returns an estimate of the full count,
+// extrapolated from the share counted so far; otherwise the exact count. `lin` is scratch for the points'
+// dense cell indices.
 template <class T>
 double count_cells(const Points<T>& p, const Grid<T>& g, int64_t stop_above, CellIndex& index) {
     const int64_t n = p.n;
@@ -427,15 +428,15 @@ double count_cells(const Points<T>& p, const Grid<T>& g, int64_t stop_above, Cel
         for (int64_t from = 0; from < n; from += kBlock) {
             const int64_t to = std::min(n, from + kBlock);
             dense_cells(p, g, from, to, lin);
-            // Stamps are written only for new cells (about one point in ten): an unconditional
-            // write would chain every point to the previous one through memory.
+            // Branch-free: which points open a cell follows no pattern a branch predictor
+            // learns (about one point in ten, in runs of a ring's cells), and no stored value
+            // depends on a load, so no point waits on another through memory.
             for (int64_t i = 0; i < to - from; ++i) {
-                if (stamp[lin[i]] != epoch) {
-                    stamp[lin[i]] = epoch;
-                    if (++count > stop_above)
-                        return double(count) * double(n) / double(from + i + 1);
-                }
+                count += stamp[lin[i]] != epoch;
+                stamp[lin[i]] = epoch;
             }
+            if (count > stop_above)
+                return double(count) * double(n) / double(to);
         }
         return double(count);
     }
@@ -456,17 +457,11 @@ struct Slots {
 };
 
 // Numbers the occupied cells of grid g in first-seen order; the index then maps cells to
-// slots.
-//
-// Stops once more than stop_above cells are occupied and returns an estimate of the full
-// count, extrapolated from the share seen so far (the slots are then incomplete); otherwise
-// the exact count.
+// slots. Returns how many there are.
 template <class T>
-double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slots& out,
-                    int64_t stop_above = std::numeric_limits<int64_t>::max()) {
+double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slots& out) {
     const int64_t n = p.n;
-    const bool bounded = stop_above != std::numeric_limits<int64_t>::max();
-    index.reset(g, bounded ? std::min<int64_t>(n, stop_above + 1) : n);
+    index.reset(g, n);
     out.of.resize(n);
     out.first.clear();
     int32_t* slot_of = out.of.data();
@@ -480,9 +475,12 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
             dense_cells(p, g, from, to, lin);
             for (int64_t i = from; i < to; ++i) {
                 const int32_t l = lin[i - from];
-                if (stamp[l] != epoch) {  // rare: no store on the common path (see count_cells)
-                    if (static_cast<int64_t>(out.first.size()) >= stop_above)
-                        return double(stop_above + 1) * double(n) / double(i + 1);
+                // Rare (about one point in ten): no store on the common path. Two branch-free
+                // forms were slower on a new cloud each call: the new slot stored through a
+                // selected address (each point's slot then waits on the store before it), and a
+                // backward pass marking each cell's first point before a forward one numbering
+                // them (1.00-1.03x the time of the two stages).
+                if (stamp[l] != epoch) {
                     stamp[l] = epoch;
                     slots[l] = static_cast<int32_t>(out.first.size());
                     out.first.push_back(static_cast<int32_t>(i));
@@ -496,8 +494,6 @@ double assign_slots(const Points<T>& p, const Grid<T>& g, CellIndex& index, Slot
             const int32_t fresh = static_cast<int32_t>(out.first.size());
             int32_t s = index.hash_find_or_insert(key, fresh);
             if (s < 0) {
-                if (fresh >= stop_above)
-                    return double(stop_above + 1) * double(n) / double(i + 1);
                 s = fresh;
                 out.first.push_back(static_cast<int32_t>(i));
             }
