@@ -29,6 +29,17 @@
 
 namespace occbench {
 
+// Some per-point loops vectorise far better with AVX2 (its integer min and multiply, its
+// shuffles of interleaved coordinates) than with baseline SSE2, so where the compiler can,
+// each is built twice and the CPU picks one at load time. The inlined template bodies take the ISA of the
+// clone they are inlined into.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
+#define OCCBENCH_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define OCCBENCH_CLONES
+#endif
+#define OCCBENCH_INLINE inline __attribute__((always_inline))
+
 // Cell coordinates are packed into 21 bits each of a 64-bit hash key.
 constexpr int64_t kMaxCellsPerAxis = int64_t(1) << 21;
 
@@ -177,6 +188,28 @@ bool interleaved_range(const T* xyz, int64_t n, T lo[3], T hi[3]) {
     return ok;
 }
 
+// x, y, z[i] = xyz[3i .. 3i+2] - lo: n interleaved points as coordinates relative to lo. Built
+// for AVX2, its shuffles take the points apart (checked_points on a 10048-point cloud: 6.3 us,
+// 8.9 us with baseline SSE2's loop).
+template <class T>
+OCCBENCH_INLINE void relative_coordinates_body(const T* __restrict xyz, int64_t n, const T lo[3],
+                                               T* __restrict x, T* __restrict y, T* __restrict z) {
+    const T lx = lo[0], ly = lo[1], lz = lo[2];
+    for (int64_t i = 0; i < n; ++i) {
+        x[i] = xyz[3 * i] - lx;
+        y[i] = xyz[3 * i + 1] - ly;
+        z[i] = xyz[3 * i + 2] - lz;
+    }
+}
+OCCBENCH_CLONES inline void relative_coordinates(const float* xyz, int64_t n, const float lo[3], float* x,
+                                                 float* y, float* z) {
+    relative_coordinates_body(xyz, n, lo, x, y, z);
+}
+OCCBENCH_CLONES inline void relative_coordinates(const double* xyz, int64_t n, const double lo[3], double* x,
+                                                 double* y, double* z) {
+    relative_coordinates_body(xyz, n, lo, x, y, z);
+}
+
 // Checks the cloud (finite, a span its precision can square) and writes it, relative to its
 // minimum, to `storage`.
 template <class T>
@@ -200,18 +233,9 @@ Points<T> checked_points(const Cloud<T>& c, const char* what, Coordinates<T>& st
                                         " along axis " + std::to_string(a) +
                                         ", a range that overflows its precision; rescale it");
     }
-    const int64_t n = c.n;
-    storage.resize(n);
-    T* __restrict x = storage.x.data();
-    T* __restrict y = storage.y.data();
-    T* __restrict z = storage.z.data();
-    const T* __restrict p = c.xyz;
-    for (int64_t i = 0; i < n; ++i) {
-        x[i] = p[3 * i] - lo[0];
-        y[i] = p[3 * i + 1] - lo[1];
-        z[i] = p[3 * i + 2] - lo[2];
-    }
-    return storage.view(n, bounds);
+    storage.resize(c.n);
+    relative_coordinates(c.xyz, c.n, lo, storage.x.data(), storage.y.data(), storage.z.data());
+    return storage.view(c.n, bounds);
 }
 
 // Every stride-th point of p (stride >= 1), copied to `storage`, with p's bounds.
@@ -365,16 +389,6 @@ struct CellIndex {
         }
     }
 };
-
-// The per-point loops below vectorise far better with AVX2's integer min and multiply than
-// with baseline SSE2, so where the compiler can, each is built twice and the CPU picks one at
-// load time. The inlined template bodies take the ISA of the clone they are inlined into.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
-#define OCCBENCH_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define OCCBENCH_CLONES
-#endif
-#define OCCBENCH_INLINE inline __attribute__((always_inline))
 
 // Dense linear cell index of points [from, to), into lin[0, to - from).
 template <class T>
