@@ -128,32 +128,32 @@ def test_mixed_dtypes_in_a_list_are_promoted(rng):
 def test_native_calls_release_the_gil(rng):
     """While a long native call runs in one thread, another Python thread keeps running.
 
-    Holding the GIL, the call would let the other thread run for at most about one switch
-    interval (before the call starts); released, that thread runs for the whole call, which
-    lasts many intervals.
+    The main thread sleeps (letting the worker into its call), then runs Python code, which
+    needs the GIL: held by the call, that code could only run once the call had ended. The
+    call lasts hundreds of times longer than the sleep and the code together, so a loaded
+    machine does not decide the outcome (an earlier form of this test counted a thread's ticks
+    against the call's time, and failed under load).
     """
-    import sys
     import time
 
-    def ticks_for(seconds):
-        ticks, end = 0, time.perf_counter() + seconds
-        while time.perf_counter() < end:
-            ticks += 1
-        return ticks
-
-    interval_ticks = ticks_for(sys.getswitchinterval())
     points = rng.random((200_000, 3)).astype(np.float32)
     start = time.perf_counter()
     ifps(points, 100)
-    call_seconds = (time.perf_counter() - start) * 20  # the call below takes 20x longer
-    assert call_seconds > 20 * sys.getswitchinterval(), "the machine is too fast for this test's call"
+    per_sample = (time.perf_counter() - start) / 100
+    k = int(min(len(points), max(2000, 0.5 / per_sample)))  # a call of about half a second
 
-    done = threading.Event()
-    worker = threading.Thread(target=lambda: (ifps(points, 2000), done.set()))
-    ticks_during = 0
+    started, done = threading.Event(), threading.Event()
+
+    def work():
+        started.set()
+        ifps(points, k)
+        done.set()
+
+    worker = threading.Thread(target=work)
     worker.start()
-    while not done.is_set():
-        ticks_during += 1
-        time.perf_counter()  # the same work per tick as in ticks_for
+    started.wait()
+    time.sleep(0.02)  # the worker reaches its call, and releases the GIL in it
+    total = sum(i * i for i in range(1000))  # Python code: it runs only with the GIL
+    during = not done.is_set()
     worker.join()
-    assert ticks_during > 5 * interval_ticks
+    assert total == 332833500 and during, "the native call held the GIL: nothing else ran until it ended"
