@@ -7,22 +7,25 @@ car's own points, one view in ten 23% or more (`--real-crop`). PF-Net never saw 
 training, and with them the default completion put 4-7% of its points more than 10 cm outside
 the car and made 115 of 151 extents that the car's own returns span more than 5 cm worse
 (README, "The road in a box crop"). So they go before the completion starts, where a layer at
-the bottom of the cloud holds more points a centimetre than a car's own bottom gives:
+the bottom of the cloud holds them:
 
 - With the ground's height known (`ground`, the same that holds predictions above the road):
-  the points less than ROAD_LAYER above it (or below it), where that layer holds KNOWN_RATIO
-  times the points a centimetre of the BODY_SLAB above it and KNOWN_MIN points more.
+  every point less than ROAD_LAYER above it (or below it). That takes a tyre's last
+  centimetres too. Until session 32 the layer went only where it held twice the points a
+  centimetre of the BODY_SLAB above it and 12 points more, to keep those; but a
+  crop whose road is a few rings (a median view's 1%) holds no dense layer, and its road then
+  stayed: on the real-car views with `--real-crop 0.2`, 62 of 151 spanned extents made more
+  than 5 cm worse, against 32 with every low point taken, the same as on the car's own returns,
+  whose errors it also lowered (README, "Every return near a known ground is the road's").
 - Without it: a layer BLIND_LAYER thick at the cloud's very bottom that holds ROAD_RATIO times
   the points a centimetre of the slab above it and ROAD_SHARE of the cloud (ROAD_MIN points)
   more, in a cloud reaching CAR_ABOVE above it (a roof seen alone over another car is as
-  flat); then every point less than ROAD_LAYER above the layer's median height.
-
-A car's own bottom (tyres, sills) is never that flat and dense: on 576 real-car and procedural
-views without the road, the test without the ground took none of the car's points, and on 3072
-of the training sets' partials none; the test told the ground took 154 points in 5 of the 576
-views. A layer that is not dense stays whole, road and all: a tyre's last centimetres, or a
-car's low parts seen under an occluder, look the same from a few points, and taking them moves
-the completion as much as a few of the road's (README).
+  flat); then every point less than ROAD_LAYER above the layer's median height. A car's own
+  bottom (tyres, sills) is never that flat and dense: on 576 real-car and procedural views
+  without the road this test took none of the car's points, and on 3072 of the training
+  sets' partials none. A layer that is not dense stays whole, road and all: without the
+  ground, a tyre's last centimetres and a car's low parts seen under an occluder look the same
+  from a few points as the road's.
 """
 
 from __future__ import annotations
@@ -42,15 +45,13 @@ ROAD_SHARE = 0.02  # of the cloud: the road's excess over the slab, at least ROA
 ROAD_MIN = 24
 LOW_QUANTILE = 0.005  # the cloud's bottom, past a stray return below it
 CAR_ABOVE = 1.0  # m: how far above a road found without the ground the cloud must reach
-KNOWN_RATIO = 2.0  # ROAD_RATIO and ROAD_MIN where the ground's height is known (no share)
-KNOWN_MIN = 12
 
 
 def road_returns(points: np.ndarray, ground: float | None = None) -> np.ndarray:
     """(n,) bool: the points of a checked partial (n, 3) (metres, z up; completion.inputs.
     check_cloud) that are the road's returns, not the car's (module docstring): with `ground`
-    (z, metres), the layer less than ROAD_LAYER above it where that layer is dense like a road;
-    without, such a layer found at the cloud's bottom; else none."""
+    (z, metres), every point less than ROAD_LAYER above it; without, a layer at the cloud's
+    bottom dense like a road, where there is one; else none."""
     z = points[:, 2]
     if ground is None:
         low = int(LOW_QUANTILE * (len(z) - 1))
@@ -60,30 +61,16 @@ def road_returns(points: np.ndarray, ground: float | None = None) -> np.ndarray:
         if z.max() - bottom < CAR_ABOVE or not _dense(z, layer, bottom + BLIND_LAYER, BLIND_LAYER):
             return np.zeros(len(points), dtype=bool)
         return z < float(np.median(z[layer])) + ROAD_LAYER
-    layer = z < ground + ROAD_LAYER
-    # a layer that is not the road's is a tyre's last centimetres, or the car's low parts seen
-    # under an occluder: taking those lifts the cloud's bottom off the road or cuts the car
-    # short, and the completion answers differently (README)
-    if layer.all() or _dense(z, layer, ground + ROAD_LAYER, ROAD_LAYER, KNOWN_RATIO, KNOWN_MIN, 0.0):
-        return layer
-    return np.zeros(len(points), dtype=bool)
+    return z < ground + ROAD_LAYER
 
 
-def _dense(
-    z: np.ndarray,
-    layer: np.ndarray,
-    top: float,
-    thickness: float,
-    ratio: float = ROAD_RATIO,
-    least: int = ROAD_MIN,
-    share: float = ROAD_SHARE,
-) -> bool:
-    """Whether `layer` (a slab `thickness` metres thick under z = top) holds `ratio` times the
-    points a centimetre of the BODY_SLAB above it, and `share` of the cloud (`least` points at
-    least) more than that slab would put there."""
+def _dense(z: np.ndarray, layer: np.ndarray, top: float, thickness: float) -> bool:
+    """Whether `layer` (a slab `thickness` metres thick under z = top) holds ROAD_RATIO times the
+    points a centimetre of the BODY_SLAB above it, and ROAD_SHARE of the cloud (ROAD_MIN points
+    at least) more than that slab would put there."""
     body = ((z >= top) & (z < top + BODY_SLAB)).sum() * thickness / BODY_SLAB
     count = int(layer.sum())
-    return count - body >= max(least, share * len(z)) and count >= ratio * body
+    return count - body >= max(ROAD_MIN, ROAD_SHARE * len(z)) and count >= ROAD_RATIO * body
 
 
 def off_road(

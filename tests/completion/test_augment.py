@@ -79,7 +79,9 @@ def test_without_a_sensor_every_stray_is_spray(view):
 
 def test_as_inferred_leaves_out_lone_returns_and_the_road_as_completion_does(view):
     car = view.partial.astype(np.float64)
-    np.testing.assert_array_equal(as_inferred(car, view.sensor), car)  # a clean partial stays whole
+    # a clean partial loses only its returns less than ROAD_LAYER above the ground z = 0, the
+    # tyres' bottoms, as at inference
+    np.testing.assert_array_equal(as_inferred(car, view.sensor), car[car[:, 2] >= ROAD_LAYER])
     lone = np.stack([view.hi + np.array([1.0, 0.0, -0.5]), view.lo - np.array([1.2, 0.8, -0.4])])
     road = np.random.default_rng(0).uniform(view.lo, view.hi, (300, 3))
     road[:, 2] = 0.01  # the road's returns beside and under the car

@@ -80,19 +80,35 @@ def test_every_method_and_the_batch_leave_the_road_out(crop):
     batch = Completer.from_pretrained().complete_batch(
         [points, points[~road]], contexts=[{"ground": 0.0}] * 2
     )
-    assert batch[0].road[road].all() and not batch[1].road.any()
+    assert batch[0].road[road].all()
+    np.testing.assert_array_equal(batch[1].road, points[~road, 2] < ROAD_LAYER)  # a tyre's bottom
 
 
-def test_a_car_seen_in_part_keeps_its_flat_roof_and_its_low_returns(view):
+def test_a_car_seen_in_part_keeps_its_flat_roof_and_without_the_ground_its_low_returns(view):
     # a roof seen alone over another car is as flat and dense as a road
     roof = view.partial[view.partial[:, 2] > view.partial[:, 2].max() - 0.15]
     assert len(roof) >= 100 and not road_returns(roof).any()
-    # a car's low parts seen under an occluder: a few returns near the road, the rest high up
+    # a car's low parts seen under an occluder: a few returns near the road, the rest high up;
+    # without the ground they look as the road's few would, and stay
     high = view.partial[view.partial[:, 2] > 0.6]
     low = view.partial[view.partial[:, 2] < ROAD_LAYER][:6]
     assert len(low) == 6
     seen = np.concatenate([high, low])
-    assert not road_returns(seen, ground=0.0).any() and not road_returns(seen).any()
+    assert not road_returns(seen).any()
+    # told the ground, every return less than ROAD_LAYER above it goes, a tyre's too
+    np.testing.assert_array_equal(road_returns(seen, ground=0.0), np.arange(len(seen)) >= len(high))
+
+
+def test_a_known_ground_takes_a_crops_few_road_returns(view):
+    # a crop whose road is a few rings holds no dense layer at the bottom: told the ground,
+    # its returns go all the same, and without it they stay (a tyre's would look the same)
+    rng = np.random.default_rng(3)
+    xy = view.partial[:, :2].min(0) - 0.15 + rng.random((8, 2)) * 0.1
+    road = np.column_stack([xy, rng.normal(0.0, 0.01, 8)])
+    points = np.concatenate([view.partial[view.partial[:, 2] >= ROAD_LAYER], road])
+    found = road_returns(points, ground=0.0)
+    np.testing.assert_array_equal(found, np.arange(len(points)) >= len(points) - 8)
+    assert not road_returns(points).any()
 
 
 def test_a_cloud_that_is_nearly_all_road_is_a_clear_error(crop):

@@ -60,7 +60,9 @@ def test_a_cloud_with_strays_completes_as_the_car_alone(view, completer):
     alone = completer.complete(view.partial, symmetric=True, scan=view.context, **known)
     np.testing.assert_array_equal(got.missing, alone.missing)
     np.testing.assert_array_equal(got.strays, np.arange(len(points)) >= len(view.partial))
-    assert not got.road.any() and not alone.strays.any()
+    # the road's rule takes the same returns, the tyres' bottoms, with the strays and without
+    np.testing.assert_array_equal(got.road[: len(view.partial)], alone.road)
+    assert not got.road[len(view.partial) :].any() and not alone.strays.any()
     np.testing.assert_array_equal(got.completed[: len(points)], points)  # the input unchanged
     # the blind call too, and every baseline
     blind, blind_alone = completer.complete(points), completer.complete(view.partial)
