@@ -9,7 +9,9 @@ for "symmetric", the fusion with the mirror image too).
 Methods: "symmetric" (the default: PF-Net fused with the partial's mirror image,
 completion.symmetric), "pfnet" (the paper's PF-Net alone) and the baselines. What the caller
 knows of the scan (`sensor`, `ground`, `scan`, `top_elevation`: completion.consistency, same frame) is
-optional; with it, no predicted point lies in space the scan saw through or below the ground.
+optional; with it, no predicted point lies in space the scan saw through or below the ground
+(given the scan's other returns but not the ground, the height of the road they show:
+completion.ground.ground_from_scan; `CompletionResult.ground` says which height was used).
 `align` turns the frame by the partial's own fitted footprint first, for a heading known only
 roughly (a detector's box; completion.heading); the result is still in the caller's frame.
 The road's returns in the cloud (a box crop of a real scan holds them) and stray returns off
@@ -23,7 +25,7 @@ import functools
 import time
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +33,7 @@ import torch
 
 from completion import baselines
 from completion.consistency import ScanContext, enforce
-from completion.ground import off_road
+from completion.ground import ground_from_scan, off_road
 from completion.heading import alignment
 from completion.inputs import Normalisation, check_cloud, check_sampler, input_scales
 from completion.methods import DEFAULT_METHOD, METHODS
@@ -50,7 +52,9 @@ class CompletionResult:
     """missing (m, 3) and completed (n + m, 3), float64, the caller's frame; times in ms; road
     and strays (n,) bool: the input points taken as the road's returns and as stray returns,
     left out of the completion (completion.ground, completion.strays; `completed` holds them
-    still)."""
+    still); ground: the ground's height (z, metres) the completion held to, the caller's or,
+    where only the scan's other returns were given, the one they show
+    (completion.ground.ground_from_scan); None where neither is known."""
 
     missing: np.ndarray
     completed: np.ndarray
@@ -60,6 +64,7 @@ class CompletionResult:
     sampler: str | None
     road: np.ndarray | None = None
     strays: np.ndarray | None = None
+    ground: float | None = None
 
     @property
     def t_total_ms(self) -> float:
@@ -195,8 +200,8 @@ class Completer:
         ]
 
     def _complete_all(self, clouds, sampler: str, seed: int, symmetric: bool, contexts, label, align=False):
-        """The checked clouds, the (road, strays) masks of the points left out of each
-        (_in_completion_frame), their predictions (caller's frame) and the seconds spent
+        """The checked clouds, the (road, strays) masks of the points left out of each and the
+        ground held to (_in_completion_frame), their predictions (caller's frame) and the seconds spent
         sampling (t1, the alignment included) and on the rest (t2). Cloud i takes seed + i;
         label(i) prefixes its errors."""
         start = time.perf_counter()
@@ -348,25 +353,34 @@ def car_returns(
     """(car, road, strays, context): of a checked cloud (n, 3) (check_cloud; metres), the points
     the completion keeps for the model, and which of the n it leaves out as stray returns
     (completion.strays) and, of the rest, as the road's (completion.ground.off_road), both (n,)
-    bool; the context with the road's returns among its scan's. ValueError where too few points
-    lie above the road. Training cuts its partials with it too (completion.augment)."""
+    bool; the context with the road's returns among its scan's and, where it has the scan's
+    other returns but not the ground, the ground they show (completion.ground.ground_from_scan).
+    ValueError where too few points lie above the road. Training cuts its partials with it too
+    (completion.augment)."""
     strays = stray_returns(checked)
     # strays first: one below the car would pass for the road's bottom
-    car, kept_road, context = off_road(checked[~strays] if strays.any() else checked, context)
+    kept = checked[~strays] if strays.any() else checked
+    if context is not None and context.ground is None and context.scan is not None:
+        estimate = ground_from_scan(kept, context.scan)
+        if estimate is not None:
+            context = replace(context, ground=estimate)
+    car, kept_road, context = off_road(kept, context)
     road = np.zeros(len(checked), dtype=bool)
     road[~strays] = kept_road
     return car, road, strays, context
 
 
 def _in_completion_frame(points, context: ScanContext | None, align: bool):
-    """(checked, (road, strays), seen, context, turn): the caller's points checked
+    """(checked, (road, strays, ground), seen, context, turn): the caller's points checked
     (check_cloud), which of them are stray returns (completion.strays) and, of the rest, the
-    road's (completion.ground.off_road), both (n,) bool; the car's points and the context in
-    the completion's frame, and the Turn to it where `align` (completion.heading), else None.
-    ValueError names what is wrong with the points."""
+    road's (completion.ground.off_road), both (n,) bool, and the ground's height the completion
+    holds to (car_returns; None: unknown); the car's points and the context in the completion's
+    frame, and the Turn to it where `align` (completion.heading), else None. ValueError names
+    what is wrong with the points."""
     checked = check_cloud(points)
     cloud, road, strays, context = car_returns(checked, context)
+    left = (road, strays, None if context is None else context.ground)
     if not align:
-        return checked, (road, strays), cloud, context, None
+        return checked, left, cloud, context, None
     turn = alignment(cloud)
-    return checked, (road, strays), turn.forward(cloud), turn.context(context), turn
+    return checked, left, turn.forward(cloud), turn.context(context), turn

@@ -26,6 +26,18 @@ the bottom of the cloud holds them:
   sets' partials none. A layer that is not dense stays whole, road and all: without the
   ground, a tyre's last centimetres and a car's low parts seen under an occluder look the same
   from a few points as the road's.
+
+Given the scan's other returns but not the ground (a raw scan's caller rarely knows the
+road's height in the car's frame), the completion takes the height of the road those returns
+show (`ground_from_scan`) and goes on as if told it: the lowest flat slab of returns around
+the car, below its bottom, with nothing standing on it (on the real-car views 2 of 72 behind
+occluders, their road returns taken away, would otherwise have taken an occluder's ring at
+0.45 and 0.83 m for the road; with the check, none). Where the returns show no road, the
+ground stays unknown. On the real-car views told the sensor and the other returns but not
+the ground, the road's height was found in 97% of the self-occluded views and 90% of those
+behind occluders, within a millimetre each time (those views' other returns carry no range
+noise; against a real scan's, the slab's median), and a box crop 0.2 m wide completed as the
+car's own returns (README, "The ground the scan shows (session 33)").
 """
 
 from __future__ import annotations
@@ -36,6 +48,7 @@ import numpy as np
 
 from completion.consistency import ScanContext
 from completion.inputs import MIN_POINTS
+from completion.nearest import NearestTree
 
 ROAD_LAYER = 0.05  # m above the ground: returns this low are the road's (roughness, range noise)
 BLIND_LAYER = 0.06  # m: the bottom slab searched for the road without the ground's height
@@ -45,6 +58,17 @@ ROAD_SHARE = 0.02  # of the cloud: the road's excess over the slab, at least ROA
 ROAD_MIN = 24
 LOW_QUANTILE = 0.005  # the cloud's bottom, past a stray return below it
 CAR_ABOVE = 1.0  # m: how far above a road found without the ground the cloud must reach
+# The ground estimated from the scan's other returns (`ground_from_scan`): those within NEAR
+# of the cloud's footprint, no higher than ABOVE_BOTTOM over the cloud's bottom; the lowest
+# slab GROUND_SLAB thick among them holding GROUND_MIN returns, at most ON_SHARE of them with
+# another return OVER_GAP to OVER_GAP + OVER_REACH right above
+NEAR = 8.0  # m horizontally from the cloud's bounding box
+ABOVE_BOTTOM = 0.1  # m: the road may lie this far above the cloud's bottom (range noise, a tyre's rubber)
+GROUND_SLAB = 0.1  # m
+GROUND_MIN = 10
+OVER_GAP = 0.05  # m
+OVER_REACH = 0.5  # m
+ON_SHARE = 0.2
 
 
 def road_returns(points: np.ndarray, ground: float | None = None) -> np.ndarray:
@@ -62,6 +86,43 @@ def road_returns(points: np.ndarray, ground: float | None = None) -> np.ndarray:
             return np.zeros(len(points), dtype=bool)
         return z < float(np.median(z[layer])) + ROAD_LAYER
     return z < ground + ROAD_LAYER
+
+
+def ground_from_scan(cloud: np.ndarray, scan: np.ndarray) -> float | None:
+    """The ground's height (z, metres) under a car's checked cloud (n, 3) that the scan's
+    other returns (m, 3; same frame, z up) show, or None where they show no road: the median
+    height of the lowest slab GROUND_SLAB thick among the returns within NEAR of the cloud's
+    footprint box, no higher than ABOVE_BOTTOM over the cloud's bottom (a car stands on the
+    road), that holds GROUND_MIN returns with nothing standing on them: at most ON_SHARE of
+    them with another return up to OVER_REACH right above (a beam's ring across an occluder's
+    side is as flat a line as one across the road, but the next beams hit the same side above
+    it; what stands on the road hides the road under it)."""
+    lo, hi = cloud[:, :2].min(axis=0), cloud[:, :2].max(axis=0)
+    off = np.maximum(np.maximum(lo - scan[:, :2], scan[:, :2] - hi), 0.0)
+    around = scan[np.einsum("ij,ij->i", off, off) <= NEAR * NEAR]
+    if len(around) < GROUND_MIN:
+        return None
+    z_cloud = cloud[:, 2]
+    low = int(LOW_QUANTILE * (len(z_cloud) - 1))
+    bottom = float(np.partition(z_cloud, low)[low])
+    low_down = around[around[:, 2] <= bottom + ABOVE_BOTTOM]
+    low_down = low_down[np.argsort(low_down[:, 2], kind="stable")]
+    z = low_down[:, 2]
+    tree = NearestTree(around)
+    # for each return, the returns in the slab that starts at it
+    ends = np.searchsorted(z, z + GROUND_SLAB, side="right")
+    tried_to = 0
+    for start in np.flatnonzero(ends - np.arange(len(z)) >= GROUND_MIN):
+        if start < tried_to:
+            continue  # within a slab already found to stand under something
+        slab = low_down[start : ends[start]]
+        # a return within OVER_REACH / 2 of the point OVER_REACH / 2 above each one
+        probe = slab + np.array([0.0, 0.0, OVER_REACH / 2 + OVER_GAP])
+        _, d = tree.k_nearest(probe, 1, upper_bound=OVER_REACH / 2)
+        if np.isfinite(d[:, 0]).mean() <= ON_SHARE:
+            return float(np.median(slab[:, 2]))
+        tried_to = ends[start]
+    return None
 
 
 def _dense(z: np.ndarray, layer: np.ndarray, top: float, thickness: float) -> bool:

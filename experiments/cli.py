@@ -169,6 +169,7 @@ def _bench_completion(args: argparse.Namespace) -> int:
                 args.align,
                 args.real_crop,
                 args.real_strays,
+                not args.real_ground_unknown,
             ),
             procedural_per_body=args.procedural_per_body,
             progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
@@ -240,6 +241,13 @@ def _register_bench_completion(benches) -> None:
         metavar="K",
         help="add K stray returns to each real-car view (points pushed 0.3-1.5 m on along their rays, as "
         "mixed pixels at a silhouette's edge)",
+    )
+    bench_completion.add_argument(
+        "--real-ground-unknown",
+        action="store_true",
+        help="tell the default completion of the real-car views the sensor, the scan's other returns and "
+        "its highest beam but not the ground's height: it takes the height the other returns show, as a "
+        "caller with a raw scan and no ground gets it",
     )
     bench_completion.add_argument(
         "--procedural-per-body",
@@ -665,6 +673,7 @@ def _complete(args: argparse.Namespace) -> int:
         if sensor is None and args.input.suffix.lower() == ".bin":  # KITTI: the velodyne frame's origin
             sensor = [0.0, 0.0, 0.0]
         sensor = None if sensor is None else np.asarray(sensor, dtype=np.float64) @ turn
+        scan = None if args.scan is None else read_cloud(args.scan) @ turn
         result = complete(
             points @ turn,
             method=args.method,
@@ -672,6 +681,7 @@ def _complete(args: argparse.Namespace) -> int:
             weights=args.weights,
             sensor=sensor,
             ground=args.ground,
+            scan=scan,
             top_elevation=None if args.top_elevation is None else np.radians(args.top_elevation),
             align=args.align,
         )
@@ -683,12 +693,18 @@ def _complete(args: argparse.Namespace) -> int:
         return _error(f"cannot write the output: {error}")
     counts = [(int(result.road.sum()), "the road's"), (int(result.strays.sum()), "stray returns")]
     left = " and ".join(f"{count} {what}" for count, what in counts if count)
+    # the road's height shown by the scan: along the file's z, which the yaw leaves as it is
+    shown = (
+        f"; the ground at z = {result.ground:.3f} m, as the scan's road shows it"
+        if args.ground is None and result.ground is not None
+        else ""
+    )
     print(
         f"{args.input}: {len(points)} points"
         f"{f' (of them {left}, left out of the completion)' if left else ''} + "
         f"{len(result.missing)} predicted ({args.method}"
         f"{', ' + result.sampler if result.sampler else ''}; t1 {result.t_sample_ms:.1f} ms, "
-        f"t2 {result.t_generate_ms:.1f} ms)\nwrote {args.out}"
+        f"t2 {result.t_generate_ms:.1f} ms){shown}\nwrote {args.out}"
     )
     return 0
 
@@ -753,9 +769,18 @@ def _register_complete(commands) -> None:
         "--ground",
         type=float,
         default=None,
-        help="the ground's height in the file's frame, metres: no predicted point lies below it, and a "
-        "dense layer of returns less than 5 cm above it is the road's, left out of the completion (without "
-        "it, such a layer at the cloud's very bottom)",
+        help="the ground's height in the file's frame, metres: no predicted point lies below it, and the "
+        "returns less than 5 cm above it are the road's, left out of the completion (without it, the "
+        "height --scan's road shows, else a dense layer at the cloud's very bottom)",
+    )
+    complete.add_argument(
+        "--scan",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the scan's other returns around the vehicle (not the vehicle's own), same frame and formats "
+        "as the input (needs the sensor): no predicted point lies where they saw through, and without "
+        "--ground the road among them gives the ground's height",
     )
     complete.add_argument(
         "--top-elevation",

@@ -78,7 +78,10 @@ class RealViews:
     completes aligned to the partial's own footprint (completion.heading); `crop` (metres, or
     None): every method completes the scan's returns inside the car's true box widened by that
     much (`box_crop`), the road's among them, not the car's returns alone; `strays`: that many
-    stray returns added to what every method completes (`with_strays`)."""
+    stray returns added to what every method completes (`with_strays`); `ground_told`: whether
+    "symmetric" is told the ground's height, or only the sensor, the scan's other returns and
+    its highest beam (then it takes the ground those returns show,
+    completion.ground.ground_from_scan, as a caller with a raw scan gets it)."""
 
     per_mesh: int = 2
     first: int = 0
@@ -86,6 +89,7 @@ class RealViews:
     align: bool = False
     crop: float | None = None  # m
     strays: int = 0
+    ground_told: bool = True
 
     def __post_init__(self) -> None:
         if self.per_mesh < 0 or self.first < 0:
@@ -113,6 +117,8 @@ class RealViews:
         if self.strays:
             reach = f"{STRAY_REACH[0]:g}-{STRAY_REACH[1]:g} m on along their rays"
             line += f", {self.strays} stray returns added to each ({reach})"
+        if not self.ground_told:
+            line += ", symmetric not told the ground (it takes the one the scan's other returns show)"
         return line
 
 
@@ -261,7 +267,9 @@ def shown_prediction(completer: Completer, method: str, v, views: RealViews, ind
     partial, scan = (v.partial, v.context) if views.crop is None else box_crop(v, views.crop)
     if views.strays:
         partial = with_strays(v, partial, views.strays, STRAY_SEED + index)
-    context = {"sensor": v.sensor, "ground": 0.0, "scan": scan, "top_elevation": v.top_elevation}
+    context = {"sensor": v.sensor, "scan": scan, "top_elevation": v.top_elevation}
+    if views.ground_told:
+        context["ground"] = 0.0
     if not views.heading_error:  # the view's own frame, to the bit
         return predict(completer, method, partial, context, align=views.align)
     sign = 1.0 if index % 2 == 0 else -1.0

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from completion import Completer, complete
-from completion.ground import ROAD_LAYER, off_road, road_returns
+from completion import ground as road_module
+from completion.ground import ROAD_LAYER, ground_from_scan, off_road, road_returns
 from completion.inputs import MIN_POINTS
 from experiments.completion_benchmark import box_crop
 from experiments.real_cars import make_view, score
@@ -134,3 +135,51 @@ def test_the_road_joins_the_scan_only_where_there_is_one(crop, view):
     # without a scan the road does not become one: a scan tells what stands around the car
     _, _, bare = off_road(points, ScanContext.of(view.sensor, 0.0))
     assert bare.scan is None
+
+
+def test_the_scans_road_gives_the_ground(view, crop):
+    points, _, rest = crop
+    noisy = view.context.copy()
+    noisy[:, 2] += np.random.default_rng(1).normal(0.0, 0.015, len(noisy)) * (noisy[:, 2] < 0.01)
+    assert abs(ground_from_scan(view.partial, noisy)) < 0.005
+    assert abs(ground_from_scan(points, rest)) < 0.005  # around a box crop: the road outside it
+    # the same road 1.73 m down (KITTI's frame): the height moves with it
+    down = np.array([0.0, 0.0, -1.73])
+    assert abs(ground_from_scan(view.partial + down, noisy + down) + 1.73) < 0.005
+    # a scan without a road near the car, or none at all, gives no ground
+    assert ground_from_scan(view.partial, noisy + np.array([30.0, 0.0, 0.0])) is None
+    assert ground_from_scan(view.partial, noisy[:0]) is None
+
+
+@pytest.fixture(scope="module")
+def occluded_without_road():
+    """A car behind an occluder whose scan's road returns are taken away: its lowest flat slab
+    of returns is a ring across the occluder's side."""
+    v = make_view("builtin:car-microcargo", "occluded", 10048, 1, caster="pybullet")
+    return v, v.context[v.context[:, 2] > ROAD_LAYER]
+
+
+def test_a_ring_across_an_occluders_side_is_not_the_road(occluded_without_road, monkeypatch):
+    v, scan = occluded_without_road
+    assert ground_from_scan(v.partial, scan) is None
+    # what the check stands against: with returns standing on the slab allowed, the ring is taken
+    monkeypatch.setattr(road_module, "ON_SHARE", 1.0)
+    taken = ground_from_scan(v.partial, scan)
+    assert taken is not None and taken > 0.3
+
+
+def test_complete_told_the_scan_but_not_the_ground_holds_to_the_road_it_shows(view, crop, completer):
+    points, road, rest = crop
+    known = {"sensor": view.sensor, "top_elevation": view.top_elevation}
+    shown = completer.complete(points, symmetric=True, scan=rest, **known)
+    told = completer.complete(points, symmetric=True, scan=rest, ground=0.0, **known)
+    assert abs(shown.ground) < 0.005 and told.ground == 0.0
+    assert shown.road[road].all() and (shown.road != told.road).sum() <= 0.01 * len(points)
+    assert shown.missing[:, 2].min() >= shown.ground
+    assert score(shown.missing, view).outside <= 0.01
+    np.testing.assert_allclose(shown.missing, told.missing, atol=0.05)
+    # without the scan nothing tells the ground; the baselines and the batch take it too
+    assert completer.complete(points, symmetric=True, sensor=view.sensor).ground is None
+    assert abs(complete(points, method="mirror", scan=rest, sensor=view.sensor).ground) < 0.005
+    batch = completer.complete_batch([points], contexts=[{"scan": rest, **known}])
+    assert abs(batch[0].ground) < 0.005 and batch[0].road[road].all()

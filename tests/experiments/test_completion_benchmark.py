@@ -57,6 +57,8 @@ def test_the_views_scored_are_named_and_bad_ones_refused():
     with pytest.raises(ValueError, match=r"the crop's margin must be 0 to 2\.0 m, got -0\.1"):
         RealViews(crop=-0.1)
     assert "10 stray returns added to each (0.3-1.5 m on" in RealViews(strays=10).describe()
+    assert "symmetric not told the ground" in RealViews(ground_told=False).describe()
+    assert "ground" not in RealViews().describe()
     with pytest.raises(ValueError, match="stray returns a view must be >= 0, got -1"):
         RealViews(strays=-1)
 
@@ -72,6 +74,11 @@ def test_a_view_shown_in_a_turned_frame_is_scored_in_its_own():
     exact = shown_prediction(completer, "symmetric", v, RealViews(), 0)
     context = {"sensor": v.sensor, "ground": 0.0, "scan": v.context, "top_elevation": v.top_elevation}
     np.testing.assert_array_equal(exact, predict(completer, "symmetric", v.partial, context))
+    # not told the ground, the default takes the one the scan's road shows: here z = 0 exactly
+    unknown = shown_prediction(completer, "symmetric", v, RealViews(ground_told=False), 0)
+    del context["ground"]
+    np.testing.assert_array_equal(unknown, predict(completer, "symmetric", v.partial, context))
+    np.testing.assert_allclose(unknown, exact, atol=1e-9)
     width = {}
     for align in (False, True):
         turned = shown_prediction(completer, "symmetric", v, RealViews(heading_error=4.0, align=align), 1)

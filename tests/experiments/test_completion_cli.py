@@ -76,6 +76,44 @@ def test_complete_leaves_the_road_of_a_box_crop_out_and_says_so(tmp_path, capsys
     assert out[len(crop) :, 2].min() >= -1.73
 
 
+def test_complete_takes_the_ground_the_scan_file_shows_and_says_so(tmp_path, capsys):
+    from experiments.completion_benchmark import box_crop
+    from experiments.real_cars import make_view
+
+    v = make_view("builtin:car-normal", "self-occluded", 2048, 0, caster="pybullet")
+    crop, rest = box_crop(v, 0.2)
+    down = np.array([0.0, 0.0, -1.73])  # KITTI's frame: the sensor 1.73 m above the road
+    np.save(tmp_path / "crop.npy", crop + down)
+    np.save(tmp_path / "rest.npy", rest + down)
+    sensor = [str(x) for x in v.sensor + down]
+    args = ["complete", str(tmp_path / "crop.npy"), "--out", str(tmp_path / "out.npy"), "--sensor", *sensor]
+    assert main([*args, "--scan", str(tmp_path / "rest.npy")]) == 0
+    out = capsys.readouterr().out
+    road = int((crop[:, 2] < 0.05).sum())
+    assert f"(of them {road} the road's, left out of the completion)" in out
+    assert "the ground at z = -1.730 m, as the scan's road shows it" in out
+    assert np.load(tmp_path / "out.npy")[len(crop) :, 2].min() >= -1.73 - 1e-6
+    # told the ground, the line does not claim the scan showed it
+    assert main([*args, "--scan", str(tmp_path / "rest.npy"), "--ground", "-1.73"]) == 0
+    assert "as the scan's road shows it" not in capsys.readouterr().out
+    # a scan file without the sensor is a clear error, and nothing is written
+    assert (
+        main(
+            [
+                "complete",
+                str(tmp_path / "crop.npy"),
+                "--out",
+                str(tmp_path / "bad.npy"),
+                "--scan",
+                str(tmp_path / "rest.npy"),
+            ]
+        )
+        == 2
+    )
+    assert "scan returns need the sensor's position" in capsys.readouterr().err
+    assert not (tmp_path / "bad.npy").exists()
+
+
 def test_complete_leaves_stray_returns_out_and_says_so(tmp_path, capsys):
     from experiments.real_cars import make_view
 
