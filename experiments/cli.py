@@ -673,6 +673,8 @@ def _complete(args: argparse.Namespace) -> int:
         if sensor is None and args.input.suffix.lower() == ".bin":  # KITTI: the velodyne frame's origin
             sensor = [0.0, 0.0, 0.0]
         sensor = None if sensor is None else np.asarray(sensor, dtype=np.float64) @ turn
+        if args.scan is not None and sensor is None:
+            raise ValueError("--scan needs the sensor's position (--sensor X Y Z; a KITTI .bin's: 0 0 0)")
         scan = None if args.scan is None else read_cloud(args.scan) @ turn
         result = complete(
             points @ turn,

@@ -110,7 +110,7 @@ def test_complete_takes_the_ground_the_scan_file_shows_and_says_so(tmp_path, cap
         )
         == 2
     )
-    assert "scan returns need the sensor's position" in capsys.readouterr().err
+    assert "--scan needs the sensor's position (--sensor X Y Z" in capsys.readouterr().err
     assert not (tmp_path / "bad.npy").exists()
 
 
