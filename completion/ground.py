@@ -33,7 +33,9 @@ show (`ground_from_scan`) and goes on as if told it: the lowest flat slab of ret
 the car, below its bottom, with nothing standing on it (on the real-car views 2 of 72 behind
 occluders, their road returns taken away, would otherwise have taken an occluder's ring at
 0.45 and 0.83 m for the road; with the check, none). Where the returns show no road, the
-ground stays unknown. On the real-car views told the sensor and the other returns but not
+ground stays unknown. Like a told ground it is one height in the car's frame; on a sloped road
+it is the road's lowest around the car, which errs low: less of a crop's road is taken, and
+none of the car. On the real-car views told the sensor and the other returns but not
 the ground, the road's height was found in 97% of the self-occluded views and 90% of those
 behind occluders, within a millimetre each time (those views' other returns carry no range
 noise; against a real scan's, the slab's median), and a box crop 0.2 m wide completed as the

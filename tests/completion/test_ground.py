@@ -146,6 +146,11 @@ def test_the_scans_road_gives_the_ground(view, crop):
     # the same road 1.73 m down (KITTI's frame): the height moves with it
     down = np.array([0.0, 0.0, -1.73])
     assert abs(ground_from_scan(view.partial + down, noisy + down) + 1.73) < 0.005
+    # a road rising 5% along the car: its lowest around the car, below the car's bottom
+    sloped = noisy.copy()
+    sloped[:, 2] += 0.05 * sloped[:, 0] * (noisy[:, 2] < 0.05)
+    assert -0.6 < ground_from_scan(view.partial, sloped) < -0.05
+    assert not road_returns(view.partial, ground_from_scan(view.partial, sloped)).any()
     # a scan without a road near the car, or none at all, gives no ground
     assert ground_from_scan(view.partial, noisy + np.array([30.0, 0.0, 0.0])) is None
     assert ground_from_scan(view.partial, noisy[:0]) is None
