@@ -118,7 +118,8 @@ def ground_from_scan(cloud: np.ndarray, scan: np.ndarray) -> float | None:
         if start < tried_to:
             continue  # within a slab already found to stand under something
         slab = low_down[start : ends[start]]
-        # a return within OVER_REACH / 2 of the point OVER_REACH / 2 above each one
+        # a return within OVER_REACH / 2 of the point OVER_GAP + OVER_REACH / 2 above each one: one
+        # standing on it, OVER_GAP to OVER_GAP + OVER_REACH up (a ball OVER_REACH across, not a column)
         probe = slab + np.array([0.0, 0.0, OVER_REACH / 2 + OVER_GAP])
         _, d = tree.k_nearest(probe, 1, upper_bound=OVER_REACH / 2)
         if np.isfinite(d[:, 0]).mean() <= ON_SHARE:
