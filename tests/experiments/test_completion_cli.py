@@ -112,6 +112,11 @@ def test_complete_takes_the_ground_the_scan_file_shows_and_says_so(tmp_path, cap
     )
     assert "--scan needs the sensor's position (--sensor X Y Z" in capsys.readouterr().err
     assert not (tmp_path / "bad.npy").exists()
+    # an unreadable scan file names itself, and nothing is written
+    (tmp_path / "empty.pcd").write_bytes(b"")
+    assert main([*args, "--scan", str(tmp_path / "empty.pcd"), "--out", str(tmp_path / "bad.npy")]) == 2
+    assert "empty.pcd: the file is empty" in capsys.readouterr().err
+    assert not (tmp_path / "bad.npy").exists()
 
 
 def test_complete_leaves_stray_returns_out_and_says_so(tmp_path, capsys):
