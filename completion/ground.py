@@ -80,8 +80,7 @@ def road_returns(points: np.ndarray, ground: float | None = None) -> np.ndarray:
     bottom dense like a road, where there is one; else none."""
     z = points[:, 2]
     if ground is None:
-        low = int(LOW_QUANTILE * (len(z) - 1))
-        bottom = float(np.partition(z, low)[low])  # np.quantile interpolates, at 7x the time
+        bottom = _bottom(z)
         layer = z <= bottom + BLIND_LAYER
         # a car seen over another may show its roof alone, as flat and dense as a road
         if z.max() - bottom < CAR_ABOVE or not _dense(z, layer, bottom + BLIND_LAYER, BLIND_LAYER):
@@ -104,10 +103,7 @@ def ground_from_scan(cloud: np.ndarray, scan: np.ndarray) -> float | None:
     around = scan[np.einsum("ij,ij->i", off, off) <= NEAR * NEAR]
     if len(around) < GROUND_MIN:
         return None
-    z_cloud = cloud[:, 2]
-    low = int(LOW_QUANTILE * (len(z_cloud) - 1))
-    bottom = float(np.partition(z_cloud, low)[low])
-    low_down = around[around[:, 2] <= bottom + ABOVE_BOTTOM]
+    low_down = around[around[:, 2] <= _bottom(cloud[:, 2]) + ABOVE_BOTTOM]
     low_down = low_down[np.argsort(low_down[:, 2], kind="stable")]
     z = low_down[:, 2]
     tree = NearestTree(around)
@@ -126,6 +122,12 @@ def ground_from_scan(cloud: np.ndarray, scan: np.ndarray) -> float | None:
             return float(np.median(slab[:, 2]))
         tried_to = ends[start]
     return None
+
+
+def _bottom(z: np.ndarray) -> float:
+    """The cloud's bottom (m): its heights' (n,) LOW_QUANTILE, past a stray return below it."""
+    low = int(LOW_QUANTILE * (len(z) - 1))
+    return float(np.partition(z, low)[low])  # np.quantile interpolates, at 7x the time
 
 
 def _dense(z: np.ndarray, layer: np.ndarray, top: float, thickness: float) -> bool:
