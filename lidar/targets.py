@@ -14,9 +14,10 @@ surface. All clouds are in the target's vehicle frame (x forward, y left, z up, 
 
 Context: what the rest of the scan says around the target, for completions that respect free
 space (completion.consistency): the sensor's position and `context`, the returns of the
-sensor's own rays (its native ring and column spacing, without noise) in the target's window
-widened by CONTEXT_MARGIN that hit something else (the ground behind it, an occluder) or
-nothing (placed at the sensor's range).
+sensor's own rays (its native ring and column spacing) in the target's window widened by
+CONTEXT_MARGIN that hit something else (the ground behind it, an occluder), with the same range
+noise as the partial (a real scan's road is as noisy as its cars), or nothing (placed at the
+sensor's range).
 """
 
 from __future__ import annotations
@@ -105,7 +106,7 @@ def target_clouds(
     if sensor.range_noise > 0:
         ranges = ranges + rng.normal(0.0, sensor.range_noise, len(ranges))
     partial = actor.to_vehicle(origin + directions[chosen] * ranges[:, None])
-    context = actor.to_vehicle(context_returns(world, origin, actor, sensor, target_bodies))
+    context = actor.to_vehicle(context_returns(world, origin, actor, sensor, target_bodies, rng))
     sensor_position = actor.to_vehicle(origin[None])[0]
     return TargetClouds(
         actor_id,
@@ -205,10 +206,16 @@ def window_scan(
 
 
 def context_returns(
-    world: Caster, origin: np.ndarray, actor: Actor, sensor: SensorSpec, target_bodies: set[int]
+    world: Caster,
+    origin: np.ndarray,
+    actor: Actor,
+    sensor: SensorSpec,
+    target_bodies: set[int],
+    rng: np.random.Generator | None = None,
 ) -> np.ndarray:
     """(c, 3) world points: the returns of the sensor's own ray grid in the actor's window
-    widened by CONTEXT_MARGIN that are not on the target (module docstring)."""
+    widened by CONTEXT_MARGIN that are not on the target (module docstring); with `rng`, the
+    hits carry the sensor's range noise."""
     from dataclasses import replace
 
     wide = replace(
@@ -230,4 +237,7 @@ def context_returns(
     )
     other = ~np.isin(body, list(target_bodies))
     ranges = fraction[other] * sensor.max_range  # 1 for a ray that hit nothing
+    if rng is not None and sensor.range_noise > 0:
+        hit = fraction[other] < 1.0
+        ranges[hit] += rng.normal(0.0, sensor.range_noise, int(hit.sum()))
     return origin + directions[other] * ranges[:, None]

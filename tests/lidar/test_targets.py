@@ -105,3 +105,29 @@ def test_seeded_and_errors_name_the_target():
             Unscannable, match=r"target 'hidden': only 0 rays hit it .* fewer than the density 2048"
         ):
             target_clouds(world, Frame(0.0, EGO, (van, hidden)), CLEAN, "hidden", 2048)
+
+
+def test_the_context_road_carries_the_sensors_range_noise():
+    # the other returns around the car are the same sensor's: its road hits are as noisy as
+    # the car's (a clean sensor's lie on the road to pybullet's precision), a ray that hit
+    # nothing stays at the sensor's range, and the same seed gives the same returns
+    from dataclasses import replace
+
+    target = car("target", 10.0, 2.0, seed=6)
+    noisy = replace(CLEAN, name="hdl64-noisy", range_noise=0.03)
+    with World() as world:
+        f = Frame(0.0, EGO, (target,))
+        clean = target_clouds(world, f, CLEAN, "target", 2048, seed=5)
+        a = target_clouds(world, f, noisy, "target", 2048, seed=5)
+        b = target_clouds(world, f, noisy, "target", 2048, seed=5)
+    np.testing.assert_array_equal(a.context, b.context)
+
+    clean_range = np.linalg.norm(clean.context - clean.sensor, axis=1)
+    noisy_range = np.linalg.norm(a.context - a.sensor, axis=1)
+    nothing = clean_range > CLEAN.max_range - 1e-6
+    assert 100 < nothing.sum() < len(nothing) - 200
+    np.testing.assert_allclose(noisy_range[nothing], CLEAN.max_range)
+    road = ~nothing & (clean_range < 50.0)
+    assert road.sum() > 200 and np.abs(clean.context[road, 2]).max() < 1e-3
+    along = noisy_range[~nothing] - clean_range[~nothing]
+    assert 0.025 < along.std() < 0.035 and abs(along.mean()) < 0.005
