@@ -156,18 +156,10 @@ class Completer:
         only to a few degrees."""
         sampler = check_sampler(sampler or self.sampler)
         context = ScanContext.of(sensor, ground, scan, top_elevation)
-        (cloud,), (left,), (missing,), t_sample, t_generate = self._complete_all(
+        (cloud,), (found,), (missing,), t_sample, t_generate = self._complete_all(
             [points], sampler, seed, symmetric, [context], lambda _: "", align
         )
-        return CompletionResult(
-            missing,
-            np.concatenate([cloud, missing]),
-            1e3 * t_sample,
-            1e3 * t_generate,
-            _method(symmetric),
-            sampler,
-            *left,
-        )
+        return _result(cloud, found, missing, 1e3 * t_sample, 1e3 * t_generate, _method(symmetric), sampler)
 
     def complete_batch(
         self,
@@ -189,34 +181,33 @@ class Completer:
         known = [ScanContext.of(**c) for c in contexts] if contexts is not None else [None] * len(clouds)
         if len(clouds) == 0:
             return []
-        inputs, lefts, missing, t_sample, t_generate = self._complete_all(
+        inputs, findings, missing, t_sample, t_generate = self._complete_all(
             clouds, sampler, seed, symmetric, known, lambda i: f"cloud {i}: ", align
         )
         t1, t2 = 1e3 * t_sample / len(clouds), 1e3 * t_generate / len(clouds)
         method = _method(symmetric)
         return [
-            CompletionResult(m, np.concatenate([c, m]), t1, t2, method, sampler, *left)
-            for c, left, m in zip(inputs, lefts, missing, strict=True)
+            _result(c, found, m, t1, t2, method, sampler)
+            for c, found, m in zip(inputs, findings, missing, strict=True)
         ]
 
     def _complete_all(self, clouds, sampler: str, seed: int, symmetric: bool, contexts, label, align=False):
-        """The checked clouds, the (road, strays) masks of the points left out of each and the
-        ground held to (_in_completion_frame), their predictions (caller's frame) and the seconds spent
-        sampling (t1, the alignment included) and on the rest (t2). Cloud i takes seed + i;
-        label(i) prefixes its errors."""
+        """The checked clouds, the Findings of each (_in_completion_frame), their predictions
+        (caller's frame) and the seconds spent sampling (t1, the alignment included) and on the
+        rest (t2). Cloud i takes seed + i; label(i) prefixes its errors."""
         start = time.perf_counter()
         # checked: the caller's clouds; inputs and contexts: the car's points in the
         # completion's frame, the aligned one where asked (turns)
-        checked, lefts, turns, inputs, prepared = [], [], [], [], []
+        checked, findings, turns, inputs, prepared = [], [], [], [], []
         contexts = list(contexts)
         for i, points in enumerate(clouds):
             try:
-                cloud, left, seen, contexts[i], turn = _in_completion_frame(points, contexts[i], align)
+                cloud, found, seen, contexts[i], turn = _in_completion_frame(points, contexts[i], align)
                 prepared.append(self._prepare(seen, sampler, seed + i))
             except ValueError as error:
                 raise ValueError(f"{label(i)}{error}") from None
             checked.append(cloud)
-            lefts.append(left)
+            findings.append(found)
             turns.append(turn)
             inputs.append(seen)
         t_sample = time.perf_counter() - start
@@ -225,7 +216,7 @@ class Completer:
         missing, t_second = self._held(inputs, predicted, sampler, seed, symmetric, contexts)
         t_sample += t_second
         missing = [m if t is None else t.back(m) for m, t in zip(missing, turns, strict=True)]
-        return checked, lefts, missing, t_sample, time.perf_counter() - start - t_sample
+        return checked, findings, missing, t_sample, time.perf_counter() - start - t_sample
 
     def _held(self, inputs, predicted, sampler: str, seed: int, symmetric: bool, contexts):
         """The predictions (completion frame) held to what each scan shows, fused with the
@@ -340,11 +331,11 @@ def complete(
         )
     context = ScanContext.of(sensor, ground, scan, top_elevation)
     start = time.perf_counter()
-    checked, left, seen, context, turn = _in_completion_frame(points, context, align)
+    checked, found, seen, context, turn = _in_completion_frame(points, context, align)
     missing = enforce(baselines.BASELINES[method](seen), seen, context)
     missing = missing if turn is None else turn.back(missing)
     elapsed = 1e3 * (time.perf_counter() - start)
-    return CompletionResult(missing, np.concatenate([checked, missing]), 0.0, elapsed, method, None, *left)
+    return _result(checked, found, missing, 0.0, elapsed, method, None)
 
 
 def car_returns(
@@ -370,17 +361,50 @@ def car_returns(
     return car, road, strays, context
 
 
+@dataclass(frozen=True, eq=False)
+class Findings:
+    """What the completion found in a cloud of n points before completing it: road and strays
+    (n,) bool, the points it leaves out as the road's returns and as stray returns
+    (completion.ground, completion.strays); ground, the ground's height (z, metres, the
+    caller's frame) it holds to, None where unknown (car_returns)."""
+
+    road: np.ndarray
+    strays: np.ndarray
+    ground: float | None
+
+
+def _result(
+    checked: np.ndarray,
+    found: Findings,
+    missing: np.ndarray,
+    t_sample_ms: float,
+    t_generate_ms: float,
+    method: str,
+    sampler: str | None,
+) -> CompletionResult:
+    """The CompletionResult of a checked cloud (n, 3) and its prediction (m, 3)."""
+    return CompletionResult(
+        missing,
+        np.concatenate([checked, missing]),
+        t_sample_ms,
+        t_generate_ms,
+        method,
+        sampler,
+        road=found.road,
+        strays=found.strays,
+        ground=found.ground,
+    )
+
+
 def _in_completion_frame(points, context: ScanContext | None, align: bool):
-    """(checked, (road, strays, ground), seen, context, turn): the caller's points checked
-    (check_cloud), which of them are stray returns (completion.strays) and, of the rest, the
-    road's (completion.ground.off_road), both (n,) bool, and the ground's height the completion
-    holds to (car_returns; None: unknown); the car's points and the context in the completion's
-    frame, and the Turn to it where `align` (completion.heading), else None. ValueError names
-    what is wrong with the points."""
+    """(checked, findings, seen, context, turn): the caller's points checked (check_cloud),
+    what car_returns found in them (Findings); the car's points and the context in the
+    completion's frame, and the Turn to it where `align` (completion.heading), else None.
+    ValueError names what is wrong with the points."""
     checked = check_cloud(points)
     cloud, road, strays, context = car_returns(checked, context)
-    left = (road, strays, None if context is None else context.ground)
+    found = Findings(road, strays, None if context is None else context.ground)
     if not align:
-        return checked, left, cloud, context, None
+        return checked, found, cloud, context, None
     turn = alignment(cloud)
-    return checked, left, turn.forward(cloud), turn.context(context), turn
+    return checked, found, turn.forward(cloud), turn.context(context), turn
