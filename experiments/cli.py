@@ -696,8 +696,9 @@ def _complete(args: argparse.Namespace) -> int:
     counts = [(int(result.road.sum()), "the road's"), (int(result.strays.sum()), "stray returns")]
     left = " and ".join(f"{count} {what}" for count, what in counts if count)
     # the road's height shown by the scan: along the file's z, which the yaw leaves as it is
+    # (+ 0.0: a road a hair below z = 0 reads 0.000, not -0.000)
     shown = (
-        f"; the ground at z = {result.ground:.3f} m, as the scan's road shows it"
+        f"; the ground at z = {round(result.ground, 3) + 0.0:.3f} m, as the scan's road shows it"
         if args.ground is None and result.ground is not None
         else ""
     )

@@ -96,6 +96,14 @@ def test_complete_takes_the_ground_the_scan_file_shows_and_says_so(tmp_path, cap
     # told the ground, the line does not claim the scan showed it
     assert main([*args, "--scan", str(tmp_path / "rest.npy"), "--ground", "-1.73"]) == 0
     assert "as the scan's road shows it" not in capsys.readouterr().out
+    # a road a hair below z = 0 reads 0.000, not -0.000
+    hair = np.array([0.0, 0.0, -2e-4])
+    np.save(tmp_path / "crop0.npy", crop + hair)
+    np.save(tmp_path / "rest0.npy", rest + hair)
+    near_zero = ["complete", str(tmp_path / "crop0.npy"), "--out", str(tmp_path / "out0.npy")]
+    near_zero += ["--sensor", *(str(x) for x in v.sensor + hair), "--scan", str(tmp_path / "rest0.npy")]
+    assert main(near_zero) == 0
+    assert "the ground at z = 0.000 m, as the scan's road shows it" in capsys.readouterr().out
     # a scan file without the sensor is a clear error, and nothing is written
     assert (
         main(
