@@ -52,7 +52,7 @@ def _read_pcd(path: Path) -> np.ndarray:
         raise ValueError(f"its header says {points} points")
     data = header["DATA"][0].lower()
     if data == "ascii":
-        table = np.loadtxt(raw[offset:].decode("ascii").splitlines(), ndmin=2)
+        table = _ascii_table(raw[offset:], fields, counts)
         if len(table) != points:
             raise ValueError(f"its header says {points} points, the file holds {len(table)}")
         columns = np.cumsum([0, *counts])
@@ -69,6 +69,30 @@ def _read_pcd(path: Path) -> np.ndarray:
         raise ValueError(f"the file ends before its {points} points")
     table = np.frombuffer(raw, dtype=dtype, count=points, offset=offset)
     return np.stack([table[a][:, 0] for a in "xyz"], axis=1).astype(np.float64)
+
+
+def _ascii_table(body: bytes, fields: list[str], counts: list[int]) -> np.ndarray:
+    """(rows, values) float64: an ascii PCD's data lines, each as many values as the header's
+    fields and counts take. ValueError names the first row that is not (numpy's own error
+    would point the user to an argument of its reader)."""
+    values = sum(counts)
+    rows = [line.split() for line in body.decode("ascii", errors="replace").splitlines() if line.strip()]
+    for number, row in enumerate(rows, 1):
+        if len(row) != values:
+            raise ValueError(
+                f"data row {number} has {len(row)} values where its fields {fields} "
+                f"(COUNT {' '.join(map(str, counts))}) take {values}"
+            )
+    try:
+        return np.array(rows, dtype=np.float64).reshape(len(rows), values)
+    except ValueError:
+        for number, row in enumerate(rows, 1):
+            for value in row:
+                try:
+                    float(value)
+                except ValueError:
+                    raise ValueError(f"data row {number} holds {value!r}, not a number") from None
+        raise
 
 
 def read_cloud(path: str | Path) -> np.ndarray:

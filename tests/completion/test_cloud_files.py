@@ -96,3 +96,15 @@ def test_files_that_lie_about_themselves_are_named(tmp_path):
         (tmp_path / "c.pcd").write_text(f"{head}POINTS {points}\nDATA ascii\n1 2 3\n4 5 6\n")
         with pytest.raises(ValueError, match=message):
             read_cloud(tmp_path / "c.pcd")
+    # a data row that is short or not a number: named, without numpy's advice to its caller
+    for body, message in (
+        (
+            "1 2 3\n4 5\n",
+            r"data row 2 has 2 values where its fields \['x', 'y', 'z'\] \(COUNT 1 1 1\) take 3",
+        ),
+        ("1 2 3\n4 five 6\n", r"data row 2 holds 'five', not a number"),
+    ):
+        (tmp_path / "c.pcd").write_text(f"{head}POINTS 2\nDATA ascii\n{body}")
+        with pytest.raises(ValueError, match=message) as error:
+            read_cloud(tmp_path / "c.pcd")
+        assert "usecols" not in str(error.value)
