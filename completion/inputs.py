@@ -79,7 +79,8 @@ def check_cloud(points, name: str = "points") -> np.ndarray:
     MIN_POINTS, within MAX_COORDINATE, not all one point); ValueError naming the problem."""
     array = check_points(points, name)
     if len(array) < MIN_POINTS:
-        raise ValueError(f"{name} has {len(array)} points; completion needs at least {MIN_POINTS}")
+        points = f"{len(array)} point" + ("" if len(array) == 1 else "s")
+        raise ValueError(f"{name} has {points}; completion needs at least {MIN_POINTS}")
     lo, hi = bounds(array)
     if max(abs(lo).max(), abs(hi).max()) > MAX_COORDINATE:
         raise ValueError(

@@ -33,6 +33,9 @@ def _complete(args: argparse.Namespace) -> int:
         if args.scan is not None and sensor is None:
             raise ValueError("--scan needs the sensor's position (--sensor X Y Z; a KITTI .bin's: 0 0 0)")
         scan = None if args.scan is None else read_cloud(args.scan) @ turn
+    except ValueError as error:  # the readers' errors name their file
+        return user_error(error)
+    try:
         result = complete(
             points @ turn,
             method=args.method,
@@ -44,8 +47,10 @@ def _complete(args: argparse.Namespace) -> int:
             top_elevation=None if args.top_elevation is None else np.radians(args.top_elevation),
             align=args.align,
         )
-        completed = np.concatenate([points, result.missing @ turn.T])
-        write_cloud(args.out, completed)
+    except ValueError as error:  # what is wrong with the cloud the file holds
+        return user_error(f"{args.input}: {error}")
+    try:
+        write_cloud(args.out, np.concatenate([points, result.missing @ turn.T]))
     except ValueError as error:
         return user_error(error)
     except OSError as error:

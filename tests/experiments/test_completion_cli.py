@@ -192,8 +192,12 @@ def test_complete_errors_leave_no_output(tmp_path, capsys):
     assert "empty.pcd: the file is empty" in capsys.readouterr().err
     np.save(tmp_path / "few.npy", np.random.default_rng(0).normal(size=(10, 3)))
     assert main(["complete", str(tmp_path / "few.npy"), "--out", str(tmp_path / "out.npy")]) == 2
-    assert "at least 32" in capsys.readouterr().err
+    # the error names the file whose cloud is too small, as the readers' errors do
+    assert "few.npy: points has 10 points; completion needs at least 32" in capsys.readouterr().err
     assert not (tmp_path / "out.npy").exists()
+    np.save(tmp_path / "one.npy", np.zeros((1, 3)))
+    assert main(["complete", str(tmp_path / "one.npy"), "--out", str(tmp_path / "out.npy")]) == 2
+    assert "one.npy: points has 1 point; completion" in capsys.readouterr().err
     assert main(["complete", str(tmp_path / "few.npy"), "--out", str(tmp_path / "no" / "out.npy")]) == 2
     assert "folder does not exist" in capsys.readouterr().err
 
