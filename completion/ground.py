@@ -37,9 +37,10 @@ ground stays unknown. Like a told ground it is one height in the car's frame; on
 it is the road's lowest around the car, which errs low: less of a crop's road is taken, and
 none of the car. On the real-car views told the sensor and the other returns but not
 the ground, the road's height was found in 97% of the self-occluded views and 90% of those
-behind occluders, within a millimetre each time (those views' other returns carry no range
-noise; against a real scan's, the slab's median), and a box crop 0.2 m wide completed as the
-car's own returns (README, "The ground the scan shows (session 33)").
+behind occluders, within 1.3 mm with the sensor's range noise on those returns (the road is
+seen a few degrees down, so a range error moves its height by a tenth of itself; the slab's
+median takes the rest), and a box crop 0.2 m wide completed as the car's own returns (README,
+"The ground the scan shows (session 33)").
 """
 
 from __future__ import annotations
