@@ -25,9 +25,9 @@ COARSE_STRIDE = 4
 BOUND_FACTOR = 3.0  # mirror_plane's searches stop at this times the best plane's score so far
 MIRROR_SLACK = 0.05  # m a mirror image may reach past the y extent the scan shows (noise, side mirrors)
 # mirror_plane rules out the planes whose image the scan contradicts in a share this much
-# above the least contradicted plane's (README: on the real and procedural views the image of
-# a plane within 5 cm of the true one is contradicted in at most 4% of its points in nine views
-# of ten, that of the planes 15-68 cm off it rules out in 27-77%)
+# above the least contradicted plane's (docs/history/completion.md: on the real and procedural
+# views the image of a plane within 5 cm of the true one is contradicted in at most 4% of its
+# points in nine views of ten, that of the planes 15-68 cm off it rules out in 27-77%)
 CONTRADICTED_SLACK = 0.1
 # fitted_box: headings whose rectangle has more than this times the smallest rectangle's area
 # are not tried (the closeness alone chose one 26 degrees off on a completed wagon seen from
@@ -111,7 +111,7 @@ def mirror_plane(
         # the plane whose image just reaches it (the nearest to it within the other bounds):
         # past it the overlap cannot tell one plane from another, the part it would fold
         # onto itself being ruled out (a real rear 1.0 m across, cut off by an occluder, came
-        # out 2.6 m wide against PF-Net's blur, README)
+        # out 2.6 m wide against PF-Net's blur, docs/history/completion.md)
         if reach < y_lo:  # the image's low end, 2c - y_hi, at or below it
             edge = (reach + y_hi) / 2
             if edge >= lo:

@@ -48,7 +48,7 @@ only slack. (On the 144 real-car views of `real_car_rows(..., 3)` it cuts 0.8% o
 cars' surface on average, where a flat 3 cm more cut 0.4%, but that slack widened the
 completed footprint in `occbench run` by 2-4 cm where the scan shows the whole width, and
 its clearance errors from 0.7 occlusion up to twice the raw partial's; the real cars'
-footprints and both errors were the same within their noise, README.)
+footprints and both errors were the same within their noise, docs/history/completion.md.)
 """
 
 from __future__ import annotations
@@ -446,7 +446,7 @@ def _bound_by_ends(
     low = np.linspace(floor + OCCLUDER_HEIGHT, band_hi - 0.1, BUMPER_HEIGHTS)
     # PF-Net's guess for a shorter piece along x (a face seen from an end, far away) lies about
     # as far past its seen end as short of the far one: bounding the seen end alone shortened
-    # the footprints of the study's random traffic (README)
+    # the footprints of the study's random traffic (docs/history/completion.md)
     long_enough = p_hi[0] - p_lo[0] >= SEEN_LENGTH
     above = curtain >= band_hi  # a car too low for two rows above the band says nothing there
     for axis in (0, 1):

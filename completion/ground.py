@@ -6,8 +6,8 @@ completion` the scan's returns inside the true box widened by 0.2 m add a median
 car's own points, one view in ten 23% or more (`--real-crop`). PF-Net never saw them in
 training, and with them the default completion put 4-7% of its points more than 10 cm outside
 the car and made 115 of 151 extents that the car's own returns span more than 5 cm worse
-(README, "The road in a box crop"). So they go before the completion starts, where a layer at
-the bottom of the cloud holds them:
+(docs/history/completion.md, "The road in a box crop"). So they go before the completion
+starts, where a layer at the bottom of the cloud holds them:
 
 - With the ground's height known (`ground`, the same that holds predictions above the road):
   every point less than ROAD_LAYER above it (or below it). That takes a tyre's last
@@ -16,7 +16,7 @@ the bottom of the cloud holds them:
   crop whose road is a few rings (a median view's 1%) holds no dense layer, and its road then
   stayed: on the real-car views with `--real-crop 0.2`, 62 of 151 spanned extents made more
   than 5 cm worse, against 32 with every low point taken, the same as on the car's own returns,
-  whose errors it also lowered (README, "Every return near a known ground is the road's").
+  whose errors it also lowered (docs/history/completion.md, "Every return near a known ground is the road's").
 - Without it: a layer BLIND_LAYER thick at the cloud's very bottom that holds ROAD_RATIO times
   the points a centimetre of the slab above it and ROAD_SHARE of the cloud (ROAD_MIN points)
   more, in a cloud reaching CAR_ABOVE above it (a roof seen alone over another car is as
@@ -39,8 +39,8 @@ none of the car. On the real-car views told the sensor and the other returns but
 the ground, the road's height was found in 97% of the self-occluded views and 90% of those
 behind occluders, within 1.3 mm with the sensor's range noise on those returns (the road is
 seen a few degrees down, so a range error moves its height by a tenth of itself; the slab's
-median takes the rest), and a box crop 0.2 m wide completed as the car's own returns (README,
-"The ground the scan shows (session 33)").
+median takes the rest), and a box crop 0.2 m wide completed as the car's own returns
+(docs/history/completion.md, "The ground the scan shows (session 33)").
 """
 
 from __future__ import annotations

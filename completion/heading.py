@@ -6,14 +6,14 @@ taken from a detector's box is off by a degree or more, and the mirror image of 
 by d lies 2d off the true far side, its ends d L across off it for a car L long. On the
 real-car views of `real_car_rows(..., 3)` turned by 2 degrees, the default completion's width
 error seen self-occluded at 10048 points went from 0.053 to 0.096 m (the raw partial's 0.057),
-at 5 degrees to 0.22 m (README). Aligned, completion runs in the frame of the partial's
+at 5 degrees to 0.22 m (docs/history/completion.md). Aligned, completion runs in the frame of the partial's
 fitted footprint (completion.baselines.fitted_box, the L-shape fit a planner makes), turned
 by at most MAX_ALIGN, and the prediction is turned back into the caller's frame. That fit
 errs too: on those views by 0.4-0.5 degrees on average for a car seen alone and 1.2-1.5
 degrees behind occluders, so for a heading known exactly (a simulator's, the benchmark's)
-aligning costs a little, and for one off by 2 degrees or more it wins (README). Short
+aligning costs a little, and for one off by 2 degrees or more it wins (docs/history/completion.md). Short
 partials are turned too: keeping the caller's heading for a footprint under 3 m helped only
-in an exact frame, and 5 degrees off it cost more than it saved (README).
+in an exact frame, and 5 degrees off it cost more than it saved (docs/history/completion.md).
 """
 
 from __future__ import annotations

@@ -60,7 +60,7 @@ def box_loss(predicted: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> tor
     lie outside the true vehicle's box (lo, hi: (b, 3) corners), the model's frame. Zero
     anywhere inside: it says nothing of where in the car a point goes, only that a footprint
     fitted to the prediction reaches no farther than the car (PF-Net's guesses spill 0.3-0.5 m
-    past it where the scan leaves room, README)."""
+    past it where the scan leaves room, docs/history/training.md)."""
     outside = F.relu(lo[:, None, :] - predicted) + F.relu(predicted - hi[:, None, :])
     return outside.pow(2).sum(dim=2).mean(dim=1)
 
@@ -77,7 +77,7 @@ def extent_loss(
     be changed). An end left short of the true one costs `short` times its squared error: a
     footprint too small says a colliding path is clear, one too large only that a clear one is
     not (with 1 the fine-tuned model's footprints came out right on average and false-safe
-    where they were not, README)."""
+    where they were not, docs/history/training.md)."""
     union = torch.cat([predicted[..., :2], partial[..., :2]], dim=1)
     beyond = torch.cat([union.amax(dim=1) - hi[:, :2], lo[:, :2] - union.amin(dim=1)], dim=1)
     return torch.where(beyond < 0, short, 1.0).mul(beyond.pow(2)).sum(dim=1)

@@ -9,19 +9,19 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   inside the y extent the scan shows (an image past a side the scan bounds is no car's) and
   whose image the scan does not contradict much more than another plane's (behind
   occluders, where the scan bounds neither side, planes 28 and 68 cm off put their image
-  where the scan saw through; README);
+  where the scan saw through; docs/history/completion.md);
   where the sensor sees an end face whole (a front or a rear, `face_plane`), the middle of
   its y extent instead, a face being symmetric about the car's plane (behind occluders
-  the overlap put a plane 15 cm off on a rear seen straight on, README); where it shows a
+  the overlap put a plane 15 cm off on a rear seen straight on, docs/history/completion.md); where it shows a
   side facing the sensor, no further from it than halfway to the partial's far extreme, so
   that the car holds what the scan saw (`_seen_side_planes`: a side seen flat with the roof
-  across folded onto itself about a plane 53-67 cm off, README);
+  across folded onto itself about a plane 53-67 cm off, docs/history/completion.md);
   for a whole car's partial under LONE_SIDE across (a side seen alone, or a front cut off by
   an occluder: a face is symmetric about its own middle, and the best overlap then folds the
   seen part onto itself) whose far side the scan leaves open (of two open sides, the one
   away from the sensor), the plane whose image just reaches a car OPEN_SIDE_WIDTH wide from
   the seen side, not the narrow end of WIDTHS (random traffic's false-safe share 3.7% ->
-  1.1%, README; until session 26 the best overlap among the planes reaching at least that
+  1.1%, docs/history/completion.md; until session 26 the best overlap among the planes reaching at least that
   far, which past it meets PF-Net's blur by chance); then, where the partial shows both
   sides, moved to where the image of its sides meets the partial (`refined_plane`);
 - the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
@@ -31,7 +31,7 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   about its own middle, a front or rear seen head-on, mirrors onto itself, and between a
   sparse sensor's rings those points are not covered by the partial; dropping them lowered
   `occbench regress`'s Pred->GT by 8-16% and `occbench run`'s by 31-37% at 2048 and 4048
-  points, README; unless the scan saw all of them: a car hidden but for such a face got
+  points, docs/history/completion.md; unless the scan saw all of them: a car hidden but for such a face got
   wider footprints from PF-Net's guess alone), stand for the hidden side they land on, and
   PF-Net's points farther than `radius` from them and from the partial fill what the mirror
   cannot reach (the hidden ends of the car, or both sides when only a front or back was
@@ -43,14 +43,14 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   than a car OPEN_SIDE_WIDTH wide measured from the other side: there the plane is the
   overlap score's guess, which for a lone side or a cut-off face seen from afar sits at the
   narrow end of WIDTHS, and a footprint too narrow says a colliding path is clear (random
-  traffic's false-safe share 5.4% -> 3.7%, README). Not for a piece of a car (a partial
+  traffic's false-safe share 5.4% -> 3.7%, docs/history/completion.md). Not for a piece of a car (a partial
   under PIECE_EXTENT in both horizontal directions, as behind an occluder): its mirror
   image, wherever the plane goes, spans too little to bound the width, and PF-Net's is the
   better guess (on 48 real-car views hidden 88-95%, the 8 pieces' completed width error 0.45
   -> 0.40 m; in `occbench run`'s most occluded bin 0.26 -> 0.07 m, its false-safe rate 6.7%
-  -> 0; README). (PF-Net's points next to the seen surface mostly blur it, so dropping them
-  lowers Pred->GT more than it raises GT->Pred: on the real-car views 267 -> 246 cm^2
-  against 427 -> 461.);
+  -> 0; docs/history/completion.md). (PF-Net's points next to the seen surface mostly blur
+  it, so dropping them lowers Pred->GT more than it raises GT->Pred: on the real-car views
+  267 -> 246 cm^2 against 427 -> 461.);
 - with a scan context (completion.consistency), points of either that contradict it are left
   out first (PF-Net's before the plane is chosen); when the scan contradicts every one, the
   prediction is returned as it came;
@@ -61,18 +61,18 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   a bumper rule holds (completion.consistency: the car ends about there, its margin is room
   for a hidden nose): there the farthest of PF-Net's points reached 0.22-0.27 m past the
   partial in the median view against 0.01-0.04 m of the true car (real and procedural views,
-  README). Any other end the known extent bounds is held there already (where the scan saw
+  docs/history/completion.md). Any other end the known extent bounds is held there already (where the scan saw
   past it, or near a side's far corner seen whole, where PF-Net falls short as often as
   not), and along y the mirror image and the width hold bound them. A piece's hidden length
   is PF-Net's guess alone: trimmed, `occbench run`'s 95% hidden sedan came out 1.1 m short
   against 0.45. (On 256 of PF-Net's own validation cars, val1k,
   without a scan context: the completed footprint's length error 0.48 -> 0.18 m, the raw
   partial's 0.45; Pred->GT 317 -> 303 cm^2, GT->Pred 349 -> 367; a share of 1% gave 0.22 m,
-  4% 0.18 m with GT->Pred 391. README.)
+  4% 0.18 m with GT->Pred 391. docs/history/completion.md.)
 - for a whole car seen from below its top, with the sensor's position, the hidden roof between the
   seen top edge and its mirror image is capped flat where neither reaches (`roof_cap`),
   less what the scan contradicts: PF-Net spreads too few points there (on the real-car
-  views GT->Pred 3-8% lower and Pred->GT 2-5% lower in every group, README);
+  views GT->Pred 3-8% lower and Pred->GT 2-5% lower in every group, docs/history/completion.md);
 - exactly `count` points come out, by farthest point sampling of the fused set (so each
   region is covered by area), repeated in turn if fewer are left.
 Frames: everything in the partial's frame, metres, vehicle axes (x forward, y left, z up).
@@ -96,7 +96,7 @@ MIRRORED = 2048  # at most about this many of the partial's points are mirrored
 PIECE_EXTENT = 2.0  # m: a partial shorter than this along x and y is a piece of a car
 WIDTH_MARGIN = 0.03  # m: PF-Net's points kept past the width the partial and its mirror image span
 # m: about the narrowest fifth of the training fleet (val1k's widths: median 1.89, 5% 1.72);
-# 1.7 and 1.9 measured beside it (README)
+# 1.7 and 1.9 measured beside it (docs/history/completion.md)
 OPEN_SIDE_WIDTH = 1.8
 LONE_SIDE = 1.0  # m across y: a whole car's partial narrower says nothing of the width (a lone side)
 LENGTH_TAIL = 0.02  # share of PF-Net's points, at each end along x, whose reach past the partial is blur
@@ -221,7 +221,7 @@ def _mirror(partial: np.ndarray, predicted: np.ndarray, check: Check | None) -> 
         plane = mirror_plane(partial, reference=reference, **bounds_of)
         # searched again within them only where the plane breaks them: a narrower search grid
         # moves the overlap's optimum by chance where they do not bind (one real car's plane
-        # to more than 20 cm off, README)
+        # to more than 20 cm off, docs/history/completion.md)
         if allowed is not None and not allowed[0] <= plane <= allowed[1]:
             plane = mirror_plane(partial, reference=reference, between=allowed, **bounds_of)
     tree = NearestTree(partial)
@@ -293,8 +293,8 @@ def _seen_side_planes(
     curve and the range noise, lies on itself about a plane inside it), which the width bound
     does not rule out where the roof seen across the car keeps the implied width within
     completion.baselines.WIDTHS: a procedural city car seen 26 m beside it, its plane 67 cm off
-    and its footprint 1.1 m too wide (README). For a whole car's partial at least LONE_SIDE
-    across; None without a sensor. subset: the partial's `_subset_sides`."""
+    and its footprint 1.1 m too wide (docs/history/completion.md). For a whole car's partial
+    at least LONE_SIDE across; None without a sensor. subset: the partial's `_subset_sides`."""
     if check is None or check.context.sensor is None:
         return None
     lo, hi = bounds(partial)
@@ -371,8 +371,8 @@ def refined_plane(
     a side's image meets the other side only at the car's middle. A partial that shows both
     sides places its middle more exactly than PF-Net's blurred prediction does, against which
     the plane is chosen (completion.baselines.mirror_plane's reference), and a plane off by d
-    puts the image of the seen side 2d past the far one (README). The score of a plane: the
-    mean squared distance of the sides' image to the partial, each capped at twice
+    puts the image of the seen side 2d past the far one (docs/history/completion.md). The
+    score of a plane: the mean squared distance of the sides' image to the partial, each capped at twice
     OVERLAP_NEAR. `tree`, the partial's NearestTree where the caller has it; `contradicted`,
     as completion.baselines.mirror_plane's: no plane whose image the scan contradicts
     much more than another's; `subset`, the partial's `_subset_sides` where the caller has it."""
@@ -416,11 +416,11 @@ def roof_cap(partial: np.ndarray, mirrored: np.ndarray, check: Check | None) -> 
     top across the y-span of the points within ROOF_BAND of it (the seen top edge and its
     image). The fusion without it kept few points there (on the real-car views 10% of them,
     against 18% of the hidden exterior), and it is the largest part of GT->Pred outside the body
-    (README). None without a sensor, for a piece of a car, or a car seen from above; none in
-    a slice the partial does not reach, nor, where the check's context gives the sensor's
+    (docs/history/completion.md). None without a sensor, for a piece of a car, or a car seen
+    from above; none in a slice the partial does not reach, nor, where the check's context gives the sensor's
     top_elevation, in one the partial reaches within FOV_EDGE of it: there the field of view
     may end below the roof (an HDL-64 reaches 2 degrees up: a van 3.3 m away is seen to 1.93 of
-    its 2.14 m), and a cap at that cut lay 0.2-0.3 m under the roof (README)."""
+    its 2.14 m), and a cap at that cut lay 0.2-0.3 m under the roof (docs/history/completion.md)."""
     none = np.zeros((0, 3))
     if check is None or check.context.sensor is None:
         return none

@@ -43,7 +43,7 @@ class TrainConfig:
     # weight of the scan-consistency loss (completion.losses.scan_loss: points below the ground
     # or where the partial's rays went through, normalised units squared); 0: the paper's losses.
     # 1.0 raised both validation errors by 30-40% in a fine-tuning epoch; 0.1 left them as
-    # without it (README, "The scan-consistency loss, fine-tuned")
+    # without it (docs/history/training.md, "The scan-consistency loss, fine-tuned")
     scan_weight: float = 0.1
     # weight of the box loss (completion.losses.box_loss: detail points outside the true
     # vehicle's box, normalised units squared); 0: none

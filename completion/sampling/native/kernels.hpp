@@ -274,7 +274,7 @@ __attribute__((target("avx2"))) inline int32_t gather_near_vector(const __m256 l
 // vector is stored. The last vector too, its lanes past `to` masked off, so (px, py, pz) must be
 // readable 8 values past `to`: a scalar tail's loop of 1-7 points mispredicted its exit about
 // once a call, on a new cloud each call (1,200 mispredictions of a 10048-point car scan's two
-// stages; 3-4% of their time, README).
+// stages; 3-4% of their time, docs/history/sampler.md).
 __attribute__((target("avx2"))) inline int32_t gather_near_avx2(const float* box, const float* px,
                                                                 const float* py, const float* pz,
                                                                 int32_t from, int32_t to, float bound,
@@ -350,7 +350,7 @@ int32_t indices_at_least(const T* u, int32_t n, T floor, int32_t* out, bool simd
 #ifdef OCCBENCH_X86
 // All three axes in one loop of whole vectors, the last one's lanes past `to` left out, so the
 // arrays must be readable 8 values past `to`: three axes' loops with their scalar tails
-// mispredicted their exits several times a bucket on a new cloud each call (README).
+// mispredicted their exits several times a bucket on a new cloud each call (docs/history/sampler.md).
 __attribute__((target("avx2"))) inline void bounding_box_avx2(const float* x, const float* y, const float* z,
                                                               int32_t from, int32_t to, float out[6]) {
     using A = Avx2<float>;
