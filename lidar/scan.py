@@ -80,8 +80,7 @@ def scan(
     hit = body >= 0
     ranges = np.where(hit, fraction * sensor.max_range, np.nan)
     rng = np.random.default_rng(seed)
-    if sensor.range_noise > 0:
-        ranges = ranges + rng.normal(0.0, sensor.range_noise, total)[rays]
+    ranges = ranges + sensor.range_errors(total, rng)[rays]
     names = np.full(max(world.labels) + 2, MISS, dtype=object)  # slot 0 for body -1
     for body_id, name in world.labels.items():
         names[body_id + 1] = name

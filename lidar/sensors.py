@@ -54,6 +54,14 @@ class SensorSpec:
     def azimuth_step(self) -> float:
         return 2 * math.pi / self.columns
 
+    def range_errors(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        """(count,) float64 metres: one draw of the sensor's Gaussian range error per return.
+        A sensor without range noise gives zeros and draws nothing, so that what else is drawn
+        from `rng` after it stays what the same seed gives."""
+        if self.range_noise > 0:
+            return rng.normal(0.0, self.range_noise, count)
+        return np.zeros(count)
+
     def directions(self, rays: np.ndarray | None = None) -> np.ndarray:
         """(r, 3) unit ray directions in the sensor frame, ring-major; all rings * columns of
         them, or those of the ray indices `rays`."""

@@ -103,8 +103,7 @@ def target_clouds(
     directions, fraction, on_target = window_scan(world, actor, origin, sensor, density, target_bodies)
     chosen = np.sort(rng.choice(np.flatnonzero(on_target), density, replace=False))
     ranges = fraction[chosen] * sensor.max_range
-    if sensor.range_noise > 0:
-        ranges = ranges + rng.normal(0.0, sensor.range_noise, len(ranges))
+    ranges = ranges + sensor.range_errors(len(ranges), rng)
     partial = actor.to_vehicle(origin + directions[chosen] * ranges[:, None])
     context = actor.to_vehicle(context_returns(world, origin, actor, sensor, target_bodies, rng))
     sensor_position = actor.to_vehicle(origin[None])[0]
@@ -237,7 +236,7 @@ def context_returns(
     )
     other = ~np.isin(body, list(target_bodies))
     ranges = fraction[other] * sensor.max_range  # 1 for a ray that hit nothing
-    if rng is not None and sensor.range_noise > 0:
+    if rng is not None:
         hit = fraction[other] < 1.0
-        ranges[hit] += rng.normal(0.0, sensor.range_noise, int(hit.sum()))
+        ranges[hit] += sensor.range_errors(int(hit.sum()), rng)
     return origin + directions[other] * ranges[:, None]
