@@ -204,6 +204,27 @@ def predict(
 
 
 @dataclass(frozen=True)
+class WorseExtent:
+    """One extent of a real-car view that the partial spans and the default completion makes
+    more than SPANNED_WORSE worse: which view (real_cars.make_view's arguments) and by how much
+    (footprint errors, metres)."""
+
+    mesh_id: str
+    view: str
+    density: int
+    index: int
+    extent: str  # "length" or "width"
+    raw: float  # the raw partial's footprint error
+    completed: float  # partial + the default completion's
+
+    def describe(self) -> str:
+        return (
+            f"{self.mesh_id} {self.view} {self.density} view {self.index}: {self.extent} "
+            f"{self.raw:.3f} -> {self.completed:.3f} m"
+        )
+
+
+@dataclass(frozen=True)
 class RealRow:
     """Mean scores (experiments.real_cars.Score) per method over the views of one group."""
 
@@ -215,8 +236,12 @@ class RealRow:
     raw: dict[str, float]  # the raw partial's footprint errors
     meshes: str = "real"  # "real", or "procedural": the control group (real_cars.procedural_mesh_ids)
     spanned: int = 0  # extents of the views that the partial spans (`spanned_extents`)
-    spanned_worse: int = 0  # of those, the ones the default completion makes worse
+    worse: tuple[WorseExtent, ...] = ()  # of those, the ones the default completion makes worse
     views: RealViews = RealViews()  # which views, and how they were shown
+
+    @property
+    def spanned_worse(self) -> int:
+        return len(self.worse)
 
 
 def _mean(values: Sequence[float]) -> float:
@@ -224,16 +249,13 @@ def _mean(values: Sequence[float]) -> float:
     return float(np.mean(finite)) if finite else math.nan
 
 
-def spanned_extents(raw: dict[str, float], completed: dict[str, float]) -> tuple[int, int]:
-    """Of one view's length and width: how many the raw partial spans (its footprint error
-    within SPANNED, metres) and how many of those the completed cloud's footprint gets more
-    than SPANNED_WORSE worse. raw, completed: footprint errors by name ("length_error",
-    "width_error"), metres."""
-    spanned = worse = 0
-    for extent in ("length_error", "width_error"):
-        if raw[extent] <= SPANNED:
-            spanned += 1
-            worse += completed[extent] > raw[extent] + SPANNED_WORSE
+def spanned_extents(raw: dict[str, float], completed: dict[str, float]) -> tuple[list[str], list[str]]:
+    """Of one view's length and width: those the raw partial spans (its footprint error within
+    SPANNED, metres) and those of them the completed cloud's footprint gets more than
+    SPANNED_WORSE worse, by name ("length", "width"). raw, completed: footprint errors by name
+    ("length_error", "width_error"), metres."""
+    spanned = [e for e in ("length", "width") if raw[f"{e}_error"] <= SPANNED]
+    worse = [e for e in spanned if completed[f"{e}_error"] > raw[f"{e}_error"] + SPANNED_WORSE]
     return spanned, worse
 
 
@@ -311,13 +333,19 @@ def _view_rows(
                     )
                     b = int(np.searchsorted(OCCLUSION_BINS, v.occlusion, side="right")) - 1
                     b = min(max(b, 0), len(OCCLUSION_BINS) - 2)
-                    groups.setdefault((view, density, b), []).append((scores, raw))
+                    spanned, worse = spanned_extents(raw, scores["symmetric"])
+                    made_worse = tuple(
+                        WorseExtent(
+                            mesh_id, view, density, i, e, raw[f"{e}_error"], scores["symmetric"][f"{e}_error"]
+                        )
+                        for e in worse
+                    )
+                    groups.setdefault((view, density, b), []).append((scores, raw, len(spanned), made_worse))
     rows = []
     for (view, density, b), items in sorted(groups.items()):
         # a view with nothing of its exterior hidden has no exterior errors (NaN): left out
-        mean = {m: {k: _mean([s[m][k] for s, _ in items]) for k in items[0][0][m]} for m in REAL_ROWS}
-        raw = {k: float(np.mean([r[k] for _, r in items])) for k in items[0][1]}
-        spans = [spanned_extents(r, s["symmetric"]) for s, r in items]
+        mean = {m: {k: _mean([s[m][k] for s, *_ in items]) for k in items[0][0][m]} for m in REAL_ROWS}
+        raw = {k: float(np.mean([r[k] for _, r, *_ in items])) for k in items[0][1]}
         rows.append(
             RealRow(
                 view,
@@ -327,8 +355,8 @@ def _view_rows(
                 mean,
                 raw,
                 meshes,
-                sum(n for n, _ in spans),
-                sum(w for _, w in spans),
+                sum(n for *_, n, _ in items),
+                tuple(w for *_, made_worse in items for w in made_worse),
                 views,
             )
         )
@@ -349,7 +377,7 @@ def real_totals(rows: Sequence[RealRow]) -> dict[tuple[str, int], RealRow]:
             for m in REAL_ROWS
         }
         raw = {k: sum(r.raw[k] * r.count for r in part) / n for k in part[0].raw}
-        spanned, worse = sum(r.spanned for r in part), sum(r.spanned_worse for r in part)
+        spanned, worse = sum(r.spanned for r in part), tuple(w for r in part for w in r.worse)
         first = part[0]
         out[key] = RealRow(key[0], key[1], "all", n, scores, raw, first.meshes, spanned, worse, first.views)
     return out
@@ -551,6 +579,15 @@ def _format_views(rows: Sequence[RealRow], title: str, targets: str) -> list[str
         )
     lines += ["", f"{targets}:"]
     lines += [f"- {text}: {_verdict(ok)}" for text, ok in real_checks(rows)]
+    worse = [w for r in real_totals(rows).values() for w in r.worse]
+    if worse:
+        lines += [
+            "",
+            f"The spanned extents the default completion makes more than {100 * SPANNED_WORSE:.0f} cm "
+            "worse (raw partial -> completed footprint error; the view: real_cars.make_view(mesh, kind, "
+            "n, index)):",
+        ]
+        lines += [f"- {w.describe()}" for w in worse]
     return ["", *lines]
 
 

@@ -1,35 +1,44 @@
 """experiments.completion_benchmark: the real-car targets, judged per view."""
 
+from dataclasses import fields
+
 import pytest
 
 from experiments.completion_benchmark import (
     REAL_ROWS,
     RealRow,
     RealViews,
+    WorseExtent,
     box_crop,
+    format_real,
     predict,
     real_checks,
     real_totals,
     shown_prediction,
     spanned_extents,
 )
+from experiments.real_cars import Score
 
 
 def test_an_extent_the_partial_spans_may_not_come_out_more_than_5_cm_worse():
     raw = {"length_error": 0.04, "width_error": 0.30}  # the length spanned, the width not
-    assert spanned_extents(raw, {"length_error": 0.12, "width_error": 0.60}) == (1, 1)
-    assert spanned_extents(raw, {"length_error": 0.08, "width_error": 0.60}) == (1, 0)
+    assert spanned_extents(raw, {"length_error": 0.12, "width_error": 0.60}) == (["length"], ["length"])
+    assert spanned_extents(raw, {"length_error": 0.08, "width_error": 0.60}) == (["length"], [])
     # better is fine, and an extent the partial does not span is not judged at all
-    assert spanned_extents(raw, {"length_error": 0.01, "width_error": 0.90}) == (1, 0)
-    assert spanned_extents({"length_error": 0.10, "width_error": 0.02}, raw) == (2, 1)
+    assert spanned_extents(raw, {"length_error": 0.01, "width_error": 0.90}) == (["length"], [])
+    assert spanned_extents({"length_error": 0.10, "width_error": 0.02}, raw) == (
+        ["length", "width"],
+        ["width"],
+    )
 
 
 def _row(occlusion: str, count: int, spanned: int, worse: int, view: str = "self-occluded") -> RealRow:
-    score = {"pred_gt_cm2": 1.0, "gt_pred_cm2": 1.0, "outside": 0.0, "length_error": 0.1, "width_error": 0.1}
+    score = {f.name: 0.1 for f in fields(Score)} | {"pred_gt_cm2": 1.0, "gt_pred_cm2": 1.0, "outside": 0.0}
     scores = {m: dict(score) for m in REAL_ROWS}
     scores["mirror"] = {**score, "pred_gt_cm2": 2.0, "gt_pred_cm2": 2.0}
     raw = {"length_error": 0.1, "width_error": 0.1, "centre_error": 0.1}
-    return RealRow(view, 2048, occlusion, count, scores, raw, "real", spanned, worse)
+    made_worse = (WorseExtent("builtin:car-normal", view, 2048, 0, "length", 0.02, 0.3),) * worse
+    return RealRow(view, 2048, occlusion, count, scores, raw, "real", spanned, made_worse)
 
 
 @pytest.mark.parametrize("worse", [0, 1])
@@ -42,6 +51,9 @@ def test_one_spanned_extent_made_worse_in_any_bin_misses_the_target(worse):
     assert checks[text] is (worse == 0)
     # the means alone, the same either way, would not tell
     assert checks["self-occluded 2048: symmetric beats mirror on both errors"]
+    # and the report names the view, so that a user can look at it
+    listed = [line for line in format_real(rows) if line.startswith("- builtin:car-normal")]
+    assert listed == ["- builtin:car-normal self-occluded 2048 view 0: length 0.020 -> 0.300 m"] * worse
 
 
 def test_the_views_scored_are_named_and_bad_ones_refused():
