@@ -301,6 +301,17 @@ def shown_prediction(completer: Completer, method: str, v, views: RealViews, ind
     return turn.back(predict(completer, method, turn.forward(partial), context, align=views.align))
 
 
+@dataclass(frozen=True)
+class _Scored:
+    """One real-car view's scores: per method (Score fields), the raw partial's footprint
+    errors, how many extents it spans, and those of them made worse."""
+
+    scores: dict[str, dict[str, float]]
+    raw: dict[str, float]
+    spanned: int
+    worse: tuple[WorseExtent, ...]
+
+
 def _view_rows(
     completer: Completer, mesh_ids: Sequence[str], densities: Sequence[int], views: RealViews, meshes: str
 ) -> list[RealRow]:
@@ -340,12 +351,13 @@ def _view_rows(
                         )
                         for e in worse
                     )
-                    groups.setdefault((view, density, b), []).append((scores, raw, len(spanned), made_worse))
+                    scored = _Scored(scores, raw, len(spanned), made_worse)
+                    groups.setdefault((view, density, b), []).append(scored)
     rows = []
     for (view, density, b), items in sorted(groups.items()):
         # a view with nothing of its exterior hidden has no exterior errors (NaN): left out
-        mean = {m: {k: _mean([s[m][k] for s, *_ in items]) for k in items[0][0][m]} for m in REAL_ROWS}
-        raw = {k: float(np.mean([r[k] for _, r, *_ in items])) for k in items[0][1]}
+        mean = {m: {k: _mean([i.scores[m][k] for i in items]) for k in items[0].scores[m]} for m in REAL_ROWS}
+        raw = {k: float(np.mean([i.raw[k] for i in items])) for k in items[0].raw}
         rows.append(
             RealRow(
                 view,
@@ -355,8 +367,8 @@ def _view_rows(
                 mean,
                 raw,
                 meshes,
-                sum(n for *_, n, _ in items),
-                tuple(w for *_, made_worse in items for w in made_worse),
+                sum(i.spanned for i in items),
+                tuple(w for i in items for w in i.worse),
                 views,
             )
         )
