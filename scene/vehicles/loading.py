@@ -3,12 +3,14 @@
 The vehicle frame (design.md): x forward, y left, z up, metres, origin at the footprint centre
 on the ground. A file's own axes and unit are declared or detected:
 
-- forward: declared ("+x", "-z", ...) or detected as the longest axis, its sign towards the
-  lower end of the body (the hood, not the roof, sits at the front of a car);
+- forward: declared ("+x", "-z", ...) or detected as the longest axis, its sign the one the
+  upward-facing surface leans towards (the windshield leans back over the hood more than any
+  glass behind the cabin leans forward);
 - up: declared, or for GLTF/GLB "+y" (that format's convention), else the one of the two
   remaining axes that is not a mirror axis (a car is symmetric left to right, not top to
-  bottom), its sign towards the roof (the top tenth of the height holds more surface than the
-  bottom tenth, where only the wheels reach);
+  bottom), its sign towards the roof: just above the ground the tyres leave the wheelbase
+  open, just below the top the roof does not (a body without its wheels: the top tenth of
+  the height holds more surface than the bottom tenth);
 - unit: metres per file unit, declared, or "auto": 1 when the mesh is already car-sized,
   else scaled to `length` metres when given.
 
@@ -100,7 +102,45 @@ def _surface_weights(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarra
     )
 
 
-def _up_and_forward(path, vertices, centres, areas, up, forward) -> tuple[int, float, int, float]:
+# The slab at each end of the up axis whose surface is compared (a share of the height), and how
+# much wider the largest gap along the forward axis must be at one end than at the other
+END_SLAB = 0.03
+WHEEL_GAP = 0.15
+
+
+def _largest_gap(
+    vertices: np.ndarray, faces: np.ndarray, u_axis: int, f_axis: int, level: float, sign: float
+) -> float:
+    """The largest stretch of the forward axis that the surface beyond `level` along the up
+    axis (sign 1: above it, -1: below it) leaves uncovered, as a share of the mesh's extent
+    along it: each face, clipped to that side, covers the interval of its clipped part. A car's
+    tyres leave the wheelbase open just above the ground; its roof leaves no such gap just
+    below the top."""
+    lo_f, hi_f = float(vertices[:, f_axis].min()), float(vertices[:, f_axis].max())
+    tri = vertices[faces]
+    depth = (tri[..., u_axis] - level) * sign  # >= 0: beyond the level
+    along = tri[..., f_axis]
+    inside = depth >= 0
+    firsts, lasts = [np.where(inside, along, np.inf)], [np.where(inside, along, -np.inf)]
+    for i, j in ((0, 1), (1, 2), (2, 0)):  # where an edge crosses the level
+        di, dj = depth[:, i], depth[:, j]
+        crosses = inside[:, i] != inside[:, j]
+        t = np.divide(di, di - dj, out=np.zeros_like(di), where=crosses)
+        at = along[:, i] + (along[:, j] - along[:, i]) * t
+        firsts.append(np.where(crosses, at, np.inf)[:, None])
+        lasts.append(np.where(crosses, at, -np.inf)[:, None])
+    starts = np.concatenate(firsts, axis=1).min(axis=1)
+    ends = np.concatenate(lasts, axis=1).max(axis=1)
+    touched = np.isfinite(starts)
+    if not touched.any() or not hi_f > lo_f:
+        return 0.0
+    order = np.argsort(starts[touched])
+    starts, ends = starts[touched][order], ends[touched][order]
+    gaps = starts[1:] - np.maximum.accumulate(ends)[:-1]
+    return float(max(gaps.max(initial=0.0), 0.0) / (hi_f - lo_f))
+
+
+def _up_and_forward(path, vertices, faces, centres, areas, up, forward) -> tuple[int, float, int, float]:
     """The axes (index, sign) pointing up and forward: as declared, else detected (module
     docstring)."""
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
@@ -124,18 +164,58 @@ def _up_and_forward(path, vertices, centres, areas, up, forward) -> tuple[int, f
     if u_axis == f_axis:
         raise ValueError(f"{path}: the up and forward axes must differ")
     mid = (lo + hi) / 2
-    if u_sign is None:  # the roof is a wide surface, the wheels touch the ground in patches
-        slab = 0.1 * ext[u_axis]
-        top = areas[centres[:, u_axis] > hi[u_axis] - slab].sum()
-        bottom = areas[centres[:, u_axis] < lo[u_axis] + slab].sum()
-        u_sign = 1.0 if top >= bottom else -1.0
-    if f_sign is None:  # the front end is the lower one (hood before the cabin)
-        heights = (centres[:, u_axis] - mid[u_axis]) * u_sign
-        front = centres[:, f_axis] > mid[f_axis]
-        high_front = np.average(heights[front], weights=areas[front]) if front.any() else 0.0
-        high_back = np.average(heights[~front], weights=areas[~front]) if (~front).any() else 0.0
-        f_sign = 1.0 if high_front <= high_back else -1.0
+    if u_sign is None:
+        # The tyres touch the ground at the two axles, the roof is one surface: just above the
+        # ground the wheelbase is open, just below the top it is not. Failing that (a body
+        # without its wheels), the roof is wider than what reaches the ground.
+        slab = END_SLAB * ext[u_axis]
+        top_gap = _largest_gap(vertices, faces, u_axis, f_axis, hi[u_axis] - slab, 1.0)
+        bottom_gap = _largest_gap(vertices, faces, u_axis, f_axis, lo[u_axis] + slab, -1.0)
+        if abs(top_gap - bottom_gap) > WHEEL_GAP:
+            u_sign = 1.0 if bottom_gap > top_gap else -1.0
+        else:
+            slab = 0.1 * ext[u_axis]
+            top = areas[centres[:, u_axis] > hi[u_axis] - slab].sum()
+            bottom = areas[centres[:, u_axis] < lo[u_axis] + slab].sum()
+            u_sign = 1.0 if top >= bottom else -1.0
+    if f_sign is None:
+        # The windshield leans back over the hood more than any glass behind the cabin leans
+        # forward: upward-facing surface (normals turned outwards from the mesh's middle, so
+        # that the files' winding does not count) faces forward more than backward. That held
+        # for every procedural body type, the sumo-data cars and the rally cars; the front end
+        # being the lower one (the rule before) failed for pickups, vans and city cars.
+        rake = _forward_rake(vertices, faces, centres, areas, u_axis, u_sign, f_axis)
+        if rake != 0:
+            f_sign = 1.0 if rake > 0 else -1.0
+        else:  # nothing faces up at a slant: the lower end (a hood before the cabin)
+            heights = (centres[:, u_axis] - mid[u_axis]) * u_sign
+            front = centres[:, f_axis] > mid[f_axis]
+            high_front = np.average(heights[front], weights=areas[front]) if front.any() else 0.0
+            high_back = np.average(heights[~front], weights=areas[~front]) if (~front).any() else 0.0
+            f_sign = 1.0 if high_front <= high_back else -1.0
     return u_axis, u_sign, f_axis, f_sign
+
+
+def _forward_rake(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    centres: np.ndarray,
+    areas: np.ndarray,
+    u_axis: int,
+    u_sign: float,
+    f_axis: int,
+) -> float:
+    """Sum over faces of area x (upward normal component, > 0) x (normal component along
+    +f_axis): positive where upward-facing surface leans towards +f_axis (m^2)."""
+    tri = vertices[faces]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(normals, axis=1)
+    normals = normals / np.maximum(length, 1e-300)[:, None]
+    middle = np.average(centres, axis=0, weights=areas) if areas.sum() > 0 else centres.mean(axis=0)
+    outwards = np.where(np.sum(normals * (centres - middle), axis=1) < 0, -1.0, 1.0)
+    normals *= outwards[:, None]
+    up = np.clip(normals[:, u_axis] * u_sign, 0.0, None)
+    return float(np.sum(areas * up * normals[:, f_axis]))
 
 
 def _scale(path, length_in_units: float, unit: float | str, length: float | None) -> float:
@@ -170,7 +250,7 @@ def load_vehicle_mesh(
     centres, areas = _surface_weights(vertices, faces)
     if not areas.sum() > 0:
         raise ValueError(f"{path}: every face of the mesh has zero area")
-    u_axis, u_sign, f_axis, f_sign = _up_and_forward(path, vertices, centres, areas, up, forward)
+    u_axis, u_sign, f_axis, f_sign = _up_and_forward(path, vertices, faces, centres, areas, up, forward)
     # left = up x forward, so the frame stays right-handed
     basis_f, basis_u = np.zeros(3), np.zeros(3)
     basis_f[f_axis], basis_u[u_axis] = f_sign, u_sign

@@ -111,3 +111,36 @@ def test_a_zero_area_or_broken_mesh_is_refused_wherever_it_comes_from():
         VehicleMesh(vertices, np.array([[0, 1, 3]]), "x")
     with pytest.raises(ValueError, match=r"mesh 'x': needs \(v, 3\) vertices and \(f > 0, 3\) faces"):
         VehicleMesh(vertices, np.zeros((0, 3), dtype=np.int64), "x")
+
+
+def test_our_own_cars_load_the_right_way_up_however_the_file_holds_them(tmp_path):
+    from scipy.spatial import cKDTree
+
+    from scene.vehicle_types import BODY_TYPES
+    from scene.vehicles import procedural_vehicle
+
+    turns = {  # how a file might hold a car: a rotation of the vehicle frame
+        "as is": np.eye(3),
+        "upside down": np.diag([1.0, -1.0, -1.0]),
+        "y up, as OBJ files often are": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),
+    }
+    wrong_way_up, backwards, loaded = [], [], 0
+    for body in sorted(BODY_TYPES):
+        for seed in range(3):
+            car = procedural_vehicle(body, seed)
+            for name, turn in turns.items():
+                path = tmp_path / f"{body}{seed}.ply"
+                trimesh.Trimesh(car.vertices @ turn.T, car.faces, process=False).export(path)
+                mesh = load_vehicle_mesh(path)
+                loaded += 1
+                assert mesh.dims == pytest.approx(car.dims)
+                for found, flip in ((wrong_way_up, [1, -1, -1]), (backwards, [-1, -1, 1])):
+                    other = car.vertices * flip
+                    other[:, 2] -= other[:, 2].min()
+                    if cKDTree(other).query(mesh.vertices)[0].max() < 1e-6:
+                        found.append((body, seed, name))
+    # the tyres leave the wheelbase open just above the ground (before: 30 of 54 of these cars
+    # came out upside down); the windshield's lean tells the front, but for a fastback whose
+    # long rear glass leans as much (coupe 0; before: the lower end, backwards for 24 of 54)
+    assert wrong_way_up == [] and loaded == 3 * 3 * len(BODY_TYPES)
+    assert {(body, seed) for body, seed, _ in backwards} <= {("coupe", 0)}
