@@ -264,15 +264,21 @@ def real_car_rows(
     densities: Sequence[int],
     per_mesh: int | RealViews,
     procedural_per_body: int = 0,
+    mesh_ids: Sequence[str] | None = None,
 ) -> list[RealRow]:
     """The real-car evaluation (module docstring), grouped by view, density and occlusion bin;
     then, with `procedural_per_body`, the same of the procedural control group
     (real_cars.procedural_mesh_ids), its rows marked meshes="procedural". per_mesh: the views
-    per mesh, view kind and density (the first ones), or the RealViews to score."""
+    per mesh, view kind and density (the first ones), or the RealViews to score. mesh_ids: the
+    real meshes to score (scene.vehicles mesh ids; a user's own: scene.vehicles.mesh_id_for),
+    by default every one available here (real_cars.real_mesh_ids)."""
     from experiments import real_cars
 
     views = per_mesh if isinstance(per_mesh, RealViews) else RealViews(per_mesh)
-    rows = _view_rows(completer, real_cars.real_mesh_ids(), densities, views, "real")
+    ids = real_cars.real_mesh_ids() if mesh_ids is None else list(mesh_ids)
+    if not ids:
+        raise ValueError("no real meshes to score")
+    rows = _view_rows(completer, ids, densities, views, "real")
     if procedural_per_body:
         ids = real_cars.procedural_mesh_ids(procedural_per_body)
         rows += _view_rows(completer, ids, densities, views, "procedural")
@@ -453,9 +459,11 @@ def run_completion_benchmark(
     real_per_mesh: int | RealViews = 2,
     procedural_per_body: int = 1,
     progress: Callable[[str], None] | None = None,
+    real_meshes: Sequence[str] | None = None,
 ) -> tuple[list[AccuracyRow], list[RealRow], Latency]:
     """The benchmark (module docstring); real_per_mesh: the real-car views per mesh, view kind
-    and density (0: none), or the RealViews to score."""
+    and density (0: none), or the RealViews to score; real_meshes: the real meshes' ids
+    (real_car_rows' mesh_ids)."""
     completer = Completer.from_pretrained(weights)
     rows = []
     for vehicles, n in (("held-out", count), ("sumo-data", sumo_count)):
@@ -468,7 +476,7 @@ def run_completion_benchmark(
     real = []
     views = real_per_mesh if isinstance(real_per_mesh, RealViews) else RealViews(real_per_mesh)
     if views.per_mesh:
-        real = real_car_rows(completer, real_densities, views, procedural_per_body)
+        real = real_car_rows(completer, real_densities, views, procedural_per_body, real_meshes)
     if progress:
         progress("latency at 10048 points on one core")
     return rows, real, latency(completer, repeats)
@@ -538,12 +546,14 @@ def real_checks(rows: Sequence[RealRow]) -> list[tuple[str, bool]]:
     return out
 
 
-def format_real(rows: Sequence[RealRow]) -> list[str]:
+def format_real(rows: Sequence[RealRow], mesh_ids: Sequence[str] | None = None) -> list[str]:
     """The real-car table: per group, each method's errors and the footprint beside the raw one;
-    then the same of the procedural control group, where the rows hold one."""
+    then the same of the procedural control group, where the rows hold one. mesh_ids: the real
+    meshes scored, where they are not the ones available here (real_car_rows' mesh_ids)."""
     real = [r for r in rows if r.meshes == "real"]
     procedural = [r for r in rows if r.meshes == "procedural"]
-    lines = _format_views(real, "Real cars (experiments.real_cars)", "Real-car targets") if real else []
+    title = "Real cars (experiments.real_cars)" if mesh_ids is None else f"Real cars ({', '.join(mesh_ids)})"
+    lines = _format_views(real, title, "Real-car targets") if real else []
     if procedural:
         lines += _format_views(
             procedural,
@@ -603,7 +613,12 @@ def _format_views(rows: Sequence[RealRow], title: str, targets: str) -> list[str
     return ["", *lines]
 
 
-def format_report(rows: Sequence[AccuracyRow], lat: Latency, real: Sequence[RealRow] = ()) -> str:
+def format_report(
+    rows: Sequence[AccuracyRow],
+    lat: Latency,
+    real: Sequence[RealRow] = (),
+    real_meshes: Sequence[str] | None = None,
+) -> str:
     lines = [
         "Mean Pred->GT / GT->Pred, normalised units x 1000 (lower is better)",
         "",
@@ -615,7 +630,7 @@ def format_report(rows: Sequence[AccuracyRow], lat: Latency, real: Sequence[Real
         lines.append(f"| {r.vehicles} | {r.density} | {r.count} | {cells} |")
     lines += ["", "Targets:"]
     lines += [f"- {text}: {_verdict(ok)}" for text, ok in check(rows)]
-    lines += format_real(real)
+    lines += format_real(real, real_meshes)
     lines += [
         "",
         f"Latency, one vehicle of {lat.n} points, one core (median): Cell-IFPS {lat.cell_ms:.2f} ms "

@@ -9,6 +9,7 @@ area-uniform points each; cm^2, vehicle frame) is taken; the row gives the best 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,8 +39,12 @@ def chamfer_cm2(a: np.ndarray, b: np.ndarray) -> float:
     return 1e4 * float((np.mean(ab**2) + np.mean(ba**2)) / 2)
 
 
-def shape_gaps(seeds: int = 6, samples: int = 4096) -> list[ShapeGap]:
-    """The best-fitting procedural car of every real mesh (module docstring)."""
+def shape_gaps(
+    seeds: int = 6, samples: int = 4096, real_meshes: Sequence[str] | None = None
+) -> list[ShapeGap]:
+    """The best-fitting procedural car of every real mesh (module docstring); real_meshes: the
+    real meshes' ids (a user's own: scene.vehicles.mesh_id_for), by default every one available
+    here (experiments.real_cars.real_mesh_ids)."""
     from experiments.real_cars import real_mesh_ids
     from scene.vehicle_types import BODY_TYPES
     from scene.vehicles import resolve_mesh
@@ -48,7 +53,7 @@ def shape_gaps(seeds: int = 6, samples: int = 4096) -> list[ShapeGap]:
         raise ValueError(f"seeds and samples must be positive, got {seeds} and {samples}")
     candidates = [f"procedural:{body}:{seed}" for body in sorted(BODY_TYPES) for seed in range(seeds)]
     rows = []
-    for real_id in real_mesh_ids():
+    for real_id in real_mesh_ids() if real_meshes is None else real_meshes:
         real = resolve_mesh(real_id)
         target = _surface(real, samples, 0)
         dims = "x".join(f"{d:.4f}" for d in real.dims)

@@ -117,10 +117,33 @@ def register_bench_lidar(benches) -> None:
     lidar.set_defaults(handler=_bench_lidar)
 
 
+def _real_meshes(given: list[str] | None) -> list[str] | None:
+    """The mesh ids of --real-meshes (files or ids, scene.vehicles.mesh_id_for); None: the
+    built-in set."""
+    if given is None:
+        return None
+    from scene.vehicles import mesh_id_for
+
+    return [mesh_id_for(g) for g in given]
+
+
+def _add_real_meshes(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--real-meshes",
+        nargs="+",
+        default=None,
+        metavar="MESH",
+        help="score these real meshes instead of the ones available here (sumo-data's, "
+        "trigger-rally-data's where installed): mesh files (OBJ, PLY, STL, GLB, OFF; axes and unit "
+        "detected) or mesh ids such as builtin:car-normal",
+    )
+
+
 def _bench_completion(args: argparse.Namespace) -> int:
     from experiments import completion_benchmark as bench
 
     try:
+        real_meshes = _real_meshes(args.real_meshes)
         rows, real, lat = bench.run_completion_benchmark(
             weights=args.weights,
             count=args.count,
@@ -139,10 +162,11 @@ def _bench_completion(args: argparse.Namespace) -> int:
             ),
             procedural_per_body=args.procedural_per_body,
             progress=lambda what: print(f"scoring {what} ...", file=sys.stderr, flush=True),
+            real_meshes=real_meshes,
         )
     except ValueError as error:
         return user_error(error)
-    print(bench.format_report(rows, lat, real))
+    print(bench.format_report(rows, lat, real, real_meshes))
     return 0
 
 
@@ -221,6 +245,7 @@ def register_bench_completion(benches) -> None:
         default=1,
         help="held-out procedural cars per body type seen in the same views, the control group (0: none)",
     )
+    _add_real_meshes(bench_completion)
     bench_completion.set_defaults(handler=_bench_completion)
 
 
@@ -228,7 +253,9 @@ def _bench_shapes(args: argparse.Namespace) -> int:
     from experiments import shape_gap
 
     try:
-        rows = shape_gap.shape_gaps(seeds=args.seeds, samples=args.samples)
+        rows = shape_gap.shape_gaps(
+            seeds=args.seeds, samples=args.samples, real_meshes=_real_meshes(args.real_meshes)
+        )
     except (ValueError, RuntimeError) as error:
         return user_error(error)
     print(shape_gap.format_gaps(rows))
@@ -244,4 +271,5 @@ def register_bench_shapes(benches) -> None:
     )
     shapes.add_argument("--seeds", type=positive_int, default=6, help="candidates per body type")
     shapes.add_argument("--samples", type=positive_int, default=4096, help="surface points per mesh")
+    _add_real_meshes(shapes)
     shapes.set_defaults(handler=_bench_shapes)

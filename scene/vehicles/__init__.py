@@ -2,7 +2,7 @@
 and mesh ids that resolve to them."""
 
 from scene.vehicles.builtin import SUMO_CARS, load_builtin
-from scene.vehicles.library import export_vehicles, resolve_mesh
+from scene.vehicles.library import export_vehicles, mesh_id_for, resolve_mesh
 from scene.vehicles.loading import VehicleMesh, load_vehicle_mesh
 from scene.vehicles.procedural import procedural_vehicle
 
@@ -12,6 +12,7 @@ __all__ = [
     "export_vehicles",
     "load_builtin",
     "load_vehicle_mesh",
+    "mesh_id_for",
     "procedural_vehicle",
     "resolve_mesh",
 ]

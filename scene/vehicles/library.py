@@ -77,6 +77,20 @@ def resolve_mesh(mesh_id: str) -> VehicleMesh:
     )
 
 
+def mesh_id_for(name_or_path: str) -> str:
+    """The mesh id a user means: a path to a mesh file (OBJ, PLY, STL, GLB/GLTF, OFF) becomes
+    its "file:" id, the absolute path with the content's hash, loaded once to check that it is
+    a vehicle (load_vehicle_mesh's detected axes and unit); anything else must already be a
+    mesh id that resolves. ValueError naming what was given when neither holds."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return load_vehicle_mesh(path.resolve()).mesh_id
+    if ":" not in name_or_path:
+        raise ValueError(f"{name_or_path!r} is neither a mesh file nor a mesh id (kind:name)")
+    resolve_mesh(name_or_path)
+    return name_or_path
+
+
 def export_vehicles(out: str | Path, count: int, seed: int) -> list[Path]:
     """Writes `count` generated vehicles (body types in turn, seeds from `seed`) as PLY files
     and a contact sheet `vehicles.png` into folder `out`; returns the files written."""

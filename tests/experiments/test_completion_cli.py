@@ -288,3 +288,26 @@ def test_blend_command_writes_weights_that_complete_and_names_bad_input(tmp_path
     )
     assert "nope.safetensors: no such weights file" in capsys.readouterr().err
     assert not (tmp_path / "x.safetensors").exists()
+
+
+def test_the_benches_score_a_users_own_real_meshes(tmp_path, capsys):
+    import trimesh
+
+    from completion import Completer
+    from experiments.completion_benchmark import RealViews, format_real, real_car_rows
+    from scene.vehicles import load_builtin, mesh_id_for
+
+    reference = load_builtin("car-microcargo")
+    path = tmp_path / "van.ply"
+    trimesh.Trimesh(reference.vertices, reference.faces, process=False).export(path)
+    assert main(["bench", "shapes", "--real-meshes", str(path), "--seeds", "1", "--samples", "256"]) == 0
+    (row,) = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| file:")]
+    assert row.startswith(f"| file:{path}#sha256=") and "| procedural:" in row
+    # the real-car evaluation of that mesh alone: one view of each kind at one density
+    mesh_id = mesh_id_for(str(path))
+    rows = real_car_rows(Completer.from_pretrained(), (2048,), RealViews(1), mesh_ids=[mesh_id])
+    assert sum(r.count for r in rows) == 2 and {r.view for r in rows} == {"self-occluded", "occluded"}
+    assert f"Real cars ({mesh_id}): " in "\n".join(format_real(rows, [mesh_id]))
+    # a name that is neither a file nor a mesh id is named before anything runs
+    assert main(["bench", "completion", "--real-meshes", str(tmp_path / "missing.obj")]) == 2
+    assert "missing.obj' is neither a mesh file nor a mesh id" in capsys.readouterr().err

@@ -113,6 +113,26 @@ def test_a_zero_area_or_broken_mesh_is_refused_wherever_it_comes_from():
         VehicleMesh(vertices, np.zeros((0, 3), dtype=np.int64), "x")
 
 
+def test_a_users_mesh_file_or_id_becomes_a_mesh_id(tmp_path, monkeypatch):
+    from scene.vehicles import mesh_id_for, resolve_mesh
+
+    reference = load_builtin("car-minibus")
+    path = tmp_path / "van.ply"
+    trimesh.Trimesh(reference.vertices, reference.faces, process=False).export(path)
+    monkeypatch.chdir(tmp_path)
+    mesh_id = mesh_id_for("van.ply")  # relative to where the user stands: the id is absolute
+    assert mesh_id.startswith(f"file:{path}#sha256=")
+    assert resolve_mesh(mesh_id).dims == pytest.approx(reference.dims)
+    assert mesh_id_for("builtin:car-normal") == "builtin:car-normal"
+    with pytest.raises(ValueError, match=r"'nothing\.obj' is neither a mesh file nor a mesh id"):
+        mesh_id_for("nothing.obj")
+    with pytest.raises(ValueError, match="unknown kind 'car'"):
+        mesh_id_for("car:normal")
+    trimesh.Trimesh(reference.vertices * 1e-3, reference.faces, process=False).export(tmp_path / "tiny.ply")
+    with pytest.raises(ValueError, match=r"tiny\.ply"):
+        mesh_id_for("tiny.ply")
+
+
 def test_our_own_cars_load_the_right_way_up_however_the_file_holds_them(tmp_path):
     from scipy.spatial import cKDTree
 
