@@ -1,10 +1,10 @@
 """`occbench bench shapes`: how far the procedural generator's cars are from real ones.
 
-For each real mesh available here (experiments.real_cars.real_mesh_ids), every candidate
-procedural car (each body type, seeds 0 .. seeds-1) is stretched to the real car's length,
-width and height, so only the shape counts, and the Chamfer distance between the two
-surfaces (mean squared nearest-neighbour distance each way, averaged, of `samples`
-area-uniform points each; cm^2, vehicle frame) is taken; the row gives the best candidate.
+For each real mesh available here (experiments.real_cars.real_mesh_ids) or given, every
+candidate procedural car (each body type, seeds 0 .. seeds-1) is stretched to the real car's
+length, width and height, so only the shape counts, and the Chamfer distance between the two
+surfaces (mean squared nearest-neighbour distance each way, averaged, of `samples` area-uniform
+points each; cm^2, vehicle frame) is taken; the row gives the best candidate.
 """
 
 from __future__ import annotations
