@@ -573,7 +573,8 @@ def _format_views(rows: Sequence[RealRow], title: str, targets: str) -> list[str
         "| outside | footprint L / W / C |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in [*rows, *real_totals(rows).values()]:
+    totals = real_totals(rows)
+    for r in [*rows, *totals.values()]:
         for m in REAL_ROWS:
             s = r.scores[m]
             lines.append(
@@ -593,7 +594,7 @@ def _format_views(rows: Sequence[RealRow], title: str, targets: str) -> list[str
         f"GT->Pred of the default against {IDEAL} (the true hidden exterior itself), cm^2: the part "
         "of the whole truth's that the surfaces no ray reaches cost any completion of a scan",
     ]
-    for (view, density), r in real_totals(rows).items():
+    for (view, density), r in totals.items():
         s, ideal = r.scores["symmetric"], r.scores[IDEAL]
         lines.append(
             f"- {view} {density}: whole truth {s['gt_pred_cm2']:.0f} against {ideal['gt_pred_cm2']:.0f}, "
@@ -601,7 +602,7 @@ def _format_views(rows: Sequence[RealRow], title: str, targets: str) -> list[str
         )
     lines += ["", f"{targets}:"]
     lines += [f"- {text}: {_verdict(ok)}" for text, ok in real_checks(rows)]
-    worse = [w for r in real_totals(rows).values() for w in r.worse]
+    worse = [w for r in totals.values() for w in r.worse]
     if worse:
         lines += [
             "",

@@ -167,7 +167,7 @@ def _up_and_forward(path, vertices, faces, centres, areas, up, forward) -> tuple
     if u_sign is None:
         # The tyres touch the ground at the two axles, the roof is one surface: just above the
         # ground the wheelbase is open, just below the top it is not. Failing that (a body
-        # without its wheels), the roof is wider than what reaches the ground.
+        # without its wheels), the top tenth of the height holds more surface than the bottom.
         slab = END_SLAB * ext[u_axis]
         top_gap = _largest_gap(vertices, faces, u_axis, f_axis, hi[u_axis] - slab, 1.0)
         bottom_gap = _largest_gap(vertices, faces, u_axis, f_axis, lo[u_axis] + slab, -1.0)
@@ -211,7 +211,7 @@ def _forward_rake(
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     length = np.linalg.norm(normals, axis=1)
     normals = normals / np.maximum(length, 1e-300)[:, None]
-    middle = np.average(centres, axis=0, weights=areas) if areas.sum() > 0 else centres.mean(axis=0)
+    middle = np.average(centres, axis=0, weights=areas)  # the caller refuses a mesh of no area
     outwards = np.where(np.sum(normals * (centres - middle), axis=1) < 0, -1.0, 1.0)
     normals *= outwards[:, None]
     up = np.clip(normals[:, u_axis] * u_sign, 0.0, None)
