@@ -45,6 +45,16 @@ def _generated(mesh_id: str) -> VehicleMesh:
     return mesh
 
 
+@functools.lru_cache(maxsize=64)
+def _file_mesh(path: str, digest: str) -> VehicleMesh:
+    """A user's mesh file, loaded once per content (the digest is checked before each use): a
+    benchmark makes every view of a mesh from the same file."""
+    mesh = load_vehicle_mesh(path)
+    mesh.vertices.setflags(write=False)
+    mesh.faces.setflags(write=False)
+    return mesh
+
+
 def resolve_mesh(mesh_id: str) -> VehicleMesh:
     """The mesh a scenario's mesh id stands for; ValueError for an id that resolves to nothing."""
     base, at, size = mesh_id.rpartition("@") if "@" in mesh_id else (mesh_id, "", "")
@@ -71,14 +81,14 @@ def resolve_mesh(mesh_id: str) -> VehicleMesh:
             raise ValueError(f"mesh id {mesh_id!r}: {path} does not exist")
         if file_digest(Path(path)) != digest:
             raise ValueError(f"mesh id {mesh_id!r}: {path} has changed since the scenario was made")
-        return load_vehicle_mesh(path)
+        return _file_mesh(path, digest)
     raise ValueError(
         f"mesh id {mesh_id!r}: unknown kind {kind!r} (procedural, builtin, trigger-rally or file)"
     )
 
 
 def mesh_id_for(name_or_path: str) -> str:
-    """The mesh id a user means: a path to a mesh file (OBJ, PLY, STL, GLB/GLTF, OFF) becomes
+    """The mesh id a user means: a path to a mesh file (OBJ, PLY, STL, GLB/GLTF, OFF, AC3D) becomes
     its "file:" id, the absolute path with the content's hash, loaded once to check that it is
     a vehicle (load_vehicle_mesh's detected axes and unit); anything else must already be a
     mesh id that resolves. ValueError naming what was given when neither holds."""

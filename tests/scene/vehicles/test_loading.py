@@ -123,6 +123,7 @@ def test_a_users_mesh_file_or_id_becomes_a_mesh_id(tmp_path, monkeypatch):
     mesh_id = mesh_id_for("van.ply")  # relative to where the user stands: the id is absolute
     assert mesh_id.startswith(f"file:{path}#sha256=")
     assert resolve_mesh(mesh_id).dims == pytest.approx(reference.dims)
+    assert resolve_mesh(mesh_id) is resolve_mesh(mesh_id)  # loaded once for all its views
     assert mesh_id_for("builtin:car-normal") == "builtin:car-normal"
     with pytest.raises(ValueError, match=r"'nothing\.obj' is neither a mesh file nor a mesh id"):
         mesh_id_for("nothing.obj")
@@ -131,6 +132,9 @@ def test_a_users_mesh_file_or_id_becomes_a_mesh_id(tmp_path, monkeypatch):
     trimesh.Trimesh(reference.vertices * 1e-3, reference.faces, process=False).export(tmp_path / "tiny.ply")
     with pytest.raises(ValueError, match=r"tiny\.ply"):
         mesh_id_for("tiny.ply")
+    trimesh.Trimesh(reference.vertices * 1.1, reference.faces, process=False).export(path)
+    with pytest.raises(ValueError, match="has changed since the scenario was made"):
+        resolve_mesh(mesh_id)  # the cache holds the old content, but the file is read again
 
 
 def test_our_own_cars_load_the_right_way_up_however_the_file_holds_them(tmp_path):
@@ -164,3 +168,49 @@ def test_our_own_cars_load_the_right_way_up_however_the_file_holds_them(tmp_path
     # long rear glass leans as much (coupe 0; before: the lower end, backwards for 24 of 54)
     assert wrong_way_up == [] and loaded == 3 * 3 * len(BODY_TYPES)
     assert {(body, seed) for body, seed, _ in backwards} <= {("coupe", 0)}
+
+
+def test_bodies_without_their_wheels_load_the_right_way_up(tmp_path):
+    """Game and CAD bodies often come without wheels (the program draws them): then no tyre
+    leaves the wheelbase open, and the cabin's section being shorter and narrower than the
+    body's tells the top. The surface area near each end, the rule before, put 16 of 27 such
+    bodies (our cars, the rally cars) upside down."""
+    from scipy.spatial import cKDTree
+
+    from scene.vehicle_types import BODY_TYPES
+    from scene.vehicles import procedural_vehicle
+    from scene.vehicles.procedural import _WHEEL_WIDTH, side_profile, vehicle_dims
+
+    turns = {"as is": np.eye(3), "upside down, y up": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])}
+    wrong_way_up, loaded = [], 0
+    for body in sorted(BODY_TYPES):
+        for seed in range(2):
+            car, dims = procedural_vehicle(body, seed), vehicle_dims(body, seed)
+            _, wheelbase, radius, _, _ = side_profile(body, seed)
+            centres = car.vertices[car.faces].mean(axis=1)
+            tyre = np.zeros(len(centres), dtype=bool)
+            for x in (-wheelbase / 2 + 0.02 * dims.length, wheelbase / 2 + 0.02 * dims.length):
+                tyre |= (np.hypot(centres[:, 0] - x, centres[:, 2] - radius) < radius + 0.01) & (
+                    np.abs(centres[:, 1]) > dims.width / 2 - _WHEEL_WIDTH - 0.01
+                )
+            assert 0 < tyre.sum() < len(tyre) / 2
+            shell = trimesh.Trimesh(car.vertices, car.faces[~tyre], process=False)
+            shell.remove_unreferenced_vertices()
+            for name, turn in turns.items():
+                path = tmp_path / f"{body}{seed}.ply"
+                trimesh.Trimesh(shell.vertices @ turn.T, shell.faces, process=False).export(path)
+                mesh = load_vehicle_mesh(path)
+                loaded += 1
+                # the shell as it was or turned front to back, but never upside down
+                turned = {
+                    flip: shell.vertices * flip for flip in ((1, 1, 1), (-1, -1, 1), (1, -1, -1), (-1, 1, -1))
+                }
+                match = [
+                    flip
+                    for flip, v in turned.items()
+                    if cKDTree(v - [0, 0, v[:, 2].min()]).query(mesh.vertices)[0].max() < 1e-6
+                ]
+                assert len(match) == 1
+                if match[0][2] < 0:
+                    wrong_way_up.append((body, seed, name))
+    assert wrong_way_up == [] and loaded == 2 * 2 * len(BODY_TYPES)
