@@ -73,8 +73,14 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   seen top edge and its mirror image is capped flat where neither reaches (`roof_cap`),
   less what the scan contradicts: PF-Net spreads too few points there (on the real-car
   views GT->Pred 3-8% lower and Pred->GT 2-5% lower in every group, docs/history/completion.md);
-- exactly `count` points come out, by farthest point sampling of the fused set (so each
-  region is covered by area), repeated in turn if fewer are left.
+- exactly `count` points come out: FARTHEST_SHARE of them by farthest point sampling of the
+  fused set (so each region is covered by area, its extremes first), the rest evenly through
+  the points left, in proportion to the set's density: where the mirror image (real surface,
+  as dense as the scan that gave it) outnumbers PF-Net's guesses, more of it (on the real-car
+  views 0-6, against all by farthest point sampling: Pred->GT 8-12% lower, GT->Pred 2-3%
+  higher, CD-L1 lower in every group; at half, Pred->GT 18-27% lower but GT->Pred 15% higher
+  on `occbench regress`'s procedural cars; docs/history/completion.md); repeated in turn if
+  fewer are left.
 Frames: everything in the partial's frame, metres, vehicle axes (x forward, y left, z up).
 """
 
@@ -95,6 +101,7 @@ RADIUS = 0.02  # of the partial's diagonal: PF-Net points this near a mirrored o
 MIRRORED = 2048  # at most about this many of the partial's points are mirrored
 PIECE_EXTENT = 2.0  # m: a partial shorter than this along x and y is a piece of a car
 WIDTH_MARGIN = 0.03  # m: PF-Net's points kept past the width the partial and its mirror image span
+FARTHEST_SHARE = 0.75  # of the points that come out, by farthest point sampling; the rest by density
 # m: about the narrowest fifth of the training fleet (val1k's widths: median 1.89, 5% 1.72);
 # 1.7 and 1.9 measured beside it (docs/history/completion.md)
 OPEN_SIDE_WIDTH = 1.8
@@ -555,5 +562,18 @@ def fuse(
         fused = original
     fused = on_ground(fused, context)
     if len(fused) > count:
-        return fused[ifps(fused, count)]
+        return fused[spread_and_dense(fused, count)]
     return fused[np.arange(count) % len(fused)]
+
+
+def spread_and_dense(fused: np.ndarray, count: int, share: float = FARTHEST_SHARE) -> np.ndarray:
+    """(count,) distinct indices into the fused set (m, 3), m > count: the first `share` of them
+    by farthest point sampling (every region and the extremes a footprint is fitted to), the
+    rest evenly through the points left, so in proportion to the set's density (module
+    docstring)."""
+    first = ifps(fused, max(1, min(count, round(share * count))))
+    if len(first) >= count:
+        return first
+    rest = np.setdiff1d(np.arange(len(fused)), first)
+    even = np.linspace(0, len(rest) - 1, count - len(first)).round().astype(int)
+    return np.concatenate([first, rest[even]])

@@ -4,11 +4,11 @@ AC3D is a text format: MATERIAL lines, then a tree of OBJECTs, each with its own
 (`numvert`), surfaces (`numsurf`, each a `SURF <flags>`, `mat` and `refs` lines) and a
 placement in its parent (`rot`: a 3x3 matrix applied to row vectors, `loc`: a translation),
 closed by `kids <n>` and its n children (read as TORCS reads its own files: each child takes
-a line, and one that is not an OBJECT, or the file's end, stands for a missing child). A surface's low four flag bits give its kind:
-0 a polygon, 1 and 2 outlines (no area), 4 a triangle strip (what TORCS's tools write).
-Polygons are fanned, strips split, and triangles that repeat a vertex (a strip's joins)
-dropped. The result is in the file's own axes and unit; `loading.load_vehicle_mesh` detects
-those as for any other format.
+a line, and one that is not an OBJECT, or the file's end, stands for a missing child). A
+surface's low four flag bits give its kind: 0 a polygon, 1 and 2 outlines (no area), 4 a
+triangle strip (what TORCS's tools write). Polygons are fanned, strips split, and triangles
+that repeat a vertex (a strip's joins) dropped. The result is in the file's own axes and
+unit; `loading.load_vehicle_mesh` detects those as for any other format.
 """
 
 from __future__ import annotations

@@ -9,8 +9,10 @@ import trimesh
 from completion import baselines
 from completion.consistency import BUMPER_MARGIN, FREE_MARGIN, ScanContext, checker
 from completion.nearest import NearestTree
+from completion.sampling import ifps
 from completion.symmetric import (
     FAR_STRAYS,
+    FARTHEST_SHARE,
     LENGTH_TAIL,
     OPEN_SIDE_WIDTH,
     ROOF_STEP,
@@ -23,6 +25,7 @@ from completion.symmetric import (
     mirror_of,
     refined_plane,
     roof_cap,
+    spread_and_dense,
     within_length_tails,
 )
 from scene.vehicles import resolve_mesh
@@ -478,3 +481,23 @@ def test_the_closed_form_least_spread_direction_is_eighs(rng):
     np.testing.assert_allclose(np.abs(got[-2]), [0.0, 0.0, 1.0], atol=1e-12)  # the plane's normal
     # the line's least spread is any direction across it, nothing's any at all: eigh's answer
     np.testing.assert_array_equal(got[[-3, -1]], want[[-3, -1]])
+
+
+def test_the_output_covers_every_region_then_follows_the_fused_sets_density():
+    """A dense patch (a mirror image of many scan points) beside a sparse spread (PF-Net's
+    guesses): farthest point sampling alone gives each by area; the last quarter goes by
+    density, so mostly to the patch, and the extremes are all taken."""
+    rng = np.random.default_rng(0)
+    patch = rng.uniform([0, 0, 0], [0.5, 0.5, 0.01], (3000, 3))
+    spread = rng.uniform([1, 0, 0], [3, 2, 0.01], (500, 3))
+    fused = np.concatenate([patch, spread])
+    chosen = spread_and_dense(fused, 512)
+    assert len(chosen) == 512 and len(set(chosen.tolist())) == 512
+    first = round(FARTHEST_SHARE * 512)
+    assert chosen[:first].tolist() == ifps(fused, first).tolist()
+    in_patch = chosen < len(patch)
+    assert in_patch[first:].mean() > 0.8 > in_patch[:first].mean()
+    for axis in range(2):  # a footprint fitted to the output spans the set's
+        assert fused[chosen, axis].max() == pytest.approx(fused[:, axis].max(), abs=0.05)
+        assert fused[chosen, axis].min() == pytest.approx(fused[:, axis].min(), abs=0.05)
+    assert spread_and_dense(fused, 512, share=1.0).tolist() == ifps(fused, 512).tolist()
