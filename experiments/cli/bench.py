@@ -134,7 +134,7 @@ def _add_real_meshes(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="MESH",
         help="score these real meshes instead of the ones available here (sumo-data's, "
-        "trigger-rally-data's where installed): mesh files (OBJ, PLY, STL, GLB, OFF; axes and unit "
+        "trigger-rally-data's where installed): mesh files (OBJ, PLY, STL, GLB, OFF, AC3D; axes and unit "
         "detected) or mesh ids such as builtin:car-normal",
     )
 
