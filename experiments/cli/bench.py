@@ -117,14 +117,30 @@ def register_bench_lidar(benches) -> None:
     lidar.set_defaults(handler=_bench_lidar)
 
 
-def _real_meshes(given: list[str] | None) -> list[str] | None:
-    """The mesh ids of --real-meshes (files or ids, scene.vehicles.mesh_id_for); None: the
+def _real_meshes(args: argparse.Namespace) -> list[str] | None:
+    """The mesh ids of --real-meshes (files or ids, scene.vehicles.mesh_id_for), the files'
+    axes and unit as --real-up, --real-forward and --real-unit declare them; None: the
     built-in set."""
-    if given is None:
+    declared = {"up": args.real_up, "forward": args.real_forward, "unit": args.real_unit}
+    if args.real_meshes is None:
+        if any(v not in (None, "auto") for v in declared.values()):
+            raise ValueError("--real-up, --real-forward and --real-unit declare the files of --real-meshes")
         return None
     from scene.vehicles import mesh_id_for
 
-    return [mesh_id_for(g) for g in given]
+    files = [g for g in args.real_meshes if Path(g).is_file()]
+    return [mesh_id_for(g, **declared) if g in files else mesh_id_for(g) for g in args.real_meshes]
+
+
+def _unit(text: str) -> str:
+    """--real-unit: "auto" or a positive number of metres per file unit (kept as given, as a mesh
+    id writes it)."""
+    try:
+        if text == "auto" or float(text) > 0:
+            return text
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(f"expected auto or a positive number of metres, got {text!r}")
 
 
 def _add_real_meshes(parser: argparse.ArgumentParser) -> None:
@@ -137,13 +153,28 @@ def _add_real_meshes(parser: argparse.ArgumentParser) -> None:
         "trigger-rally-data's where installed): mesh files (OBJ, PLY, STL, GLB, OFF, AC3D; axes and unit "
         "detected) or mesh ids such as builtin:car-normal",
     )
+    for axis, example in (("up", "+y"), ("forward", "-z")):
+        parser.add_argument(
+            f"--real-{axis}",
+            default=None,
+            metavar="AXIS",
+            help=f"the {axis} axis of the --real-meshes files, e.g. {example} (default: detected)",
+        )
+    parser.add_argument(
+        "--real-unit",
+        type=_unit,
+        default="auto",
+        metavar="METRES",
+        help="metres per unit of the --real-meshes files, e.g. 0.01 for centimetres "
+        "(default: auto, 1 for a car-sized mesh)",
+    )
 
 
 def _bench_completion(args: argparse.Namespace) -> int:
     from experiments import completion_benchmark as bench
 
     try:
-        real_meshes = _real_meshes(args.real_meshes)
+        real_meshes = _real_meshes(args)
         rows, real, lat = bench.run_completion_benchmark(
             weights=args.weights,
             count=args.count,
@@ -253,9 +284,7 @@ def _bench_shapes(args: argparse.Namespace) -> int:
     from experiments import shape_gap
 
     try:
-        rows = shape_gap.shape_gaps(
-            seeds=args.seeds, samples=args.samples, real_meshes=_real_meshes(args.real_meshes)
-        )
+        rows = shape_gap.shape_gaps(seeds=args.seeds, samples=args.samples, real_meshes=_real_meshes(args))
     except (ValueError, RuntimeError) as error:
         return user_error(error)
     print(shape_gap.format_gaps(rows))

@@ -7,7 +7,8 @@ A mesh id is one of
 - "trigger-rally:<name>": one of trigger-rally-data's cars (scene.vehicles.trigger_rally), an
   evaluation set read from that Debian package where it is installed;
 - "file:<path>#sha256=<hex>": a user's mesh, loaded with detected axes; the file must still
-  have that content;
+  have that content; what the user declared of it follows as ",key=value" pairs (up, forward,
+  unit, length: `loading.load_vehicle_mesh`'s arguments), e.g. "...#sha256=<hex>,up=+y,forward=-z";
 - any of these followed by "@<length>x<width>x<height>" (metres): that mesh stretched to those
   dimensions, for simulators whose vehicles have fixed sizes (highway-env's are 5 x 2 m).
 """
@@ -45,11 +46,34 @@ def _generated(mesh_id: str) -> VehicleMesh:
     return mesh
 
 
+DECLARED = ("up", "forward", "unit", "length")  # what a file id may say of its file, in this order
+
+
+def _declared_options(declared: dict[str, str], mesh_id: str) -> dict:
+    """load_vehicle_mesh's keyword arguments from a file id's ",key=value" pairs."""
+    unknown = sorted(set(declared) - set(DECLARED))
+    if unknown:
+        raise ValueError(
+            f"mesh id {mesh_id!r}: unknown {', '.join(unknown)} (a file id may declare {', '.join(DECLARED)})"
+        )
+    options: dict = {k: declared[k] for k in ("up", "forward") if k in declared}
+    try:
+        if "unit" in declared:
+            options["unit"] = declared["unit"] if declared["unit"] == "auto" else float(declared["unit"])
+        if "length" in declared:
+            options["length"] = float(declared["length"])
+    except ValueError:
+        raise ValueError(f"mesh id {mesh_id!r}: unit and length must be numbers of metres") from None
+    return options
+
+
 @functools.lru_cache(maxsize=64)
-def _file_mesh(path: str, digest: str) -> VehicleMesh:
-    """A user's mesh file, loaded once per content (the digest is checked before each use): a
-    benchmark makes every view of a mesh from the same file."""
-    mesh = load_vehicle_mesh(path)
+def _file_mesh(path: str, digest: str, declared: tuple[tuple[str, str], ...] = ()) -> VehicleMesh:
+    """A user's mesh file, loaded once per content and declaration (the digest is checked before
+    each use): a benchmark makes every view of a mesh from the same file."""
+    loaded = load_vehicle_mesh(path, **_declared_options(dict(declared), path))
+    mesh_id = loaded.mesh_id + "".join(f",{k}={v}" for k, v in declared)
+    mesh = VehicleMesh(loaded.vertices, loaded.faces, mesh_id)
     mesh.vertices.setflags(write=False)
     mesh.faces.setflags(write=False)
     return mesh
@@ -75,28 +99,46 @@ def resolve_mesh(mesh_id: str) -> VehicleMesh:
         return _generated(mesh_id)
     if kind == "file":
         path, _, digest = rest.partition("#sha256=")
+        digest, *pairs = digest.split(",")
         if not digest:
             raise ValueError(f"mesh id {mesh_id!r}: a file id needs its content hash (#sha256=...)")
+        if not all(k and v for k, _, v in (pair.partition("=") for pair in pairs)):
+            raise ValueError(f"mesh id {mesh_id!r}: what follows the hash must be ,key=value pairs")
+        declared = tuple(pair.partition("=")[::2] for pair in pairs)
+        _declared_options(dict(declared), mesh_id)
         if not Path(path).is_file():
             raise ValueError(f"mesh id {mesh_id!r}: {path} does not exist")
         if file_digest(Path(path)) != digest:
             raise ValueError(f"mesh id {mesh_id!r}: {path} has changed since the scenario was made")
-        return _file_mesh(path, digest)
+        return _file_mesh(path, digest, declared)
     raise ValueError(
         f"mesh id {mesh_id!r}: unknown kind {kind!r} (procedural, builtin, trigger-rally or file)"
     )
 
 
-def mesh_id_for(name_or_path: str) -> str:
+def mesh_id_for(
+    name_or_path: str,
+    *,
+    up: str | None = None,
+    forward: str | None = None,
+    unit: float | str = "auto",
+    length: float | None = None,
+) -> str:
     """The mesh id a user means: a path to a mesh file (OBJ, PLY, STL, GLB/GLTF, OFF, AC3D) becomes
-    its "file:" id, the absolute path with the content's hash, loaded once to check that it is
-    a vehicle (load_vehicle_mesh's detected axes and unit); anything else must already be a
-    mesh id that resolves. ValueError naming what was given when neither holds."""
+    its "file:" id, the absolute path with the content's hash and what is declared of it (up,
+    forward, unit, length: as load_vehicle_mesh takes them; detected where not given), loaded
+    once to check that it is a vehicle; anything else must already be a mesh id that resolves
+    (and declares nothing here). ValueError naming what was given when neither holds."""
+    declared = {"up": up, "forward": forward, "unit": None if unit == "auto" else unit, "length": length}
+    given = {k: v for k, v in declared.items() if v is not None}
     path = Path(name_or_path)
     if path.is_file():
-        return load_vehicle_mesh(path.resolve()).mesh_id
+        mesh_id = load_vehicle_mesh(path.resolve(), up=up, forward=forward, unit=unit, length=length).mesh_id
+        return mesh_id + "".join(f",{k}={v}" for k, v in given.items())
     if ":" not in name_or_path:
         raise ValueError(f"{name_or_path!r} is neither a mesh file nor a mesh id (kind:name)")
+    if given:
+        raise ValueError(f"{name_or_path!r}: axes, unit and length are declared for mesh files only")
     resolve_mesh(name_or_path)
     return name_or_path
 

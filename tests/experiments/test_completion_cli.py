@@ -311,3 +311,24 @@ def test_the_benches_score_a_users_own_real_meshes(tmp_path, capsys):
     # a name that is neither a file nor a mesh id is named before anything runs
     assert main(["bench", "completion", "--real-meshes", str(tmp_path / "missing.obj")]) == 2
     assert "missing.obj' is neither a mesh file nor a mesh id" in capsys.readouterr().err
+
+
+def test_the_benches_take_the_axes_and_unit_declared_for_the_users_files(tmp_path, capsys):
+    import trimesh
+
+    from scene.vehicles import load_builtin
+
+    reference = load_builtin("car-microcargo")
+    path = tmp_path / "van_cm.ply"
+    trimesh.Trimesh(reference.vertices * 100, reference.faces, process=False).export(path)
+    args = ["bench", "shapes", "--real-meshes", str(path), "--seeds", "1", "--samples", "256"]
+    assert main([*args, "--real-up", "+z", "--real-forward", "+x", "--real-unit", "0.01"]) == 0
+    (row,) = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| file:")]
+    assert ",up=+z,forward=+x,unit=0.01 |" in row
+    assert main(args) == 2  # 340 units long: detection cannot tell the unit
+    assert "declare its unit" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([*args, "--real-unit", "cm"])
+    assert "expected auto or a positive number of metres, got 'cm'" in capsys.readouterr().err
+    assert main(["bench", "shapes", "--real-up", "+z", "--seeds", "1"]) == 2
+    assert "declare the files of --real-meshes" in capsys.readouterr().err

@@ -214,3 +214,34 @@ def test_bodies_without_their_wheels_load_the_right_way_up(tmp_path):
                 if match[0][2] < 0:
                     wrong_way_up.append((body, seed, name))
     assert wrong_way_up == [] and loaded == 2 * 2 * len(BODY_TYPES)
+
+
+def test_a_file_id_carries_the_axes_and_unit_declared_for_its_file(tmp_path):
+    """The fastback that detection turns backwards (coupe 0), in centimetres and y up, comes out
+    right when the user declares its axes and unit; the declaration is part of its id, so a
+    scenario or a benchmark that stores the id loads it the same way."""
+    from scene.vehicles import mesh_id_for, procedural_vehicle, resolve_mesh
+
+    car = procedural_vehicle("coupe", 0)
+    y_up_cm = car.vertices @ np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]).T * 100
+    path = tmp_path / "coupe.ply"
+    trimesh.Trimesh(y_up_cm, car.faces, process=False).export(path)
+    mesh_id = mesh_id_for(str(path), up="+y", forward="+x", unit=0.01)
+    assert mesh_id.endswith(",up=+y,forward=+x,unit=0.01") and "#sha256=" in mesh_id
+    mesh = resolve_mesh(mesh_id)
+    assert mesh.mesh_id == mesh_id
+    expected = car.vertices - [0, 0, car.vertices[:, 2].min()]
+    assert np.abs(mesh.vertices - expected).max() < 1e-6
+    detected = load_vehicle_mesh(path, length=car.dims[0])  # what detection alone gives: backwards
+    assert np.abs(detected.vertices[:, 0] + expected[:, 0]).max() < 1e-6
+    digest = mesh_id.split("#sha256=")[1].split(",")[0]
+    for bad, message in (
+        (f"file:{path}#sha256={digest},colour=red", "unknown colour"),
+        (f"file:{path}#sha256={digest},unit=cm", "unit and length must be numbers"),
+        (f"file:{path}#sha256={digest},up", "must be ,key=value pairs"),
+        (f"file:{path}#sha256={digest},up=up", "up axis must be one of"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            resolve_mesh(bad)
+    with pytest.raises(ValueError, match="declared for mesh files only"):
+        mesh_id_for("builtin:car-normal", up="+z")
