@@ -5,7 +5,8 @@ on the ground. A file's own axes and unit are declared or detected:
 
 - forward: declared ("+x", "-z", ...) or detected as the longest axis, its sign the one the
   upward-facing surface leans towards (the windshield leans back over the hood more than any
-  glass behind the cabin leans forward);
+  glass behind the cabin leans forward), or where that lean is weak (a sedan's, a coupe's
+  rear glass leans about as much) away from the cabin, which sits behind the middle;
 - up: declared, or for GLTF/GLB "+y" (that format's convention), else the one of the two
   remaining axes that is not a mirror axis (a car is symmetric left to right, not top to
   bottom), its sign towards the roof: just above the ground the tyres leave the wheelbase
@@ -150,6 +151,16 @@ def _largest_gap(
     return float(max(gaps.max(initial=0.0), 0.0) / (hi_f - lo_f))
 
 
+# The heights, as shares of the mesh's height from its bottom, whose cross-sections are compared
+GREENHOUSE_LEVELS = (0.2, 0.8)
+# The windshield's lean, as a share of the upward-facing area, below which the cabin's place
+# tells the front: our sedans and coupes lean -0.008 to 0.021 (a fastback's rear glass more
+# than its windshield: below 0), 23 of 40 of them under 0.01, where every cabin lies 3-9% of
+# the length behind the middle; the other body types 0.009-0.12 (one hatchback of 20 under
+# 0.01, its cabin 2% behind), the rally cars 0.042-0.056, the sumo-data cars 0.044-0.125
+WEAK_RAKE = 0.01
+
+
 def _up_and_forward(path, vertices, faces, centres, areas, up, forward) -> tuple[int, float, int, float]:
     """The axes (index, sign) pointing up and forward: as declared, else detected (module
     docstring)."""
@@ -191,8 +202,16 @@ def _up_and_forward(path, vertices, faces, centres, areas, up, forward) -> tuple
         # that the files' winding does not count) faces forward more than backward. That held
         # for every procedural body type, the sumo-data cars and the rally cars; the front end
         # being the lower one (the rule before) failed for pickups, vans and city cars.
+        # A sedan's or a coupe's windshield and rear glass lean about as much (a fastback's rear
+        # glass more): where the lean is weak, the cabin sits behind the middle, a long hood
+        # before it (the rule before turned coupe seed 0 backwards).
         rake = _forward_rake(vertices, faces, centres, areas, u_axis, u_sign, f_axis)
-        if rake != 0:
+        level = (lo if u_sign > 0 else hi)[u_axis] + u_sign * GREENHOUSE_LEVELS[1] * ext[u_axis]
+        cabin = _section_span(vertices, faces, u_axis, level, f_axis)
+        behind = 0.0 if cabin is None else (cabin[0] + cabin[1]) / 2 - mid[f_axis]
+        if abs(rake) < WEAK_RAKE and behind != 0:
+            f_sign = -1.0 if behind > 0 else 1.0
+        elif rake != 0:
             f_sign = 1.0 if rake > 0 else -1.0
         else:  # nothing faces up at a slant: the lower end (a hood before the cabin)
             heights = (centres[:, u_axis] - mid[u_axis]) * u_sign
@@ -203,13 +222,12 @@ def _up_and_forward(path, vertices, faces, centres, areas, up, forward) -> tuple
     return u_axis, u_sign, f_axis, f_sign
 
 
-# The heights, as shares of the mesh's height from its bottom, whose cross-sections are compared
-GREENHOUSE_LEVELS = (0.2, 0.8)
-
-
-def _section_extent(vertices: np.ndarray, faces: np.ndarray, u_axis: int, level: float, axis: int) -> float:
-    """The extent along `axis` of the mesh's cross-section at `level` along the up axis (the
-    points where its edges cross the level; 0 where none does), in the mesh's units."""
+def _section_span(
+    vertices: np.ndarray, faces: np.ndarray, u_axis: int, level: float, axis: int
+) -> tuple[float, float] | None:
+    """The (lowest, highest) coordinate along `axis` of the mesh's cross-section at `level` along
+    the up axis (the points where its edges cross the level), in the mesh's units; None where
+    no edge crosses it."""
     tri = vertices[faces]
     depth = tri[..., u_axis] - level
     along = tri[..., axis]
@@ -220,7 +238,13 @@ def _section_extent(vertices: np.ndarray, faces: np.ndarray, u_axis: int, level:
         t = di[crosses] / (di[crosses] - dj[crosses])
         crossings.append(along[crosses, i] + (along[crosses, j] - along[crosses, i]) * t)
     at = np.concatenate(crossings)
-    return float(at.max() - at.min()) if len(at) else 0.0
+    return (float(at.min()), float(at.max())) if len(at) else None
+
+
+def _section_extent(vertices: np.ndarray, faces: np.ndarray, u_axis: int, level: float, axis: int) -> float:
+    """The extent along `axis` of `_section_span` (0 where no edge crosses the level)."""
+    span = _section_span(vertices, faces, u_axis, level, axis)
+    return 0.0 if span is None else span[1] - span[0]
 
 
 def _greenhouse_narrows(
@@ -256,7 +280,8 @@ def _forward_rake(
     f_axis: int,
 ) -> float:
     """Sum over faces of area x (upward normal component, > 0) x (normal component along
-    +f_axis): positive where upward-facing surface leans towards +f_axis (m^2)."""
+    +f_axis), as a share of the upward-facing area (sum of area x upward component): positive
+    where upward-facing surface leans towards +f_axis; 0 where nothing faces up."""
     tri = vertices[faces]
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     length = np.linalg.norm(normals, axis=1)
@@ -264,8 +289,9 @@ def _forward_rake(
     middle = np.average(centres, axis=0, weights=areas)  # the caller refuses a mesh of no area
     outwards = np.where(np.sum(normals * (centres - middle), axis=1) < 0, -1.0, 1.0)
     normals *= outwards[:, None]
-    up = np.clip(normals[:, u_axis] * u_sign, 0.0, None)
-    return float(np.sum(areas * up * normals[:, f_axis]))
+    up = areas * np.clip(normals[:, u_axis] * u_sign, 0.0, None)
+    total = float(up.sum())
+    return float(np.sum(up * normals[:, f_axis])) / total if total > 0 else 0.0
 
 
 def _scale(path, length_in_units: float, unit: float | str, length: float | None) -> float:

@@ -164,17 +164,19 @@ def test_our_own_cars_load_the_right_way_up_however_the_file_holds_them(tmp_path
                     if cKDTree(other).query(mesh.vertices)[0].max() < 1e-6:
                         found.append((body, seed, name))
     # the tyres leave the wheelbase open just above the ground (before: 30 of 54 of these cars
-    # came out upside down); the windshield's lean tells the front, but for a fastback whose
-    # long rear glass leans as much (coupe 0; before: the lower end, backwards for 24 of 54)
+    # came out upside down); the windshield's lean tells the front, and where it is weak (a
+    # sedan's, a coupe's: a fastback's rear glass leans more, coupe 0) the cabin behind the
+    # middle does (until session 35: the lower end, backwards for 24 of 54; until session 36
+    # coupe 0 backwards)
     assert wrong_way_up == [] and loaded == 3 * 3 * len(BODY_TYPES)
-    assert {(body, seed) for body, seed, _ in backwards} <= {("coupe", 0)}
+    assert backwards == []
 
 
 def test_bodies_without_their_wheels_load_the_right_way_up(tmp_path):
     """Game and CAD bodies often come without wheels (the program draws them): then no tyre
     leaves the wheelbase open, and the cabin's section being shorter and narrower than the
-    body's tells the top. The surface area near each end, the rule before, put 16 of 27 such
-    bodies (our cars, the rally cars) upside down."""
+    body's tells the top; the front is found as with the wheels. The surface area near each
+    end, the rule before, put 16 of 27 such bodies (our cars, the rally cars) upside down."""
     from scipy.spatial import cKDTree
 
     from scene.vehicle_types import BODY_TYPES
@@ -201,7 +203,7 @@ def test_bodies_without_their_wheels_load_the_right_way_up(tmp_path):
                 trimesh.Trimesh(shell.vertices @ turn.T, shell.faces, process=False).export(path)
                 mesh = load_vehicle_mesh(path)
                 loaded += 1
-                # the shell as it was or turned front to back, but never upside down
+                # the shell as it was, neither upside down nor turned front to back
                 turned = {
                     flip: shell.vertices * flip for flip in ((1, 1, 1), (-1, -1, 1), (1, -1, -1), (-1, 1, -1))
                 }
@@ -211,29 +213,29 @@ def test_bodies_without_their_wheels_load_the_right_way_up(tmp_path):
                     if cKDTree(v - [0, 0, v[:, 2].min()]).query(mesh.vertices)[0].max() < 1e-6
                 ]
                 assert len(match) == 1
-                if match[0][2] < 0:
-                    wrong_way_up.append((body, seed, name))
+                if match[0] != (1, 1, 1):  # upside down, or turned front to back
+                    wrong_way_up.append((body, seed, name, match[0]))
     assert wrong_way_up == [] and loaded == 2 * 2 * len(BODY_TYPES)
 
 
 def test_a_file_id_carries_the_axes_and_unit_declared_for_its_file(tmp_path):
-    """The fastback that detection turns backwards (coupe 0), in centimetres and y up, comes out
-    right when the user declares its axes and unit; the declaration is part of its id, so a
-    scenario or a benchmark that stores the id loads it the same way."""
+    """A car in centimetres with y up, declared so (and, to tell the declaration from detection,
+    its front declared at -x): it comes out exactly as declared, and the declaration is part of
+    its id, so a scenario or a benchmark that stores the id loads it the same way."""
     from scene.vehicles import mesh_id_for, procedural_vehicle, resolve_mesh
 
-    car = procedural_vehicle("coupe", 0)
+    car = procedural_vehicle("hatchback", 4)
     y_up_cm = car.vertices @ np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]).T * 100
-    path = tmp_path / "coupe.ply"
+    path = tmp_path / "hatchback.ply"
     trimesh.Trimesh(y_up_cm, car.faces, process=False).export(path)
-    mesh_id = mesh_id_for(str(path), up="+y", forward="+x", unit=0.01)
-    assert mesh_id.endswith(",up=+y,forward=+x,unit=0.01") and "#sha256=" in mesh_id
+    mesh_id = mesh_id_for(str(path), up="+y", forward="-x", unit=0.01)
+    assert mesh_id.endswith(",up=+y,forward=-x,unit=0.01") and "#sha256=" in mesh_id
     mesh = resolve_mesh(mesh_id)
     assert mesh.mesh_id == mesh_id
-    expected = car.vertices - [0, 0, car.vertices[:, 2].min()]
-    assert np.abs(mesh.vertices - expected).max() < 1e-6
-    detected = load_vehicle_mesh(path, length=car.dims[0])  # what detection alone gives: backwards
-    assert np.abs(detected.vertices[:, 0] + expected[:, 0]).max() < 1e-6
+    upright = car.vertices - [0, 0, car.vertices[:, 2].min()]
+    assert np.abs(mesh.vertices - upright * [-1, -1, 1]).max() < 1e-6  # turned, as declared
+    detected = load_vehicle_mesh(path, length=car.dims[0])  # detection alone: the right way round
+    assert np.abs(detected.vertices - upright).max() < 1e-6
     digest = mesh_id.split("#sha256=")[1].split(",")[0]
     for bad, message in (
         (f"file:{path}#sha256={digest},colour=red", "unknown colour"),
