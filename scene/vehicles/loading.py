@@ -119,6 +119,20 @@ END_SLAB = 0.03
 WHEEL_GAP = 0.15
 
 
+def _edge_crossings(depth: np.ndarray, along: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each of the three edges of every triangle, given its corners' (f, 3) signed depth past
+    a level and (f, 3) coordinate along an axis: (f,) whether the edge crosses the level (its
+    corners on either side of depth 0, 0 counting as beyond) and (f,) where along the axis it
+    does (the first corner's coordinate where it does not)."""
+    out = []
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        di, dj = depth[:, i], depth[:, j]
+        crosses = (di >= 0) != (dj >= 0)
+        t = np.divide(di, di - dj, out=np.zeros_like(di), where=crosses)
+        out.append((crosses, along[:, i] + (along[:, j] - along[:, i]) * t))
+    return out
+
+
 def _largest_gap(
     vertices: np.ndarray, faces: np.ndarray, u_axis: int, f_axis: int, level: float, sign: float
 ) -> float:
@@ -133,11 +147,7 @@ def _largest_gap(
     along = tri[..., f_axis]
     inside = depth >= 0
     firsts, lasts = [np.where(inside, along, np.inf)], [np.where(inside, along, -np.inf)]
-    for i, j in ((0, 1), (1, 2), (2, 0)):  # where an edge crosses the level
-        di, dj = depth[:, i], depth[:, j]
-        crosses = inside[:, i] != inside[:, j]
-        t = np.divide(di, di - dj, out=np.zeros_like(di), where=crosses)
-        at = along[:, i] + (along[:, j] - along[:, i]) * t
+    for crosses, at in _edge_crossings(depth, along):
         firsts.append(np.where(crosses, at, np.inf)[:, None])
         lasts.append(np.where(crosses, at, -np.inf)[:, None])
     starts = np.concatenate(firsts, axis=1).min(axis=1)
@@ -206,10 +216,12 @@ def _up_and_forward(path, vertices, faces, centres, areas, up, forward) -> tuple
         # glass more): where the lean is weak, the cabin sits behind the middle, a long hood
         # before it (the rule before turned coupe seed 0 backwards).
         rake = _forward_rake(vertices, faces, centres, areas, u_axis, u_sign, f_axis)
-        level = (lo if u_sign > 0 else hi)[u_axis] + u_sign * GREENHOUSE_LEVELS[1] * ext[u_axis]
-        cabin = _section_span(vertices, faces, u_axis, level, f_axis)
+        cabin = None
+        if abs(rake) < WEAK_RAKE:
+            level = (lo if u_sign > 0 else hi)[u_axis] + u_sign * GREENHOUSE_LEVELS[1] * ext[u_axis]
+            cabin = _section_span(vertices, faces, u_axis, level, f_axis)
         behind = 0.0 if cabin is None else (cabin[0] + cabin[1]) / 2 - mid[f_axis]
-        if abs(rake) < WEAK_RAKE and behind != 0:
+        if behind != 0:
             f_sign = -1.0 if behind > 0 else 1.0
         elif rake != 0:
             f_sign = 1.0 if rake > 0 else -1.0
@@ -229,15 +241,8 @@ def _section_span(
     the up axis (the points where its edges cross the level), in the mesh's units; None where
     no edge crosses it."""
     tri = vertices[faces]
-    depth = tri[..., u_axis] - level
-    along = tri[..., axis]
-    crossings = []
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        di, dj = depth[:, i], depth[:, j]
-        crosses = (di >= 0) != (dj >= 0)
-        t = di[crosses] / (di[crosses] - dj[crosses])
-        crossings.append(along[crosses, i] + (along[crosses, j] - along[crosses, i]) * t)
-    at = np.concatenate(crossings)
+    edges = _edge_crossings(tri[..., u_axis] - level, tri[..., axis])
+    at = np.concatenate([at[crosses] for crosses, at in edges])
     return (float(at.min()), float(at.max())) if len(at) else None
 
 
