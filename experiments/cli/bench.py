@@ -128,8 +128,7 @@ def _real_meshes(args: argparse.Namespace) -> list[str] | None:
         return None
     from scene.vehicles import mesh_id_for
 
-    files = [g for g in args.real_meshes if Path(g).is_file()]
-    return [mesh_id_for(g, **declared) if g in files else mesh_id_for(g) for g in args.real_meshes]
+    return [mesh_id_for(g, **declared) if Path(g).is_file() else mesh_id_for(g) for g in args.real_meshes]
 
 
 def _unit(text: str) -> str:

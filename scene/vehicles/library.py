@@ -72,7 +72,7 @@ def _file_mesh(path: str, digest: str, declared: tuple[tuple[str, str], ...] = (
     """A user's mesh file, loaded once per content and declaration (the digest is checked before
     each use): a benchmark makes every view of a mesh from the same file."""
     loaded = load_vehicle_mesh(path, **_declared_options(dict(declared), path))
-    mesh_id = loaded.mesh_id + "".join(f",{k}={v}" for k, v in declared)
+    mesh_id = loaded.mesh_id + "".join(f",{k}={v}" for k, v in declared)  # the only writer of them
     mesh = VehicleMesh(loaded.vertices, loaded.faces, mesh_id)
     mesh.vertices.setflags(write=False)
     mesh.faces.setflags(write=False)
@@ -130,11 +130,11 @@ def mesh_id_for(
     once to check that it is a vehicle; anything else must already be a mesh id that resolves
     (and declares nothing here). ValueError naming what was given when neither holds."""
     declared = {"up": up, "forward": forward, "unit": None if unit == "auto" else unit, "length": length}
-    given = {k: v for k, v in declared.items() if v is not None}
+    given = tuple((k, str(v)) for k, v in declared.items() if v is not None)  # as an id spells them
     path = Path(name_or_path)
-    if path.is_file():
-        mesh_id = load_vehicle_mesh(path.resolve(), up=up, forward=forward, unit=unit, length=length).mesh_id
-        return mesh_id + "".join(f",{k}={v}" for k, v in given.items())
+    if path.is_file():  # loaded here once, and kept for the id's later resolves
+        path = path.resolve()
+        return _file_mesh(str(path), file_digest(path), given).mesh_id
     if ":" not in name_or_path:
         raise ValueError(f"{name_or_path!r} is neither a mesh file nor a mesh id (kind:name)")
     if given:
