@@ -38,7 +38,11 @@ not a face seen from an end. An end that the partial reaches at bumper height (B
 ground, not a tyre seen under the body) is bounded BUMPER_MARGIN out wherever the probes just
 past it, low down, show nothing but the car itself in front of them (no occluder's return
 nearer; a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
-front of what lies past it); this needs the scan's other returns. Neither bumper rule bounds
+front of what lies past it); this needs the scan's other returns. An end along x still open
+that the partial reaches low (LOW_END, and LOW_END_SHARE of its height), where the probes
+above the bumper band that nothing hides from the sensor were seen through, is bounded
+BUMPER_MARGIN out too: behind an occluder the curtain's lower rows, and past a far end the
+rows the car's own body stands in front of, say nothing either way. No bumper rule bounds
 an end seen from behind (the sensor back from it, off the car's middle across by less than
 END_SLOPE times that): the car itself hides all that lies past such an end, and what the
 partial shows there is whatever stood out last (a minibus seen broadside from below its
@@ -83,6 +87,9 @@ BUMPER_MARGIN = 0.3  # m past the bumper's last seen point: a rounded nose beyon
 # car's own shadow (ends so bounded on 272 real and procedural views, the sensor beyond the end:
 # the true end lay at most 0.06 m past it, one van's 0.35 m; ends seen from behind, up to 1.64 m
 # past it, are left open: _seen_from_behind)
+LOW_END = 0.9  # m above the ground: an end the partial reaches this low is below any hood or boot lid
+LOW_END_SHARE = 0.6  # ... and no higher than this share of the partial's height (a low sports car's hood)
+INFORMED = 0.3  # share of the probes above the bumper band the scan must say something of
 
 
 @dataclass(frozen=True, eq=False)
@@ -214,6 +221,12 @@ class Rays:
         held = np.zeros((m, k), dtype=bool)
         held[found] = holds(nearest[found], np.broadcast_to(ranges[:, None], (m, k))[found])
         return found.all(axis=1) & held.all(axis=1)
+
+    def in_view(self, points: np.ndarray) -> np.ndarray:
+        """(m,) bool: every one of the NEIGHBOUR_RAYS rays nearest a point's direction (all
+        within MAX_ANGLE) reached it, to within FREE_MARGIN: nothing nearer the sensor hides
+        it, so the scan says whether it is empty (`seen_through`) or on a surface."""
+        return self._all_nearest(points, lambda rays, ranges: self.ranges[rays] >= ranges - FREE_MARGIN)
 
     def seen_through(self, points: np.ndarray) -> np.ndarray:
         """(m,) bool, the filter's rule: every one of the NEIGHBOUR_RAYS rays nearest a point's
@@ -436,8 +449,10 @@ def _bound_by_ends(
     bumper height (BUMPER_BAND above the ground: not a tyre seen under the body), where nothing
     but the car stands in front of the space just past it low down, bounds it BUMPER_MARGIN
     out (a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
-    front of what lies past it; that needs the scan's other returns). Neither bumper rule
-    holds for an end seen from behind (`_seen_from_behind`). lo, hi and at_bumper (the ends a
+    front of what lies past it; that needs the scan's other returns); one along x still open
+    that the partial reaches low, past which the probes in view were seen through, bounds it
+    BUMPER_MARGIN out (`_bound_by_what_is_in_view`). No bumper rule holds for an end seen from
+    behind (`_seen_from_behind`). lo, hi and at_bumper (the ends a
     bumper rule bounds, where no other bound is tighter) in place; p_lo, p_hi (3,): the
     partial's bounding box."""
     floor = _floor(context, float(p_lo[2]))
@@ -457,7 +472,9 @@ def _bound_by_ends(
                 continue  # a lone point out there is no end to speak of
             bound = None
             behind = _seen_from_behind(axis, sign, end, p_lo, p_hi, context.sensor)
-            seen = rays.seen_through(_probes_past(axis, sign, end, across, curtain)).reshape(END_ACROSS, -1)
+            probes = _probes_past(axis, sign, end, across, curtain)
+            seen = rays.seen_through(probes).reshape(END_ACROSS, -1)
+            in_view = rays.in_view(probes).reshape(END_ACROSS, -1)
             if seen.mean() >= END_SHARE:
                 bound = end
             elif (
@@ -474,12 +491,47 @@ def _bound_by_ends(
                     >= 1.0 - BUMPER_BLOCKED
                 ):
                     bound = end + sign * BUMPER_MARGIN
+            if bound is None and axis == 0 and not behind and long_enough and above.any():
+                # what the car's own body or an occluder hides of the curtain says nothing
+                heights = partial[at_end, 2]
+                bound = _bound_by_what_is_in_view(heights, floor, p_hi[2], seen[:, above], in_view[:, above])
+                bound = None if bound is None else end + sign * bound
             if bound is not None:
                 side = 0 if sign < 0 else 1
                 held = (lo, hi)[side]
                 if sign * bound <= sign * held[axis]:
                     held[axis] = bound
                     at_bumper[side, axis] = bound != end  # past the end: a bumper rule's margin
+
+
+def _bound_by_what_is_in_view(
+    end_heights: np.ndarray, floor: float, top: float, seen: np.ndarray, in_view: np.ndarray
+) -> float | None:
+    """BUMPER_MARGIN, the distance past an end along x that bounds it, where the partial
+    reaches that end no higher than LOW_END above the floor, nor than LOW_END_SHARE of the
+    height of its top (m) above the floor, and, of the curtain's probes above the bumper band
+    that the scan has in view (`in_view`: no return nearer the sensor hides them, the car's
+    own or an occluder's; at least INFORMED of them), END_SHARE or more are seen through
+    (`seen`; at least NEIGHBOUR_RAYS): past an end that low only a bumper or a nose can lie.
+    None where that does not hold. end_heights: the partial's heights (m) at the end; seen,
+    in_view: the probes' bools, any shape alike.
+
+    Behind an occluder the curtain's low rows are hidden, and past a far end the rows the car's
+    own body stands in front of: the whole-curtain rules above leave such an end open even
+    where every probe in view says the space past it is empty, and PF-Net's guess of a longer
+    car then stands (a rally car's tail 0.63 m past its true end). On the bench's views 0-6 of
+    the real cars and the control group (1050 ends along x, 191 of them left open) this bounds
+    21, none inside its car; an end reached up to 1.0 m high instead bounds 27, 4 of them 8-40
+    cm inside (the partial's end there a hood or a boot lid, the rest of it hidden below the
+    occluder's edge), up to 0.65 of the partial's height 38, 10 inside. Along y it bounded 41
+    more sides, none inside, but moved the mirror plane's search: the widths came out worse in
+    6 of the 168 views behind occluders and better in 2 (docs/history/completion.md)."""
+    if len(end_heights) == 0 or end_heights.min() > floor + min(LOW_END, LOW_END_SHARE * (top - floor)):
+        return None
+    through, told = int(seen.sum()), int(in_view.sum())
+    if told < INFORMED * in_view.size or through < NEIGHBOUR_RAYS or through < END_SHARE * told:
+        return None
+    return BUMPER_MARGIN
 
 
 def enforce(prediction: np.ndarray, partial: np.ndarray, context: ScanContext | None) -> np.ndarray:

@@ -335,3 +335,43 @@ def test_an_end_bounded_behind_an_occluder_lies_outside_the_true_car(real_views,
             gap = outward * (bound[:2] - true[:2])[new]
             assert ((gap > -0.02) & (gap < BUMPER_MARGIN + 0.1)).all(), (v.sensor, bound, true)
     assert newly >= 1
+
+
+def test_an_end_reached_low_is_bounded_by_the_probes_the_scan_has_in_view(monkeypatch):
+    import completion.consistency as consistency
+    from experiments.real_cars import make_view
+
+    # a minibus behind an occluder, its rear reached at sill height: past it the curtain's low
+    # rows are hidden by the occluder and much of the rest by the bus's own body, so the
+    # whole-curtain rules leave the rear open; the probes the scan has in view there were all
+    # seen through
+    v = make_view("builtin:car-minibus", "occluded", 10048, 2, caster="pybullet")
+    context = ScanContext.of(v.sensor, 0.0, v.context)
+    rear = v.partial[:, 0].min()
+    at_end = v.partial[np.abs(v.partial[:, 0] - rear) <= consistency.END_EDGE]
+    assert at_end[:, 2].min() <= consistency.LOW_END  # as described
+    lo = known_extent(v.partial, context)[0]
+    assert lo[0] == pytest.approx(rear - BUMPER_MARGIN)
+    assert lo[0] <= v.lo[0]  # outside the true bus
+    assert checker(v.partial, context).bumper_ends(0)[0]
+    # reached only higher (a cabin seen over an occluder, its hood or boot hidden) it stays open
+    monkeypatch.setattr(consistency, "LOW_END", at_end[:, 2].min() - 0.01)
+    assert np.isinf(known_extent(v.partial, context)[0][0])
+
+
+def test_the_probes_in_view_must_be_enough_and_seen_through():
+    from completion.consistency import BUMPER_MARGIN as margin
+    from completion.consistency import _bound_by_what_is_in_view as bound
+
+    low, seen, told = np.array([0.5, 1.2]), np.zeros(27, dtype=bool), np.zeros(27, dtype=bool)
+    told[:9] = seen[:9] = True
+    assert bound(low, 0.0, 1.5, seen, told) == margin  # a third in view, all seen through
+    assert bound(low + 0.5, 0.5, 2.0, seen, told) == margin  # heights from the floor
+    assert bound(low + 0.5, 0.0, 2.0, seen, told) is None  # the end reached no lower than 1.0 m
+    assert bound(low, 0.0, 0.8, seen, told) is None  # 0.5 m is 62% of a car 0.8 m high
+    told[:7] = seen[:7] = True
+    told[7:9] = seen[7:9] = False
+    assert bound(low, 0.0, 1.5, seen, told) is None  # 7 of 27 in view: too few to say
+    told[7:12] = True  # 12 in view, 7 seen through, the rest on a surface past the end
+    assert bound(low, 0.0, 1.5, seen, told) is None
+    assert bound(np.zeros(0), 0.0, 1.5, seen, told) is None
