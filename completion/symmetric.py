@@ -26,16 +26,20 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   sides, moved to where the image of its sides meets the partial (`refined_plane`);
 - the mirrored points (of a subset of at most about MIRRORED of the partial's points: a
   denser mirror image only costs time, as `count` points come out; on the real-car views all
-  10048 points against 2512 change the errors by at most 3%) not already covered by the
-  partial, nor, with a scan context, on surface the scan saw (`Check.seen`: a face symmetric
-  about its own middle, a front or rear seen head-on, mirrors onto itself, and between a
-  sparse sensor's rings those points are not covered by the partial; dropping them lowered
-  `occbench regress`'s Pred->GT by 8-16% and `occbench run`'s by 31-37% at 2048 and 4048
-  points, docs/history/completion.md; unless the scan saw all of them: a car hidden but for such a face got
-  wider footprints from PF-Net's guess alone), stand for the hidden side they land on, and
-  PF-Net's points farther than `radius` from them and from the partial fill what the mirror
-  cannot reach (the hidden ends of the car, or both sides when only a front or back was
-  seen), except those more than WIDTH_MARGIN beyond the width the partial and its mirror
+  10048 points against 2512 change the errors by at most 3%), each at the mean y of the
+  partial's points around its source (`smoothed_across`: mirrored point by point, the
+  sensor's range noise on the seen side put the image's far side as far past the true one as
+  the near side's outermost returns, and the footprint fitted to the completed cloud took
+  both, docs/history/completion.md), not already covered by the partial, nor, with a scan
+  context, on surface the scan saw (`Check.seen`: a face symmetric about its own middle, a
+  front or rear seen head-on, mirrors onto itself, and between a sparse sensor's rings those
+  points are not covered by the partial; dropping them lowered `occbench regress`'s Pred->GT
+  by 8-16% and `occbench run`'s by 31-37% at 2048 and 4048 points,
+  docs/history/completion.md; unless the scan saw all of them: a car hidden but for such a
+  face got wider footprints from PF-Net's guess alone), stand for the hidden side they land
+  on, and PF-Net's points farther than `radius` from them and from the partial fill what the
+  mirror cannot reach (the hidden ends of the car, or both sides when only a front or back
+  was seen), except those more than WIDTH_MARGIN beyond the width the partial and its mirror
   image span: that width is the car's (with `radius` there, about 10 cm, the completed
   footprint of `occbench run`'s lightly occluded cars was 5.5 cm too wide against 3.1 cm
   now, the real cars' about the same or narrower). On a side the scan leaves open (its known
@@ -43,14 +47,14 @@ the whole hidden region, blurred. The fusion keeps the best of each:
   than a car OPEN_SIDE_WIDTH wide measured from the other side: there the plane is the
   overlap score's guess, which for a lone side or a cut-off face seen from afar sits at the
   narrow end of WIDTHS, and a footprint too narrow says a colliding path is clear (random
-  traffic's false-safe share 5.4% -> 3.7%, docs/history/completion.md). Not for a piece of a car (a partial
-  under PIECE_EXTENT in both horizontal directions, as behind an occluder): its mirror
-  image, wherever the plane goes, spans too little to bound the width, and PF-Net's is the
-  better guess (on 48 real-car views hidden 88-95%, the 8 pieces' completed width error 0.45
-  -> 0.40 m; in `occbench run`'s most occluded bin 0.26 -> 0.07 m, its false-safe rate 6.7%
-  -> 0; docs/history/completion.md). (PF-Net's points next to the seen surface mostly blur
-  it, so dropping them lowers Pred->GT more than it raises GT->Pred: on the real-car views
-  267 -> 246 cm^2 against 427 -> 461.);
+  traffic's false-safe share 5.4% -> 3.7%, docs/history/completion.md). Not for a piece of a
+  car (a partial under PIECE_EXTENT in both horizontal directions, as behind an occluder):
+  its mirror image, wherever the plane goes, spans too little to bound the width, and
+  PF-Net's is the better guess (on 48 real-car views hidden 88-95%, the 8 pieces' completed
+  width error 0.45 -> 0.40 m; in `occbench run`'s most occluded bin 0.26 -> 0.07 m, its
+  false-safe rate 6.7% -> 0; docs/history/completion.md). (PF-Net's points next to the seen
+  surface mostly blur it, so dropping them lowers Pred->GT more than it raises GT->Pred: on
+  the real-car views 267 -> 246 cm^2 against 427 -> 461.);
 - with a scan context (completion.consistency), points of either that contradict it are left
   out first (PF-Net's before the plane is chosen); when the scan contradicts every one, the
   prediction is returned as it came;
@@ -102,6 +106,8 @@ MIRRORED = 2048  # at most about this many of the partial's points are mirrored
 PIECE_EXTENT = 2.0  # m: a partial shorter than this along x and y is a piece of a car
 WIDTH_MARGIN = 0.03  # m: PF-Net's points kept past the width the partial and its mirror image span
 FARTHEST_SHARE = 0.75  # of the points that come out, by farthest point sampling; the rest by density
+SMOOTHED = 8  # partial points within SMOOTHING of a mirrored point's source whose mean y it takes
+SMOOTHING = 0.06  # m
 # m: about the narrowest fifth of the training fleet (val1k's widths: median 1.89, 5% 1.72);
 # 1.7 and 1.9 measured beside it (docs/history/completion.md)
 OPEN_SIDE_WIDTH = 1.8
@@ -536,7 +542,7 @@ def fuse(
     if mirror is None:
         mirror = _mirror(partial, predicted, check)
     partial_tree = mirror.partial_tree
-    mirrored = mirror.image
+    mirrored = smoothed_across(mirror.image, mirror.plane, partial, partial_tree)
     if check is not None:
         # less what the scan saw, unless it saw all of it (module docstring), then less what
         # it contradicts
@@ -564,6 +570,28 @@ def fuse(
     if len(fused) > count:
         return fused[spread_and_dense(fused, count)]
     return fused[np.arange(count) % len(fused)]
+
+
+def smoothed_across(
+    image: np.ndarray, plane: float, partial: np.ndarray, tree: NearestTree, neighbours: int | None = None
+) -> np.ndarray:
+    """The mirror image (m, 3) through y = plane of points of the partial (n, 3), each point's y
+    taken from the mean y of the partial's points (up to `neighbours`, within SMOOTHING) around
+    its source (default SMOOTHED); `tree`, the partial's NearestTree. A copy; unchanged for
+    neighbours <= 1."""
+    neighbours = SMOOTHED if neighbours is None else neighbours
+    if neighbours <= 1 or len(image) == 0:
+        return image
+    sources = image.copy()
+    sources[:, 1] = 2.0 * plane - sources[:, 1]
+    near, distance = tree.k_nearest(sources, min(neighbours, len(partial)), SMOOTHING)
+    found = np.isfinite(distance)
+    y = np.where(found, partial[np.where(found, near, 0), 1], 0.0)
+    counted = np.maximum(found.sum(axis=1), 1)
+    mean = np.where(found.any(axis=1), y.sum(axis=1) / counted, sources[:, 1])
+    out = image.copy()
+    out[:, 1] = 2.0 * plane - mean
+    return out
 
 
 def spread_and_dense(fused: np.ndarray, count: int, share: float = FARTHEST_SHARE) -> np.ndarray:

@@ -25,6 +25,7 @@ from completion.symmetric import (
     mirror_of,
     refined_plane,
     roof_cap,
+    smoothed_across,
     spread_and_dense,
     within_length_tails,
 )
@@ -501,3 +502,26 @@ def test_the_output_covers_every_region_then_follows_the_fused_sets_density():
         assert fused[chosen, axis].max() == pytest.approx(fused[:, axis].max(), abs=0.05)
         assert fused[chosen, axis].min() == pytest.approx(fused[:, axis].min(), abs=0.05)
     assert spread_and_dense(fused, 512, share=1.0).tolist() == ifps(fused, 512).tolist()
+
+
+def test_the_mirror_image_of_a_noisy_side_is_smoothed_across_not_its_noise_doubled():
+    from experiments.real_cars import make_view
+
+    # a real car's near side seen with the sensor's range noise: mirrored point by point, the
+    # image's outermost points lie as far past the true far side as the noise put the near
+    # side's past the near one, and a footprint fitted to the completed cloud takes both
+    v = make_view("builtin:car-normal", "self-occluded", 10048, 1, caster="pybullet")
+    assert v.sensor[1] < 0 and v.partial[:, 1].min() < v.lo[1] - 0.02  # as described
+    tree = NearestTree(v.partial)
+    image = mirror_image(v.partial, 0.0, tree)  # the mesh is centred on y = 0
+    smoothed = smoothed_across(image, 0.0, v.partial, tree)
+    past = image[:, 1].max() - v.hi[1]
+    assert past > 0.02
+    assert smoothed[:, 1].max() - v.hi[1] < past / 2
+    np.testing.assert_array_equal(smoothed[:, [0, 2]], image[:, [0, 2]])  # across y only
+    assert abs(smoothed[:, 1].mean() - image[:, 1].mean()) < 0.005  # not moved as a whole
+    assert smoothed_across(image, 0.0, v.partial, tree, neighbours=1) is image
+    # the fusion's far side is the smoothed image's (fed the true hidden surface as PF-Net's)
+    hidden = v.complete[~v.visible]
+    fused = fuse(v.partial, hidden[:: max(1, len(hidden) // 512)][:512])
+    assert fused[:, 1].max() - v.hi[1] < past / 2

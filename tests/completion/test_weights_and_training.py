@@ -254,7 +254,7 @@ def test_a_mirror_input_model_sees_the_partial_with_its_mirror_image_and_learns_
     tiny_data, tmp_path
 ):
     from completion.api import Completer
-    from completion.symmetric import beyond_mirror, mirror_image, mirror_of
+    from completion.symmetric import beyond_mirror, mirror_image, mirror_of, smoothed_across
     from completion.train import mirror_planes
 
     samples = read_dataset(tiny_data)
@@ -310,7 +310,8 @@ def test_a_mirror_input_model_sees_the_partial_with_its_mirror_image_and_learns_
     assert staged.missing.shape == (512, 3) and staged.t_sample_ms > 0 and staged.t_generate_ms > 0
     assert not np.array_equal(staged.missing, one.complete(partial, symmetric=True).missing)
     np.testing.assert_array_equal(two.complete(partial).missing, one.complete(partial).missing)
-    image = mirror_of(partial, one.complete(partial).missing).image
+    mirror = mirror_of(partial, one.complete(partial).missing)
+    image = smoothed_across(mirror.image, mirror.plane, partial, mirror.partial_tree)
     on_image = (np.abs(staged.missing[:, None] - image[None]).max(axis=-1) == 0).any(axis=1)
     assert on_image.mean() > 0.3  # the mirror image's own points stand for the far side
     batch = two.complete_batch([partial, other], symmetric=True)
