@@ -474,7 +474,6 @@ def _bound_by_ends(
             behind = _seen_from_behind(axis, sign, end, p_lo, p_hi, context.sensor)
             probes = _probes_past(axis, sign, end, across, curtain)
             seen = rays.seen_through(probes).reshape(END_ACROSS, -1)
-            in_view = rays.in_view(probes).reshape(END_ACROSS, -1)
             if seen.mean() >= END_SHARE:
                 bound = end
             elif (
@@ -493,6 +492,7 @@ def _bound_by_ends(
                     bound = end + sign * BUMPER_MARGIN
             if bound is None and axis == 0 and not behind and long_enough and above.any():
                 # what the car's own body or an occluder hides of the curtain says nothing
+                in_view = rays.in_view(probes).reshape(END_ACROSS, -1)
                 heights = partial[at_end, 2]
                 bound = _bound_by_what_is_in_view(heights, floor, p_hi[2], seen[:, above], in_view[:, above])
                 bound = None if bound is None else end + sign * bound

@@ -107,7 +107,7 @@ PIECE_EXTENT = 2.0  # m: a partial shorter than this along x and y is a piece of
 WIDTH_MARGIN = 0.03  # m: PF-Net's points kept past the width the partial and its mirror image span
 FARTHEST_SHARE = 0.75  # of the points that come out, by farthest point sampling; the rest by density
 SMOOTHED = 8  # partial points within SMOOTHING of a mirrored point's source whose mean y it takes
-SMOOTHING = 0.06  # m
+SMOOTHING = 0.1  # m
 # m: about the narrowest fifth of the training fleet (val1k's widths: median 1.89, 5% 1.72);
 # 1.7 and 1.9 measured beside it (docs/history/completion.md)
 OPEN_SIDE_WIDTH = 1.8
