@@ -451,7 +451,7 @@ def _bound_by_ends(
     out (a car is longest at its bumpers, and an end cut off by an occluder has the occluder in
     front of what lies past it; that needs the scan's other returns); one along x still open
     that the partial reaches low, past which the probes in view were seen through, bounds it
-    BUMPER_MARGIN out (`_bound_by_what_is_in_view`). No bumper rule holds for an end seen from
+    BUMPER_MARGIN out (`_seen_past_low_end`). No bumper rule holds for an end seen from
     behind (`_seen_from_behind`). lo, hi and at_bumper (the ends a
     bumper rule bounds, where no other bound is tighter) in place; p_lo, p_hi (3,): the
     partial's bounding box."""
@@ -493,9 +493,8 @@ def _bound_by_ends(
             if bound is None and axis == 0 and not behind and long_enough and above.any():
                 # what the car's own body or an occluder hides of the curtain says nothing
                 in_view = rays.in_view(probes).reshape(END_ACROSS, -1)
-                heights = partial[at_end, 2]
-                bound = _bound_by_what_is_in_view(heights, floor, p_hi[2], seen[:, above], in_view[:, above])
-                bound = None if bound is None else end + sign * bound
+                if _seen_past_low_end(partial[at_end, 2], floor, p_hi[2], seen[:, above], in_view[:, above]):
+                    bound = end + sign * BUMPER_MARGIN
             if bound is not None:
                 side = 0 if sign < 0 else 1
                 held = (lo, hi)[side]
@@ -504,17 +503,17 @@ def _bound_by_ends(
                     at_bumper[side, axis] = bound != end  # past the end: a bumper rule's margin
 
 
-def _bound_by_what_is_in_view(
+def _seen_past_low_end(
     end_heights: np.ndarray, floor: float, top: float, seen: np.ndarray, in_view: np.ndarray
-) -> float | None:
-    """BUMPER_MARGIN, the distance past an end along x that bounds it, where the partial
-    reaches that end no higher than LOW_END above the floor, nor than LOW_END_SHARE of the
-    height of its top (m) above the floor, and, of the curtain's probes above the bumper band
-    that the scan has in view (`in_view`: no return nearer the sensor hides them, the car's
-    own or an occluder's; at least INFORMED of them), END_SHARE or more are seen through
-    (`seen`; at least NEIGHBOUR_RAYS): past an end that low only a bumper or a nose can lie.
-    None where that does not hold. end_heights: the partial's heights (m) at the end; seen,
-    in_view: the probes' bools, any shape alike.
+) -> bool:
+    """Whether an end along x is one BUMPER_MARGIN past which bounds the car: the partial
+    reaches it no higher than LOW_END above the floor, nor than LOW_END_SHARE of the height of
+    its top (m) above the floor, and, of the curtain's probes above the bumper band that the
+    scan has in view (`in_view`: no return nearer the sensor hides them, the car's own or an
+    occluder's; at least INFORMED of them), END_SHARE or more are seen through (`seen`; at
+    least NEIGHBOUR_RAYS): past an end that low only a bumper or a nose can lie.
+    end_heights: the partial's heights (m) at the end; seen, in_view: the probes' bools, any
+    shape alike.
 
     Behind an occluder the curtain's low rows are hidden, and past a far end the rows the car's
     own body stands in front of: the whole-curtain rules above leave such an end open even
@@ -527,11 +526,9 @@ def _bound_by_what_is_in_view(
     more sides, none inside, but moved the mirror plane's search: the widths came out worse in
     6 of the 168 views behind occluders and better in 2 (docs/history/completion.md)."""
     if len(end_heights) == 0 or end_heights.min() > floor + min(LOW_END, LOW_END_SHARE * (top - floor)):
-        return None
+        return False
     through, told = int(seen.sum()), int(in_view.sum())
-    if told < INFORMED * in_view.size or through < NEIGHBOUR_RAYS or through < END_SHARE * told:
-        return None
-    return BUMPER_MARGIN
+    return told >= INFORMED * in_view.size and through >= NEIGHBOUR_RAYS and through >= END_SHARE * told
 
 
 def enforce(prediction: np.ndarray, partial: np.ndarray, context: ScanContext | None) -> np.ndarray:

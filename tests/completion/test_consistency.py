@@ -360,18 +360,17 @@ def test_an_end_reached_low_is_bounded_by_the_probes_the_scan_has_in_view(monkey
 
 
 def test_the_probes_in_view_must_be_enough_and_seen_through():
-    from completion.consistency import BUMPER_MARGIN as margin
-    from completion.consistency import _bound_by_what_is_in_view as bound
+    from completion.consistency import _seen_past_low_end as bounds
 
     low, seen, told = np.array([0.5, 1.2]), np.zeros(27, dtype=bool), np.zeros(27, dtype=bool)
     told[:9] = seen[:9] = True
-    assert bound(low, 0.0, 1.5, seen, told) == margin  # a third in view, all seen through
-    assert bound(low + 0.5, 0.5, 2.0, seen, told) == margin  # heights from the floor
-    assert bound(low + 0.5, 0.0, 2.0, seen, told) is None  # the end reached no lower than 1.0 m
-    assert bound(low, 0.0, 0.8, seen, told) is None  # 0.5 m is 62% of a car 0.8 m high
+    assert bounds(low, 0.0, 1.5, seen, told) is True  # a third in view, all seen through
+    assert bounds(low + 0.5, 0.5, 2.0, seen, told) is True  # heights from the floor
+    assert bounds(low + 0.5, 0.0, 2.0, seen, told) is False  # the end reached no lower than 1.0 m
+    assert bounds(low, 0.0, 0.8, seen, told) is False  # 0.5 m is 62% of a car 0.8 m high
     told[:7] = seen[:7] = True
     told[7:9] = seen[7:9] = False
-    assert bound(low, 0.0, 1.5, seen, told) is None  # 7 of 27 in view: too few to say
+    assert bounds(low, 0.0, 1.5, seen, told) is False  # 7 of 27 in view: too few to say
     told[7:12] = True  # 12 in view, 7 seen through, the rest on a surface past the end
-    assert bound(low, 0.0, 1.5, seen, told) is None
-    assert bound(np.zeros(0), 0.0, 1.5, seen, told) is None
+    assert bounds(low, 0.0, 1.5, seen, told) is False
+    assert bounds(np.zeros(0), 0.0, 1.5, seen, told) is False
