@@ -81,8 +81,12 @@ def _file_mesh(path: str, digest: str, declared: tuple[tuple[str, str], ...] = (
 
 def resolve_mesh(mesh_id: str) -> VehicleMesh:
     """The mesh a scenario's mesh id stands for; ValueError for an id that resolves to nothing."""
-    base, at, size = mesh_id.rpartition("@") if "@" in mesh_id else (mesh_id, "", "")
-    if at:
+    # a file id's path may hold an "@" of its own: its size suffix can only follow the hash
+    at = mesh_id.rfind("@")
+    if mesh_id.startswith("file:") and not 0 <= mesh_id.find("#sha256=") < at:
+        at = -1
+    if at >= 0:
+        base, size = mesh_id[:at], mesh_id[at + 1 :]
         try:
             target = np.array([float(v) for v in size.split("x")])
         except ValueError:

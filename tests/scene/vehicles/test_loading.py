@@ -132,6 +132,16 @@ def test_a_users_mesh_file_or_id_becomes_a_mesh_id(tmp_path, monkeypatch):
     trimesh.Trimesh(reference.vertices * 1e-3, reference.faces, process=False).export(tmp_path / "tiny.ply")
     with pytest.raises(ValueError, match=r"tiny\.ply"):
         mesh_id_for("tiny.ply")
+    # an "@" in the path is the path's, not a size suffix; one after the hash still sizes it
+    (tmp_path / "fleet@2026").mkdir()
+    trimesh.Trimesh(reference.vertices, reference.faces, process=False).export(
+        tmp_path / "fleet@2026" / "van.ply"
+    )
+    at_id = mesh_id_for(str(tmp_path / "fleet@2026" / "van.ply"))
+    assert resolve_mesh(at_id).dims == pytest.approx(reference.dims)
+    assert resolve_mesh(f"{at_id}@5x2x2.5").dims == pytest.approx((5, 2, 2.5))
+    with pytest.raises(ValueError, match="needs its content hash"):
+        resolve_mesh(f"file:{tmp_path}/fleet@2026/van.ply")
     trimesh.Trimesh(reference.vertices * 1.1, reference.faces, process=False).export(path)
     with pytest.raises(ValueError, match="has changed since the scenario was made"):
         resolve_mesh(mesh_id)  # the cache holds the old content, but the file is read again
