@@ -122,13 +122,21 @@ def _real_meshes(args: argparse.Namespace) -> list[str] | None:
     axes and unit as --real-up, --real-forward and --real-unit declare them; None: the
     built-in set."""
     declared = {"up": args.real_up, "forward": args.real_forward, "unit": args.real_unit}
+    files = [Path(g).is_file() for g in args.real_meshes or ()]
+    # a declaration no file takes would be dropped without a word: a mesh id carries its own
+    if any(v not in (None, "auto") for v in declared.values()) and not any(files):
+        given = "" if args.real_meshes is None else f"; none of {' '.join(args.real_meshes)} is a file"
+        raise ValueError(
+            f"--real-up, --real-forward and --real-unit declare the files of --real-meshes{given}"
+        )
     if args.real_meshes is None:
-        if any(v not in (None, "auto") for v in declared.values()):
-            raise ValueError("--real-up, --real-forward and --real-unit declare the files of --real-meshes")
         return None
     from scene.vehicles import mesh_id_for
 
-    return [mesh_id_for(g, **declared) if Path(g).is_file() else mesh_id_for(g) for g in args.real_meshes]
+    return [
+        mesh_id_for(g, **declared) if f else mesh_id_for(g)
+        for g, f in zip(args.real_meshes, files, strict=True)
+    ]
 
 
 def _unit(text: str) -> str:

@@ -332,3 +332,6 @@ def test_the_benches_take_the_axes_and_unit_declared_for_the_users_files(tmp_pat
     assert "expected auto or a positive number of metres, got 'cm'" in capsys.readouterr().err
     assert main(["bench", "shapes", "--real-up", "+z", "--seeds", "1"]) == 2
     assert "declare the files of --real-meshes" in capsys.readouterr().err
+    # mesh ids only: each carries its own axes and unit, so a declaration has nothing to take it
+    assert main(["bench", "shapes", "--real-meshes", "builtin:car-normal", "--real-unit", "0.01"]) == 2
+    assert "none of builtin:car-normal is a file" in capsys.readouterr().err
