@@ -28,13 +28,22 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from completion.sampling import cell_ifps_stages, fps_kernel, ifps, ifps_reference
+from completion.sampling import (
+    CELL_IFPS_PHASES,
+    cell_ifps,
+    cell_ifps_details,
+    cell_ifps_stages,
+    fps_kernel,
+    ifps,
+    ifps_reference,
+)
 from experiments.benchmark_clouds import SHAPES, SIZES
 from experiments.pinning import one_core
 from experiments.provenance import package_versions
 from storage.atomic import written_whole
 
 STAGES = (1024, 512)
+PROFILE_CLOUDS = 8  # the clouds phase_profile goes round, as a pipeline meets new vehicles
 
 # A method this fast runs once untimed before each timed run: otherwise the method before it
 # in the rotation has left the caches full of its own data (after 0.15 s of PF-Net's loop a
@@ -199,11 +208,27 @@ class BatchThroughput:
 
 
 @dataclass(frozen=True)
+class PhaseRow:
+    """Where one stage of cell_ifps spends its time on one shape and size: the median of each
+    phase (completion.sampling.CELL_IFPS_PHASES) and of the whole call as Python sees it (the
+    checks, the binding and the result's conversion on top of the phases), microseconds."""
+
+    shape: str
+    n: int
+    stage: int  # 0: n -> 1024, 1: 1024 -> 512
+    clouds: int  # the clouds the calls went round
+    phases_us: dict[str, float]
+    call_us: float
+    runs: int
+
+
+@dataclass(frozen=True)
 class Report:
     rows: list[Row]
     targets: list[Target]
     environment: dict[str, str] = field(default_factory=dict)
     batch: BatchThroughput | None = None
+    phases: list[PhaseRow] = field(default_factory=list)
 
 
 def _check_arguments(sizes, shapes, methods, repeats, clouds, batch_vehicles, table) -> list[str]:
@@ -287,12 +312,14 @@ def run_sampling_benchmark(
     seed: int = 0,
     clouds: int = 1,
     batch_vehicles: int = 0,
+    phases: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> Report:
     """Times every method on every (shape, n) and scores its output; see the module docstring.
     clouds: how many clouds (seeds seed, seed + 1, ...) the timed runs go round.
     With batch_vehicles, also times a frame of that many 10048-point vehicles through the
-    batch call on 1 and 2 threads (run_batch_benchmark)."""
+    batch call on 1 and 2 threads (run_batch_benchmark). With phases, then profiles cell_ifps
+    on every (shape, n) going round PROFILE_CLOUDS clouds and on one (phase_profile)."""
     table = available_methods()
     chosen = _check_arguments(sizes, shapes, methods, repeats, clouds, batch_vehicles, table)
     rows: list[Row] = []
@@ -322,7 +349,45 @@ def run_sampling_benchmark(
         batch = run_batch_benchmark(vehicles=batch_vehicles, repeats=repeats)
         if batch is None:
             environment["batch"] = "not run: this process may use fewer than 2 cores"
-    return Report(rows, check_targets(rows, batch), environment, batch)
+    profile: list[PhaseRow] = []
+    if phases:
+        for shape in shapes:
+            for n in sizes:
+                if progress:
+                    progress(f"cell_ifps's phases on {shape} n={n}")
+                for count in (PROFILE_CLOUDS, 1):
+                    profile += phase_profile(shape, n, clouds=count, repeats=repeats, seed=seed)
+    return Report(rows, check_targets(rows, batch), environment, batch, profile)
+
+
+def phase_profile(shape: str, n: int, *, clouds: int = 8, repeats: int = 21, seed: int = 0) -> list[PhaseRow]:
+    """cell_ifps's phases on both stages (n -> 1024, then the first stage's 1024 points ->
+    512), each the median of `repeats` calls going round `clouds` clouds of the shape (seeds
+    seed, seed + 1, ...), each call right after an untimed one on the cloud before it, as the
+    benchmark's timed runs; clouds=1 calls one cloud again and again, so that the branch
+    predictors learn it (what that is worth is the difference). One pinned core."""
+    if repeats < 1 or clouds < 1:
+        raise ValueError(f"the profile needs at least 1 repeat and 1 cloud, got {repeats} and {clouds}")
+    firsts = [SHAPES[shape](n, seed=seed + c) for c in range(clouds)]
+    inputs = [firsts, [points[cell_ifps(points, STAGES[0])] for points in firsts]]
+    rows = []
+    with one_core():
+        for stage, (clouds_in, k) in enumerate(zip(inputs, STAGES, strict=True)):
+            phases: dict[str, list[float]] = {name: [] for name in CELL_IFPS_PHASES}
+            calls: list[float] = []
+            for run in range(1 + repeats):  # the first round untimed
+                at = run % clouds
+                cell_ifps_details(clouds_in[at - 1], k)
+                start = time.perf_counter()
+                details = cell_ifps_details(clouds_in[at], k)
+                elapsed = time.perf_counter() - start
+                if run:
+                    calls.append(elapsed * 1e6)
+                    for name, us in details.phases_us.items():
+                        phases[name].append(us)
+            medians = {name: statistics.median(v) for name, v in phases.items()}
+            rows.append(PhaseRow(shape, n, stage, clouds, medians, statistics.median(calls), repeats))
+    return rows
 
 
 def run_batch_benchmark(
@@ -437,6 +502,21 @@ def format_report(report: Report) -> str:
             f"a frame of {b.vehicles} vehicles of {b.points} points, one batch call of both stages, "
             f"vehicles/s: {rates} ({b.scaling:.2f}x)",
         ]
+    if report.phases:
+        names = CELL_IFPS_PHASES
+        lines += [
+            "",
+            "where cell_ifps's time goes, us (median per phase; 'call' as Python times it):",
+            f"{'cloud':<22}{'stage':>12}" + "".join(f"{name:>17}" for name in names) + f"{'call':>10}",
+        ]
+        for p in report.phases:
+            stage = f"{p.n if p.stage == 0 else STAGES[0]} -> {STAGES[p.stage]}"
+            cloud = f"{p.shape} x{p.clouds}"
+            lines.append(
+                f"{cloud:<22}{stage:>12}"
+                + "".join(f"{p.phases_us[name]:>17.1f}" for name in names)
+                + f"{p.call_us:>10.1f}"
+            )
     lines += ["", "targets:"]
     for t in report.targets:
         lines.append(f"  [{'met' if t.met else 'MISSED'}] {t.description}: {t.measured}")

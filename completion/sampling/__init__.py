@@ -7,6 +7,7 @@
 
 from completion.sampling.reference import ifps_reference
 from completion.sampling.samplers import (
+    CELL_IFPS_PHASES,
     CellIfpsResult,
     cell_ifps,
     cell_ifps_details,
@@ -17,6 +18,7 @@ from completion.sampling.samplers import (
 )
 
 __all__ = [
+    "CELL_IFPS_PHASES",
     "CellIfpsResult",
     "cell_ifps",
     "cell_ifps_details",

@@ -128,6 +128,7 @@ class CellIfpsResult:
     passes: counting passes spent choosing the cell size.
     tries: candidate floors the farthest point steps took (1 usually; a floor set too high is
         lowered and the steps go on; 0 when none were added).
+    phases_us: wall time of each phase of the call (CELL_IFPS_PHASES, in order), microseconds.
     """
 
     indices: np.ndarray
@@ -136,6 +137,13 @@ class CellIfpsResult:
     added: int
     passes: int
     tries: int
+    phases_us: dict[str, float]
+
+
+# The phases of a Cell-IFPS call (native/cell_ifps.hpp): the cloud read into relative
+# coordinates, the cell size search, the cells numbered at the chosen size, each cell's
+# representative (and every point's distance to it), the farthest point steps.
+CELL_IFPS_PHASES = ("read", "size_search", "numbering", "representatives", "farthest_steps")
 
 
 def _grid_shifts(batch: _clouds.Batch, seed: Any, stages: int) -> list[tuple[float, float, float]]:
@@ -251,15 +259,17 @@ def cell_ifps_details(
     fill: float = DEFAULT_FILL,
     representative: str = "centroid",
 ) -> CellIfpsResult:
-    """cell_ifps of one (n, 3) cloud, with the cell size and the split between cells and steps."""
+    """cell_ifps of one (n, 3) cloud, with the cell size, the split between cells and steps, and
+    where the call's time went (CellIfpsResult.phases_us)."""
     if not isinstance(points, np.ndarray) or points.ndim != 2:
         what = f"shape {points.shape}" if isinstance(points, np.ndarray) else type(points).__name__
         raise ValueError(
             f"cell_ifps_details takes one cloud of shape (n, 3), got {what}; use cell_ifps for a batch"
         )
     _, indices, infos = _cell_ifps_native(points, [_clouds.check_count(k)], seed, 1, fill, representative)
-    cell_size, cells, added, passes, tries = infos[0][0]
-    return CellIfpsResult(indices[0][0], cell_size, cells, added, passes, tries)
+    cell_size, cells, added, passes, tries, phase_ns = infos[0][0]
+    phases = {name: ns / 1e3 for name, ns in zip(CELL_IFPS_PHASES, phase_ns, strict=True)}
+    return CellIfpsResult(indices[0][0], cell_size, cells, added, passes, tries, phases)
 
 
 def fps_kernel() -> str:

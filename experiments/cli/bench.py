@@ -29,6 +29,7 @@ def _bench_sampling(args: argparse.Namespace) -> int:
             seed=args.seed,
             clouds=args.clouds,
             batch_vehicles=args.batch,
+            phases=args.phases,
             progress=lambda what: print(f"timing {what} ...", file=sys.stderr, flush=True),
         )
     except ValueError as error:
@@ -74,6 +75,12 @@ def register_bench_sampling(benches) -> None:
         type=int,
         default=30,
         help="vehicles in the frame timed through the batch call on 1 and 2 threads (0: none)",
+    )
+    sampling.add_argument(
+        "--phases",
+        action="store_true",
+        help="then show where cell_ifps's time goes: each phase's median on both stages, going round "
+        "8 clouds of each shape and size and on one",
     )
     sampling.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
     sampling.set_defaults(handler=_bench_sampling)

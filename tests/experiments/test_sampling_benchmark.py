@@ -58,6 +58,33 @@ def test_timed_runs_go_round_the_clouds_each_after_an_untimed_run_on_the_one_bef
     assert all(out[0][0, 0] == 0 for out in outputs.values())  # the first cloud's output
 
 
+def test_the_phase_profile_goes_round_the_clouds_on_both_stages(monkeypatch):
+    seen = []
+    details = bench.cell_ifps_details
+
+    def counted(points, k):
+        seen.append((len(points), k, float(points[0, 0])))
+        return details(points, k)
+
+    monkeypatch.setattr(bench, "cell_ifps_details", counted)
+    rows = bench.phase_profile("box_surface", 2048, clouds=2, repeats=3)
+    assert [(r.stage, r.clouds, r.runs) for r in rows] == [(0, 2, 3), (1, 2, 3)]
+    # each of the four runs (one untimed round first) an untimed call on the cloud before
+    firsts = [bench.SHAPES["box_surface"](2048, seed=c)[0, 0] for c in (0, 1)]
+    assert [(n, k) for n, k, _ in seen] == [(2048, 1024)] * 8 + [(1024, 512)] * 8
+    assert [x for _, _, x in seen[:8]] == pytest.approx(
+        [firsts[i] for r in range(4) for i in ((r - 1) % 2, r % 2)]
+    )
+    for r in rows:
+        assert set(r.phases_us) == set(bench.CELL_IFPS_PHASES) and all(v >= 0 for v in r.phases_us.values())
+        assert sum(r.phases_us.values()) <= r.call_us * 1.5  # medians of parts, beside the call's
+    report = bench.Report([], [], phases=rows)
+    text = bench.format_report(report)
+    assert "where cell_ifps's time goes" in text and "box_surface x2" in text and "1024 -> 512" in text
+    with pytest.raises(ValueError, match="at least 1 repeat and 1 cloud"):
+        bench.phase_profile("box_surface", 2048, clouds=0)
+
+
 def test_round_several_clouds_the_quality_is_still_the_first_clouds():
     args = dict(sizes=[2048], shapes=["box_surface"], methods=["cell_ifps", "ifps"], repeats=3)
     one = bench.run_sampling_benchmark(**args)

@@ -35,7 +35,8 @@ namespace {
 template <class T>
 using CloudArray = nb::ndarray<const T, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
 using IndexArray = nb::ndarray<nb::numpy, int64_t, nb::ndim<1>>;
-using Info = std::tuple<double, int64_t, int64_t, int, int>;
+// cell size, cells, added, passes, tries, then each phase's nanoseconds (CellIfpsInfo)
+using Info = std::tuple<double, int64_t, int64_t, int, int, std::vector<double>>;
 
 // The AVX2 float kernel keeps lane indices in int32, and slots are int32.
 constexpr int64_t kMaxPoints = (int64_t(1) << 31) - 64;
@@ -224,7 +225,8 @@ std::tuple<std::vector<std::vector<IndexArray>>, std::vector<std::vector<Info>>>
         for (size_t s = 0; s < stages; ++s) {
             const CellIfpsInfo& f = found[i * stages + s];
             indices[i].push_back(to_numpy(std::move(results[i * stages + s])));
-            infos[i].emplace_back(f.cell_size, f.cells, f.added, f.passes, f.tries);
+            infos[i].emplace_back(f.cell_size, f.cells, f.added, f.passes, f.tries,
+                                  std::vector<double>(f.phase_ns, f.phase_ns + kPhases));
         }
     return {std::move(indices), std::move(infos)};
 }

@@ -24,6 +24,7 @@
 #pragma once
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -38,13 +39,28 @@
 
 namespace occbench {
 
+// The phases of one Cell-IFPS call, in order, whose wall times CellIfpsInfo keeps: reading the
+// cloud into relative coordinates, the cell size search, numbering the cells at the chosen
+// size (with the sizes a large cloud's subsample search grows to), the representatives (and
+// each point's distance to its own), the farthest point steps.
+constexpr int kPhases = 5;
+
 struct CellIfpsInfo {
     double cell_size = 0;  // the chosen cell size, in the cloud's units
     int64_t cells = 0;     // points taken by cell sampling
     int64_t added = 0;     // points added by farthest point steps
     int passes = 0;        // passes over points that counted or grouped cells
     int tries = 0;         // candidate floors the farthest point steps needed (0: none added)
+    // Nanoseconds spent in each phase (kPhases): a few clock reads a call, so that where the
+    // time goes can be measured on the build users run
+    double phase_ns[kPhases] = {};
 };
+
+using PhaseClock = std::chrono::steady_clock;
+
+inline double nanoseconds(PhaseClock::time_point from, PhaseClock::time_point to) {
+    return std::chrono::duration<double, std::nano>(to - from).count();
+}
 
 constexpr int kMaxSearchPasses = 6;
 constexpr int kMaxGrowths = 6;           // full-cloud passes that grow a subsample's size before one cell
@@ -161,7 +177,10 @@ Grid<T> assign_at_chosen_size(const Points<T>& r, Workspace<T>& w, int64_t k, in
     // A subsample misses a few sparse cells, so its count aims a little lower.
     const int64_t top = sub ? std::max<int64_t>(accept, target - std::max<int64_t>(1, k / 32)) : target;
     double dim = 2.0;
+    const auto start = PhaseClock::now();
     double size = search_size(searched, k, top, accept, shift, w, info, dim);
+    const auto searched_at = PhaseClock::now();
+    info.phase_ns[1] = nanoseconds(start, searched_at);
     const double no_shift[3] = {0, 0, 0};
     for (int attempt = 0;; ++attempt) {
         // The single cell holds everything only on an unshifted grid.
@@ -172,6 +191,7 @@ Grid<T> assign_at_chosen_size(const Points<T>& r, Workspace<T>& w, int64_t k, in
         const int64_t cells = w.slots.count();
         if (cells <= target) {
             info.cell_size = size;
+            info.phase_ns[2] = nanoseconds(searched_at, PhaseClock::now());
             return g;
         }
         // Only a subsample's search gets here: grow the cells by the power law, at least by
@@ -192,8 +212,10 @@ template <class T>
 CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Representative how,
                             const double shift[3], int64_t* out) {
     Workspace<T>& w = thread_workspace<T>();
+    const auto start = PhaseClock::now();
     const Points<T> p = checked_points(c, "cell_ifps", w.points);
     CellIfpsInfo info;
+    info.phase_ns[0] = nanoseconds(start, PhaseClock::now());
     const int64_t target = std::clamp<int64_t>(static_cast<int64_t>(std::floor(fill * double(k))), 1, k);
     const int64_t accept = std::max<int64_t>(1, target - std::max<int64_t>(1, k / 8));
     const Grid<T> g = assign_at_chosen_size(p, w, k, target, accept, shift, info);
@@ -202,13 +224,17 @@ CellIfpsInfo cell_ifps_into(const Cloud<T>& c, int64_t k, double fill, Represent
         throw std::logic_error("cell_ifps: the chosen grid has more than k cells");
     info.added = k - info.cells;
     // The own distances bound the farthest point steps; without steps they are not needed.
+    const auto numbered = PhaseClock::now();
     representatives(p, g, w.slots, how, w.reps, w.rep, info.added > 0 ? &w.own : nullptr);
     for (int64_t s = 0; s < info.cells; ++s)
         out[s] = w.rep[s];
+    const auto represented = PhaseClock::now();
+    info.phase_ns[3] = nanoseconds(numbered, represented);
     if (info.added > 0) {
         plan_buckets(g, w.slots, p.n, info.added, w.farthest.buckets);
         info.tries = add_farthest(p, g, w.slots, w.rep, w.own, info.added, w.farthest, out + info.cells);
     }
+    info.phase_ns[4] = nanoseconds(represented, PhaseClock::now());
     return info;
 }
 

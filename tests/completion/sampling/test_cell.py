@@ -89,6 +89,22 @@ def test_a_jittery_large_scan_keeps_its_cells():
     assert len(np.unique(r.indices)) == 1024
 
 
+def test_cell_ifps_details_time_every_phase_of_the_call():
+    import time
+
+    from completion.sampling import CELL_IFPS_PHASES
+
+    points = scan(6000)
+    cell_ifps_details(points, 1024)  # the workspace allocated
+    start = time.perf_counter()
+    r = cell_ifps_details(points, 1024)
+    call_us = (time.perf_counter() - start) * 1e6
+    assert list(r.phases_us) == list(CELL_IFPS_PHASES)
+    assert all(us > 0 for us in r.phases_us.values()) and r.added > 0
+    assert sum(r.phases_us.values()) < call_us  # the phases lie inside the call
+    np.testing.assert_array_equal(r.indices, cell_ifps(points, 1024))  # timing changes nothing
+
+
 def test_cell_ifps_is_deterministic_and_seed_shifts_the_grid():
     points = scan()
     np.testing.assert_array_equal(cell_ifps(points, 512), cell_ifps(points, 512))
